@@ -1,0 +1,83 @@
+"""Numba kernels: the cubic B-spline window and its gradient (box and spherical supports).
+
+All functions are ``njit(inline)`` helpers called from other numba modules. A support is
+described per particle and per axis by half-widths ``a[k] > 0``; a point ``x`` is inside the
+support of particle J when
+
+* box support:       ``|x_k - X_Jk| < a_Jk`` for every axis k (tensor-product window),
+* spherical support: ``sum_k ((x_k - X_Jk) / a_Jk)^2 < 1``.
+
+The window is normalised so that ``phi(0) = 2/3``; the normalisation cancels in every
+shape function spg builds.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+BOX = 0
+SPHERE = 1
+
+
+@njit(cache=True, inline="always")
+def cubic(z):
+    """Cubic B-spline of the normalised distance ``z >= 0`` (zero for ``z >= 1``)."""
+    if z <= 0.5:
+        return 2.0 / 3.0 - 4.0 * z * z + 4.0 * z * z * z
+    if z < 1.0:
+        return 4.0 / 3.0 - 4.0 * z + 4.0 * z * z - 4.0 / 3.0 * z * z * z
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def cubic_dz(z):
+    """Derivative of :func:`cubic` with respect to ``z``."""
+    if z <= 0.5:
+        return -8.0 * z + 12.0 * z * z
+    if z < 1.0:
+        return -4.0 + 8.0 * z - 4.0 * z * z
+    return 0.0
+
+
+@njit(cache=True)
+def window(dx, a, shape, grad):
+    """Window value ``w(x - X_J)`` and, into ``grad`` (d,), its gradient with respect to ``x``.
+
+    ``dx`` (d,) is ``x - X_J``, ``a`` (d,) the support half-widths of particle J.
+    """
+    d = dx.shape[0]
+    if shape == BOX:
+        val = 1.0
+        for k in range(d):
+            z = abs(dx[k]) / a[k]
+            if z >= 1.0:
+                for m in range(d):
+                    grad[m] = 0.0
+                return 0.0
+            val *= cubic(z)
+        for m in range(d):
+            sgn = 1.0 if dx[m] >= 0.0 else -1.0
+            g = cubic_dz(abs(dx[m]) / a[m]) * sgn / a[m]
+            for k in range(d):
+                if k != m:
+                    g *= cubic(abs(dx[k]) / a[k])
+            grad[m] = g
+        return val
+    s = 0.0
+    for k in range(d):
+        t = dx[k] / a[k]
+        s += t * t
+    z = np.sqrt(s)
+    if z >= 1.0:
+        for m in range(d):
+            grad[m] = 0.0
+        return 0.0
+    val = cubic(z)
+    if z > 0.0:
+        dz = cubic_dz(z) / z
+        for m in range(d):
+            grad[m] = dz * dx[m] / (a[m] * a[m])
+    else:
+        for m in range(d):
+            grad[m] = 0.0
+    return val

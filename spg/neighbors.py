@@ -1,0 +1,96 @@
+"""Kernel supports and neighbour search (layer 2 of spg).
+
+The support of particle I along axis k is ``a_Ik = D_k * h_Ik``: the normalised dilation
+``D_k`` (LS-DYNA DX/DY/DZ) times the particle's nodal spacing along that axis.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _nb_neighbors
+from ._nb_kernel import BOX, SPHERE
+
+SUPPORT_SHAPES = {"box": BOX, "sphere": SPHERE}
+
+
+def dilation_vector(dilation, dim: int) -> np.ndarray:
+    """Normalised dilation as a (dim,) array; a scalar applies to every axis.
+
+    Raises ``ValueError`` for a dilation below 1.0 (too small a support for a linear
+    approximation) or of the wrong length.
+    """
+    dil = np.asarray(dilation, dtype=float)
+    if dil.ndim == 0:
+        dil = np.full(dim, float(dil))
+    if dil.shape != (dim,):
+        raise ValueError(f"dilation must be a float or {dim} values (one per axis), got shape {dil.shape}")
+    if not np.all(np.isfinite(dil)) or np.any(dil < 1.0):
+        raise ValueError(f"normalised dilation must be >= 1.0 on every axis (1.4-1.8 recommended), got {dil}")
+    return dil
+
+
+def support_sizes(spacing: np.ndarray, dilation) -> np.ndarray:
+    """Support half-widths ``a`` (N, d) = dilation (d,) * nodal spacing (N, d)."""
+    spacing = np.asarray(spacing, dtype=float)
+    return spacing * dilation_vector(dilation, spacing.shape[1])[None, :]
+
+
+@dataclass(frozen=True, eq=False)
+class Neighbors:
+    """Particles whose support covers each point, in CSR layout.
+
+    Attributes
+    ----------
+    indptr : (P+1,) int64
+    indices : (nnz,) int64   particle indices, sorted within each row
+    dx : (nnz, d) float64    x_p - X_J (minimum image for periodic clouds)
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    dx: np.ndarray
+
+    @property
+    def counts(self) -> np.ndarray:
+        return np.diff(self.indptr)
+
+
+def find_neighbors(points, centers, support, shape: str = "box", period=None) -> Neighbors:
+    """All particles J with ``points[p]`` inside ``supp(w_J)``, by an O(N) cell list.
+
+    Parameters
+    ----------
+    points : (P, d) evaluation points.
+    centers : (N, d) particle coordinates.
+    support : (N, d) support half-widths per particle and axis.
+    shape : "box" (tensor product, LS-DYNA ISPLINE=0) or "sphere" (ISPLINE=2).
+    period : (d,) box lengths of a periodic cloud, or None.
+    """
+    points = np.ascontiguousarray(points, dtype=float)
+    centers = np.ascontiguousarray(centers, dtype=float)
+    support = np.ascontiguousarray(support, dtype=float)
+    if points.ndim != 2 or centers.ndim != 2 or points.shape[1] != centers.shape[1]:
+        raise ValueError(f"points {points.shape} and centers {centers.shape} must be (P, d) and (N, d)")
+    if support.shape != centers.shape:
+        raise ValueError(f"support must have the shape of centers {centers.shape}, got {support.shape}")
+    if shape not in SUPPORT_SHAPES:
+        raise ValueError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
+    d = centers.shape[1]
+    cell = support.max(axis=0)
+    if period is None:
+        lower = np.minimum(centers.min(axis=0), points.min(axis=0) if len(points) else np.inf)
+        upper = np.maximum(centers.max(axis=0), points.max(axis=0) if len(points) else -np.inf)
+        ncell = np.maximum(1, np.floor((upper - lower) / cell).astype(np.int64) + 1)
+        per = np.zeros(d)
+    else:
+        per = np.asarray(period, dtype=float)
+        if np.any(2.0 * cell >= per):
+            raise ValueError(f"supports {cell} must be smaller than half the period {per} (minimum image)")
+        lower = centers.min(axis=0)
+        ncell = np.maximum(1, np.floor(per / cell).astype(np.int64))
+        cell = per / ncell
+    indptr, indices, dx = _nb_neighbors.neighbor_csr(points, centers, support, SUPPORT_SHAPES[shape],
+                                                     lower, cell, ncell, per)
+    return Neighbors(indptr, indices, dx)
