@@ -41,19 +41,24 @@ def build_cells(centers, lower, cell, ncell, period_flag):
     return start, order
 
 
+# Points within a relative 1e-12 of the support edge (window value below 1e-36) are not
+# neighbours: on a uniform lattice they would otherwise enter stencils by round-off alone.
+EDGE = 1.0 - 1e-12
+
+
 @njit(cache=True, inline="always")
 def _inside(dx, a, shape):
     d = dx.shape[0]
     if shape == BOX:
         for k in range(d):
-            if abs(dx[k]) >= a[k]:
+            if abs(dx[k]) >= a[k] * EDGE:
                 return False
         return True
     s = 0.0
     for k in range(d):
         t = dx[k] / a[k]
         s += t * t
-    return s < 1.0
+    return s < EDGE * EDGE
 
 
 @njit(cache=True)

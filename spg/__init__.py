@@ -1,0 +1,20 @@
+"""spg: Smoothed Particle Galerkin meshfree solid mechanics.
+
+Layers (one module each): particles -> neighbours -> shape functions -> integration ->
+assembly -> solvers. See README.md for the architecture.
+"""
+from .boundary import Dirichlet, Traction
+from .integration import IntegrationRule, build_rule
+from .materials import LinearElastic
+from .model import LinearModel, Solution
+from .neighbors import find_neighbors, support_sizes
+from .particles import BoundaryFacets, ParticleCloud
+from .shape import ShapeFunctionError, ShapeFunctions, evaluate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BoundaryFacets", "Dirichlet", "IntegrationRule", "LinearElastic", "LinearModel", "ParticleCloud",
+    "ShapeFunctionError", "ShapeFunctions", "Solution", "Traction", "build_rule", "evaluate",
+    "find_neighbors", "support_sizes",
+]

@@ -1,0 +1,130 @@
+"""Integration points: direct nodal integration and multiple nodal stress points (layer 4).
+
+For every particle I the nodal point is the centroid ``c_I`` of its nodal domain, weight
+``V_I``. The SPG scheme adds stress points that reproduce the nodal domain's volume, centroid
+and second-moment tensor ``M_I`` (METHOD.md section 4):
+
+* ``layout="axis"`` (default): 2d points ``c_I +/- r_k e_k`` along the principal axes ``e_k``
+  of ``M_I`` with ``r_k = sqrt(d mu_k / V_I)`` and weight ``V_I / (2d)``;
+* ``layout="corner"``: 2^d points ``c_I + sum_k (+/-) sqrt(mu_k / V_I) e_k``, weight ``V_I / 2^d``.
+
+In 3D the axis points of a boundary particle fall exactly on the body surface (``r = h/4`` =
+the centroid's distance to the face), where the convex approximation is singular. Stress
+points are therefore kept inside every boundary facet plane incident to their particle by at
+least 10 % of the centroid's distance to that plane: the +/- pair along an axis is shortened
+symmetrically when needed (it then reproduces ``M_I`` only approximately for those
+particles; interior particles are unchanged). The stabilisation energy of the stress points is
+
+    beta * sum_s w_s (B(x_s) - B(c_I))^T C_stab (B(x_s) - B(c_I)),
+
+which vanishes for affine fields, so the patch test is decided by the nodal term alone.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .particles import ParticleCloud
+
+SCHEMES = ("dni", "spg")
+LAYOUTS = ("axis", "corner")
+INSIDE_FRACTION = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class IntegrationRule:
+    """Nodal points and stress points of a particle cloud.
+
+    Attributes
+    ----------
+    scheme : "dni" or "spg".
+    layout : "axis" or "corner" (stress-point layout; irrelevant for dni).
+    nodal_points : (N, d) nodal integration points (nodal-domain centroids).
+    nodal_weights : (N,) nodal volumes V_I.
+    stress_points : (N, s, d) stress points (s = 0 for dni).
+    stress_weights : (N, s) their weights (sum V_I per particle).
+    """
+
+    scheme: str
+    layout: str
+    nodal_points: np.ndarray
+    nodal_weights: np.ndarray
+    stress_points: np.ndarray
+    stress_weights: np.ndarray
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.nodal_points.shape[0])
+
+    @property
+    def stress_per_particle(self) -> int:
+        return int(self.stress_points.shape[1])
+
+    def all_points(self) -> np.ndarray:
+        """(N (1 + s), d): nodal points first, then the stress points particle by particle."""
+        d = self.nodal_points.shape[1]
+        return np.concatenate([self.nodal_points, self.stress_points.reshape(-1, d)], axis=0)
+
+
+def _principal_axes(cloud: ParticleCloud):
+    mu, E = np.linalg.eigh(cloud.second_moment)  # mu (N, d) ascending, E (N, d, d) columns
+    return np.maximum(mu, 0.0), E
+
+
+def _offsets(cloud: ParticleCloud, layout: str) -> np.ndarray:
+    """Offsets (N, s, d) of the stress points from the centroid, before the inside check."""
+    d = cloud.dim
+    mu, E = _principal_axes(cloud)
+    V = cloud.volume[:, None]
+    if layout == "axis":
+        r = np.sqrt(d * mu / V)  # (N, d)
+        axes = E.transpose(0, 2, 1) * r[:, :, None]  # (N, d, d): row k = r_k e_k
+        return np.concatenate([axes, -axes], axis=1)  # (N, 2d, d): +e_0..+e_d, -e_0..-e_d
+    rho = np.sqrt(mu / V)
+    signs = np.array(np.meshgrid(*([[-1.0, 1.0]] * d), indexing="ij")).reshape(d, -1).T  # (2^d, d)
+    return np.einsum("sk,nk,nik->nsi", signs, rho, E)
+
+
+def _inside_scale(cloud: ParticleCloud, offsets: np.ndarray, layout: str) -> np.ndarray:
+    """Scale factors for the offsets so that stress points stay inside incident facet planes."""
+    N, s, d = offsets.shape
+    ngroups = s // 2 if layout == "axis" else 1
+    scale = np.ones((N, ngroups))
+    F = cloud.facets
+    if F.count == 0:
+        return scale
+    fac = np.repeat(np.arange(F.count), F.nodes.shape[1])
+    par = F.nodes.reshape(-1)
+    n = F.normal[fac]  # (m, d)
+    dist0 = np.einsum("md,md->m", n, F.centroid[fac] - cloud.centroid[par])  # > 0 inside
+    if layout == "axis":
+        out = np.abs(np.einsum("md,mkd->mk", n, offsets[par, :ngroups, :]))  # (m, d)
+    else:
+        out = np.abs(np.einsum("md,mkd->mk", n, offsets[par])).max(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        limit = np.where((out > 0) & (dist0[:, None] > 0), (1.0 - INSIDE_FRACTION) * dist0[:, None] / out, np.inf)
+    np.minimum.at(scale, par, np.minimum(limit, 1.0))
+    return scale
+
+
+def build_rule(cloud: ParticleCloud, scheme: str = "spg", layout: str = "axis") -> IntegrationRule:
+    """Integration rule of ``scheme`` ("dni" or "spg") for ``cloud``."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"integration must be one of {SCHEMES}, got {scheme!r}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"stress_points must be one of {LAYOUTS}, got {layout!r}")
+    N, d = cloud.n, cloud.dim
+    if scheme == "dni":
+        return IntegrationRule(scheme, layout, cloud.centroid.copy(), cloud.volume.copy(),
+                               np.zeros((N, 0, d)), np.zeros((N, 0)))
+    off = _offsets(cloud, layout)
+    scale = _inside_scale(cloud, off, layout)
+    if layout == "axis":
+        off = off * np.concatenate([scale, scale], axis=1)[:, :, None]
+    else:
+        off = off * scale[:, :, None]
+    s = off.shape[1]
+    pts = cloud.centroid[:, None, :] + off
+    w = np.repeat(cloud.volume[:, None] / s, s, axis=1)
+    return IntegrationRule(scheme, layout, cloud.centroid.copy(), cloud.volume.copy(), pts, w)
