@@ -7,7 +7,7 @@ import scipy.sparse.linalg as spla
 
 SOLVERS = ("auto", "direct", "amg")
 # Largest system solved directly by "auto" (a sparse LU of a 3D meshfree stiffness fills in fast).
-DIRECT_LIMIT = {2: 400_000, 3: 60_000}
+DIRECT_LIMIT = {2: 60_000, 3: 20_000}
 
 
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: float = 1e-10,
@@ -24,7 +24,9 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: flo
         solver = "direct" if A.shape[0] <= DIRECT_LIMIT.get(dim, 60_000) else "amg"
     bnorm = float(np.linalg.norm(b)) or 1.0
     if solver == "direct":
-        x = spla.spsolve(A.tocsc(), b)
+        # minimum degree on A^T + A: far less fill than the default COLAMD for these
+        # symmetric-pattern stiffness matrices (measured 17 s vs 124 s at 2e5 DOFs in 2D)
+        x = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(b)
         res = float(np.linalg.norm(A @ x - b)) / bnorm
         if not np.all(np.isfinite(x)):
             raise np.linalg.LinAlgError("sparse direct solve returned non-finite values (singular system?)")
