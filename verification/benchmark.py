@@ -99,7 +99,7 @@ def _subprocess(kind: str, dim: int, n: int, timeout: float = 3000.0) -> dict:
 
 
 def run(quick: bool = False, progress=print):
-    """Run every case (each in a subprocess) and write CSV, markdown and a plot."""
+    """Run every case (each in a subprocess) and write CSV, markdown and a plot (study interface)."""
     import pandas as pd
 
     REPORT.mkdir(parents=True, exist_ok=True)
