@@ -166,7 +166,7 @@ def write_report(table, scale) -> None:
         fig.savefig(REPORT / "scaling.png", dpi=120)
         plt.close(fig)
         lines.append("![scaling](scaling.png)")
-    (REPORT / "README.md").write_text("\n".join(lines) + "\n")
+    (REPORT / "benchmark.md").write_text("\n".join(lines) + "\n")
 
 
 def main(argv=None) -> None:
