@@ -1,0 +1,88 @@
+"""Verification: linear patch tests (BENCHMARKS.md section 2), via ``verification.patch.run_case``.
+
+Facts asserted (METHOD.md sections 4-5):
+
+* an affine field ``u = a + B X`` is an exact solution; a linearly consistent Galerkin method
+  reproduces it to round-off iff its integration satisfies the first-order integration
+  constraint. Pass criterion: BENCHMARKS.md s. 2 asks for "~1e-12 relative"; we assert 1e-10
+  relative to max|u| for displacements (nodal coefficients and random interior points) and
+  1e-9 relative to max|B| for gradients (differentiation amplifies round-off by ~1/h);
+* on uniform quad/hex grids the nodal rule satisfies the constraint for interior test
+  functions, so DNI and SPG pass the Dirichlet version without correction;
+* VCI enforces the constraint by construction on any particle set, so dni+vci and spg+vci pass
+  both versions on every particle set, cell type and curved body;
+* on jittered sets the uncorrected nodal rule violates the constraint and the patch test fails
+  by far more than round-off (> 1e-6): the reason VCI exists.
+
+Sizes are the study's quick sizes (6x6 cells in 2D, 3x3x3 in 3D) plus the fixed curved meshes.
+"""
+from __future__ import annotations
+
+import pytest
+
+from verification.patch import CELLS, GRID_SETS, SEEDS, numba_threads, run_case
+
+pytestmark = pytest.mark.verification
+
+DISP_TOL = 1e-10  # relative to max|u| (BENCHMARKS.md s. 2: pass ~1e-12 relative)
+GRAD_TOL = 1e-9  # relative to max|B|
+FAIL_MIN = 1e-6  # an uncorrected failure is many orders above round-off
+SMALL = {2: 6, 3: 3}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _single_thread():
+    # tiny models: avoid the per-launch cost of parallel numba kernels (results do not depend on it)
+    with numba_threads(1):
+        yield
+
+
+def _run(dim, version, pset, cell, scheme, seed=0):
+    res = run_case(dim, version, pset, cell, scheme, n=SMALL[dim], seed=seed)
+    if res["status"].startswith("cloud not constructible"):
+        pytest.skip(f"{dim}D {pset}/{cell} seed {seed}: {res['status']}")
+    assert res["status"] == "ok", res["status"]
+    return res
+
+
+def _assert_passes(res, label):
+    assert res["err_nodal"] <= DISP_TOL, f"{label}: nodal error {res['err_nodal']:.3g}"
+    assert res["err_points"] <= DISP_TOL, f"{label}: point error {res['err_points']:.3g}"
+    assert res["err_grad"] <= GRAD_TOL, f"{label}: gradient error {res['err_grad']:.3g}"
+
+
+@pytest.mark.parametrize("dim,cell", [(2, "quad"), (3, "hex")])
+@pytest.mark.parametrize("scheme", ["dni", "spg"])
+def test_uncorrected_pass_dirichlet_on_uniform_grids(dim, cell, scheme):
+    res = _run(dim, "dirichlet", "uniform", cell, scheme)
+    # the first-order integration constraint holds for every interior test function
+    assert res["defect"] <= 1e-12
+    _assert_passes(res, f"{dim}D uniform/{cell} {scheme}")
+
+
+BOX_CASES = [(dim, version, pset, cell, seed) for dim in (2, 3) for version in ("dirichlet", "traction")
+             for pset in GRID_SETS for cell in CELLS[dim]
+             for seed in (SEEDS if pset.startswith("jitter") else (0,))]
+# curved bodies: the disk and balls are convex (Dirichlet data exact on the hull); the annulus
+# has a concave inner arc, so it is loaded by tractions only
+CURVED_CASES = [(2, "dirichlet", "disk", "tri", 0), (2, "traction", "annulus", "quad", 0),
+                (3, "dirichlet", "ball", "tet", 0), (3, "traction", "ball", "tet", 0),
+                (3, "dirichlet", "ball2", "tet", 0), (3, "traction", "ball2", "tet", 0)]
+
+
+@pytest.mark.parametrize("dim,version,pset,cell,seed", BOX_CASES + CURVED_CASES)
+def test_vci_passes_everywhere(dim, version, pset, cell, seed):
+    for scheme in ("dni+vci", "spg+vci"):
+        _assert_passes(_run(dim, version, pset, cell, scheme, seed),
+                       f"{dim}D {version} {pset}/{cell} seed {seed} {scheme}")
+
+
+@pytest.mark.parametrize("dim,cell", [(2, "quad"), (2, "tri"), (3, "hex"), (3, "tet")])
+@pytest.mark.parametrize("pset", ["jitter0.2", "jitter0.45"])
+@pytest.mark.parametrize("version", ["dirichlet", "traction"])
+def test_uncorrected_fail_on_jittered_sets(dim, cell, pset, version):
+    for scheme in ("dni", "spg"):
+        res = _run(dim, version, pset, cell, scheme)
+        label = f"{dim}D {version} {pset}/{cell} {scheme}"
+        assert res["defect"] > FAIL_MIN, f"{label}: integration-constraint defect {res['defect']:.3g}"
+        assert res["err_nodal"] > FAIL_MIN, f"{label}: nodal error {res['err_nodal']:.3g}"
