@@ -25,7 +25,8 @@ def cubic(z):
     if z <= 0.5:
         return 2.0 / 3.0 - 4.0 * z * z + 4.0 * z * z * z
     if z < 1.0:
-        return 4.0 / 3.0 - 4.0 * z + 4.0 * z * z - 4.0 / 3.0 * z * z * z
+        t = 1.0 - z  # 4/3 (1 - z)^3, written without cancellation near z = 1
+        return 4.0 / 3.0 * t * t * t
     return 0.0
 
 
@@ -35,7 +36,8 @@ def cubic_dz(z):
     if z <= 0.5:
         return -8.0 * z + 12.0 * z * z
     if z < 1.0:
-        return -4.0 + 8.0 * z - 4.0 * z * z
+        t = 1.0 - z
+        return -4.0 * t * t
     return 0.0
 
 

@@ -41,7 +41,7 @@ def build_cells(centers, lower, cell, ncell, period_flag):
     return start, order
 
 
-# Points within a relative 1e-12 of the support edge (window value below 1e-36) are not
+# Points within a relative 1e-12 of the support edge (window value below 2e-36) are not
 # neighbours: on a uniform lattice they would otherwise enter stencils by round-off alone.
 EDGE = 1.0 - 1e-12
 
@@ -147,20 +147,19 @@ def neighbor_csr(points, centers, support, shape, lower, cell, ncell, period):
         hi = indptr[p + 1]
         _scan(points[p], centers, support, shape, lower, cell, ncell, start, order,
               period, indices[lo:hi], dxs[lo:hi], True)
-        # sort the row by particle index (insertion sort: rows are short)
-        for i in range(lo + 1, hi):
-            key = indices[i]
-            k0 = dxs[i, 0]
-            k1 = dxs[i, 1]
-            k2 = dxs[i, d - 1]
-            m = i - 1
-            while m >= lo and indices[m] > key:
-                indices[m + 1] = indices[m]
-                for k in range(d):
-                    dxs[m + 1, k] = dxs[m, k]
-                m -= 1
-            indices[m + 1] = key
-            dxs[m + 1, 0] = k0
-            dxs[m + 1, 1] = k1
-            dxs[m + 1, d - 1] = k2
+        _sort_row(indices, dxs, lo, hi)
     return indptr, indices, dxs
+
+
+@njit(cache=True)
+def _sort_row(indices, dxs, lo, hi):
+    """Sort one CSR row by particle index, permuting the offsets along."""
+    if hi - lo < 2:
+        return
+    order = np.argsort(indices[lo:hi])
+    idx = indices[lo:hi].copy()
+    dd = dxs[lo:hi].copy()
+    for m in range(hi - lo):
+        indices[lo + m] = idx[order[m]]
+        for k in range(dxs.shape[1]):
+            dxs[lo + m, k] = dd[order[m], k]

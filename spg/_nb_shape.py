@@ -28,11 +28,17 @@ OK = 0
 SINGULAR_MOMENT = 1  # too few / degenerate neighbours (RK moment matrix, GMF Hessian)
 NEWTON_FAILED = 2  # GMF Newton did not converge (point on or outside the local hull)
 NO_NEIGHBOURS = 3
+HULL_GRADIENT = 4  # gradients requested at a point on the convex hull (values only there)
 
 NEWTON_TOL = 1e-13
 NEWTON_MAXIT = 60
 PIVOT_TOL = 1e-12
 HULL_TOL = 1e-9
+# Smallest pivot of the scaled GMF Hessian accepted at a converged point. On the hull the
+# Hessian is singular in the normal direction while the Newton residual still decays (like
+# exp(-|lambda|)), so without this test a point on the hull "converges" to a one-sided
+# approximation with wrong gradients. The pivot scales like the relative distance to the hull.
+HULL_PIVOT = 1e-10
 
 
 @njit(cache=True)
@@ -322,12 +328,32 @@ def _gmf_point(dx, nbr, support, shape, normal, want_grad, vals, grads):
         F = Ft
     if not converged:
         return NEWTON_FAILED
+    # one more full Newton step: the gradient identity sum grad Psi = D^T R holds to the residual
+    for p in range(d):
+        for q in range(d):
+            acc = 0.0
+            for j in range(n):
+                acc += psi[j] * r[j, p] * r[j, q]
+            J[p, q] = acc - R[p] * R[q] + (m[p] * m[q] if restricted else 0.0)
+    trace = 0.0
+    for k in range(d):
+        step[k, 0] = -R[k]
+        trace += J[k, k]
+    ratio = solve_small(J, step)
+    # smallest pivot ~ ratio * largest pivot >= ratio * trace / d (absolute, in support units:
+    # it vanishes on a hull face, and at a hull corner where every direction degenerates)
+    if not restricted and ratio * trace / d < HULL_PIVOT:
+        return NEWTON_FAILED
+    if ratio > 1e-15:
+        for k in range(d):
+            lam[k] += step[k, 0]
+        _gmf_weights(lam, r, logw, active, psi)
     for j in range(n):
         vals[j] = psi[j]
     if not want_grad:
         return OK
     if restricted:
-        return SINGULAR_MOMENT  # gradients are not defined on the hull
+        return HULL_GRADIENT
     # implicit differentiation, unscaled: rr_J = X_J - x, gbar = sum Psi g
     gbar = np.zeros(d)
     for j in range(n):

@@ -29,6 +29,7 @@ from .particles import ParticleCloud
 
 SCHEMES = ("dni", "spg")
 LAYOUTS = ("axis", "corner")
+NODAL_POINTS = ("particle", "centroid")
 INSIDE_FRACTION = 0.1
 
 
@@ -108,16 +109,35 @@ def _inside_scale(cloud: ParticleCloud, offsets: np.ndarray, layout: str) -> np.
     return scale
 
 
-def build_rule(cloud: ParticleCloud, scheme: str = "spg", layout: str = "axis") -> IntegrationRule:
-    """Integration rule of ``scheme`` ("dni" or "spg") for ``cloud``."""
+def nodal_points(cloud: ParticleCloud, where: str = "particle") -> np.ndarray:
+    """Nodal integration points (N, d).
+
+    ``"centroid"``: the nodal-domain centroids c_I. ``"particle"``: the particle positions X_I
+    for interior particles and c_I for boundary particles (which lie on the convex hull, where
+    the convex approximation is singular).
+    """
+    if where not in NODAL_POINTS:
+        raise ValueError(f"nodal_points must be one of {NODAL_POINTS}, got {where!r}")
+    pts = cloud.centroid.copy()
+    if where == "particle":
+        inner = np.ones(cloud.n, dtype=bool)
+        inner[cloud.boundary_particles] = False
+        pts[inner] = cloud.X[inner]
+    return pts
+
+
+def build_rule(cloud: ParticleCloud, scheme: str = "spg", layout: str = "axis",
+               nodal: str = "particle") -> IntegrationRule:
+    """Integration rule of ``scheme`` ("dni" or "spg") for ``cloud``; ``nodal`` places the
+    nodal points (see :func:`nodal_points`); stress points are offset from the nodal point."""
     if scheme not in SCHEMES:
         raise ValueError(f"integration must be one of {SCHEMES}, got {scheme!r}")
     if layout not in LAYOUTS:
         raise ValueError(f"stress_points must be one of {LAYOUTS}, got {layout!r}")
     N, d = cloud.n, cloud.dim
+    x0 = nodal_points(cloud, nodal)
     if scheme == "dni":
-        return IntegrationRule(scheme, layout, cloud.centroid.copy(), cloud.volume.copy(),
-                               np.zeros((N, 0, d)), np.zeros((N, 0)))
+        return IntegrationRule(scheme, layout, x0, cloud.volume.copy(), np.zeros((N, 0, d)), np.zeros((N, 0)))
     off = _offsets(cloud, layout)
     scale = _inside_scale(cloud, off, layout)
     if layout == "axis":
@@ -125,6 +145,6 @@ def build_rule(cloud: ParticleCloud, scheme: str = "spg", layout: str = "axis") 
     else:
         off = off * scale[:, :, None]
     s = off.shape[1]
-    pts = cloud.centroid[:, None, :] + off
+    pts = x0[:, None, :] + off
     w = np.repeat(cloud.volume[:, None] / s, s, axis=1)
-    return IntegrationRule(scheme, layout, cloud.centroid.copy(), cloud.volume.copy(), pts, w)
+    return IntegrationRule(scheme, layout, x0, cloud.volume.copy(), pts, w)

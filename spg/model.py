@@ -74,6 +74,8 @@ class LinearModel:
     stabilization : "full" (C) or "deviatoric" (deviatoric part of C only, no volumetric
         locking of the stabilisation as nu -> 0.5).
     support : kernel support shape, "box" (default) or "sphere".
+    nodal_points : "particle" (X_I for interior particles, the nodal-domain centroid for
+        boundary particles; default) or "centroid" (c_I everywhere).
 
     Attributes
     ----------
@@ -82,7 +84,8 @@ class LinearModel:
 
     def __init__(self, cloud: ParticleCloud, material: LinearElastic, approximation: str = "gmf",
                  dilation=1.5, integration: str = "spg", vci: bool = False, beta: float = 0.5,
-                 stress_points: str = "axis", stabilization: str = "full", support: str = "box"):
+                 stress_points: str = "axis", stabilization: str = "full", support: str = "box",
+                 nodal_points: str = "particle"):
         if not isinstance(cloud, ParticleCloud):
             raise TypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         if approximation not in APPROXIMATIONS:
@@ -105,7 +108,8 @@ class LinearModel:
         self.stabilization = stabilization
         self.support_shape = support
         self.support = support_sizes(cloud.spacing, self.dilation)
-        self.rule = build_rule(cloud, integration, stress_points)
+        self.nodal_points = nodal_points
+        self.rule = build_rule(cloud, integration, stress_points, nodal_points)
         self.timings: dict[str, float] = {}
 
     # -- shape functions ---------------------------------------------------------------------

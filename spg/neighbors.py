@@ -77,6 +77,9 @@ def find_neighbors(points, centers, support, shape: str = "box", period=None) ->
         raise ValueError(f"support must have the shape of centers {centers.shape}, got {support.shape}")
     if shape not in SUPPORT_SHAPES:
         raise ValueError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
+    if support.size and not (np.all(np.isfinite(support)) and np.all(support > 0)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(support) & (support > 0), axis=1))[0])
+        raise ValueError(f"support sizes must be positive and finite; particle {bad} has {support[bad]}")
     d = centers.shape[1]
     cell = support.max(axis=0)
     if period is None:
@@ -86,6 +89,8 @@ def find_neighbors(points, centers, support, shape: str = "box", period=None) ->
         per = np.zeros(d)
     else:
         per = np.asarray(period, dtype=float)
+        if per.shape != (d,) or not np.all(per > 0):
+            raise ValueError(f"period must be {d} positive box lengths, got {period!r}")
         if np.any(2.0 * cell >= per):
             raise ValueError(f"supports {cell} must be smaller than half the period {per} (minimum image)")
         lower = centers.min(axis=0)

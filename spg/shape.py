@@ -13,7 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _nb_shape
-from .neighbors import Neighbors, find_neighbors
+from .neighbors import SUPPORT_SHAPES, Neighbors, find_neighbors
 
 APPROXIMATIONS = {"rk": _nb_shape.RK, "gmf": _nb_shape.GMF}
 
@@ -23,6 +23,8 @@ _STATUS_TEXT = {
     _nb_shape.NEWTON_FAILED: "the convex (GMF) Newton solve did not converge: the point is on or "
                              "outside the convex hull of its neighbours",
     _nb_shape.NO_NEIGHBOURS: "no particle support covers the point",
+    _nb_shape.HULL_GRADIENT: "the point lies on the convex hull of its neighbours, where the convex "
+                             "approximation has values but no gradient (evaluate strains inside the body)",
 }
 
 
@@ -66,9 +68,12 @@ class ShapeFunctions:
         return self.matrix() @ coefficients
 
     def gradient(self, coefficients: np.ndarray) -> np.ndarray:
-        """Gradient tensor (P, m, d), ``G[p, i, k] = sum_J c_Ji dPsi_J/dX_k``."""
+        """Gradient tensor (P, m, d), ``G[p, i, k] = sum_J c_Ji dPsi_J/dX_k`` ((P, d) for 1-D c)."""
         d = self.gradients.shape[1]
-        return np.stack([self.gradient_matrix(k) @ coefficients for k in range(d)], axis=2)
+        c = np.asarray(coefficients, dtype=float)
+        c2 = c[:, None] if c.ndim == 1 else c
+        G = np.stack([self.gradient_matrix(k) @ c2 for k in range(d)], axis=2)
+        return G[:, 0, :] if c.ndim == 1 else G
 
 
 def evaluate(points, centers, support, approximation: str = "gmf", shape: str = "box", period=None,
@@ -103,13 +108,16 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
     if not np.all(np.isfinite(points)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(points), axis=1))[0])
         raise ValueError(f"evaluation point {bad} has non-finite coordinates {points[bad]}")
+    if shape not in SUPPORT_SHAPES:
+        raise ValueError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
     nb = neighbors if neighbors is not None else find_neighbors(points, centers, support, shape, period)
     if normals is None:
         normals = np.zeros_like(points)
     normals = np.ascontiguousarray(normals, dtype=float)
-    from ._nb_kernel import BOX, SPHERE
+    if normals.shape != points.shape:
+        raise ValueError(f"normals must have the shape of points {points.shape}, got {normals.shape}")
     vals, grads, status = _nb_shape.shape_functions(
-        nb.indptr, nb.indices, nb.dx, support, BOX if shape == "box" else SPHERE,
+        nb.indptr, nb.indices, nb.dx, support, SUPPORT_SHAPES[shape],
         APPROXIMATIONS[approximation], normals, bool(gradients))
     bad = np.flatnonzero(status)
     if bad.size:

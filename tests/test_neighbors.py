@@ -124,10 +124,6 @@ def test_cubic_continuity_and_values():
     assert all(cubic(t) >= 0.0 for t in z)
 
 
-@pytest.mark.xfail(strict=True, reason="spg bug (minor): cubic() evaluates the outer branch in expanded "
-                                       "form 4/3 - 4z + 4z^2 - 4/3 z^3, which cancels catastrophically near "
-                                       "z = 1 and returns round-off of either sign (e.g. -2.2e-16 at "
-                                       "z = 1 - 1e-10) instead of 4/3 (1 - z)^3 >= 0")
 def test_cubic_nonnegative_and_accurate_near_support_edge():
     z = 1.0 - np.logspace(-12, -6, 25)
     vals = np.array([cubic(t) for t in z])
@@ -336,10 +332,6 @@ print("ok")
 """
 
 
-@pytest.mark.xfail(strict=True, reason="spg bug: the per-row insertion sort in _nb_neighbors.neighbor_csr "
-                                       "copies dx columns 0, 1 and d-1 only, so for d = 1 it reads/writes "
-                                       "column 1 out of bounds and corrupts dx when a row needs sorting "
-                                       "(periodic wrap)")
 def test_periodic_neighbors_1d():
     # run in a subprocess: the bug writes out of bounds
     env = dict(os.environ)
@@ -409,10 +401,6 @@ def test_input_validation():
     find_neighbors(X, X, np.full(X.shape, 0.49), period=[1.0, 1.0])  # just below: fine
 
 
-@pytest.mark.xfail(strict=True, reason="spg gap: find_neighbors does not validate supports; a zero or "
-                                       "negative entry is silently accepted, NaN makes the cell size NaN (the "
-                                       "particle then covers the whole axis), all-zero supports raise a raw "
-                                       "ZeroDivisionError")
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @pytest.mark.parametrize("bad", [0.0, -0.1, np.nan])
 def test_invalid_support_values_rejected(bad):

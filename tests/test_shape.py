@@ -369,9 +369,6 @@ HULL_POINTS = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason="spg bug: GMF Newton 'converges' on the hull (lambda drifts to "
-                                       "infinity until |R| < 1e-13) and returns values with ~1e-13 leakage "
-                                       "and wrong gradients instead of raising ShapeFunctionError")
 @pytest.mark.parametrize("d,kind,hull_point", HULL_POINTS)
 def test_gmf_hull_point_without_normal_raises(d, kind, hull_point):
     X, a, n, h = make_cloud(d, kind)
@@ -382,7 +379,6 @@ def test_gmf_hull_point_without_normal_raises(d, kind, hull_point):
     assert "GMF" in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason="spg bug: see test_gmf_hull_point_without_normal_raises")
 def test_gmf_curved_hull_without_normal_raises():
     X, ring, h = polar_cloud()
     a = np.full(X.shape, 1.8 * h)
@@ -515,8 +511,6 @@ def test_argument_errors():
     assert issubclass(ShapeFunctionError, ValueError)
 
 
-@pytest.mark.xfail(strict=True, reason="spg gap: with precomputed neighbours evaluate() does not validate "
-                                       "`shape` and silently treats any name other than 'box' as 'sphere'")
 def test_unknown_shape_with_precomputed_neighbours():
     X, a, n, h = make_cloud(2, "uniform-1.5")
     nb = find_neighbors(X[20:23], X, a)
