@@ -108,3 +108,41 @@ def annulus_mesh(nr: int, nt: int, a: float = 1.0, b: float = 2.0, grading: floa
     p[1, np.isclose(T, 0.0)] = 0.0
     p[0, np.isclose(T, np.pi / 2)] = 0.0
     return type(base)(p, base.t)
+
+
+def mesh_quadrature(mesh, refine: int = 4, order: int = 4):
+    """Gauss quadrature over the cells of a 2D quad or triangle mesh, each cell split into
+    ``refine`` x ``refine`` sub-cells with ``order`` x ``order`` Gauss points (quads: bilinear
+    map; triangles: collapsed square). Returns points (Q, 2) and weights (Q,).
+
+    Used for error norms on curved bodies, where a particle discretization covers the
+    polygonal domain of its source mesh and not the exact one (points between a chord and the
+    arc lie outside the particles' convex hull).
+    """
+    g, w = np.polynomial.legendre.leggauss(order)
+    e = np.linspace(0.0, 1.0, refine + 1)
+    s = (0.5 * (e[:-1, None] + e[1:, None]) + 0.5 * np.diff(e)[:, None] * g[None, :]).reshape(-1)
+    ws = (0.5 * np.diff(e)[:, None] * w[None, :]).reshape(-1)
+    S, T = np.meshgrid(s, s, indexing="ij")
+    W = np.outer(ws, ws)
+    S, T, W = S.reshape(-1), T.reshape(-1), W.reshape(-1)
+    P = mesh.p.T[mesh.t.T]  # (E, nv, 2)
+    if P.shape[1] == 4:
+        N = np.stack([(1 - S) * (1 - T), S * (1 - T), S * T, (1 - S) * T], axis=1)
+        dS = np.stack([-(1 - T), 1 - T, T, -T], axis=1)
+        dT = np.stack([-(1 - S), -S, S, 1 - S], axis=1)
+    elif P.shape[1] == 3:
+        # Duffy map of the unit square onto the triangle: (s, t) -> (s (1 - t), t)
+        a, b = S * (1 - T), T
+        N = np.stack([1 - a - b, a, b], axis=1)
+        J = 1 - T
+        x = np.einsum("qv,evd->eqd", N, P)
+        A = np.abs(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]))  # 2 * area
+        return x.reshape(-1, 2), (A[:, None] * (W * J)[None, :]).reshape(-1)
+    else:
+        raise ValueError(f"mesh_quadrature supports triangles and quadrilaterals, got {P.shape[1]} nodes")
+    x = np.einsum("qv,evd->eqd", N, P)
+    xs = np.einsum("qv,evd->eqd", dS, P)
+    xt = np.einsum("qv,evd->eqd", dT, P)
+    det = np.abs(xs[..., 0] * xt[..., 1] - xs[..., 1] * xt[..., 0])
+    return x.reshape(-1, 2), (det * W[None, :]).reshape(-1)

@@ -200,7 +200,26 @@ def _gmf_weights(lam, r, logw, active, psi):
 
 @njit(cache=True)
 def _gmf_point(dx, nbr, support, shape, normal, want_grad, vals, grads):
-    """GMF convex approximation at one point; optional facet normal for hull points."""
+    """GMF convex approximation at one point; optional facet normal for boundary points.
+
+    With a normal: on the local hull the facet-plane (lower-dimensional) approximation is
+    used; off the hull the full one, and if that is singular (a facet point on a concave
+    boundary whose only neighbours beyond the facet plane are barely beyond it) the facet-plane
+    approximation again. Both reproduce linear fields, so boundary quadratures (tractions, VCI)
+    stay consistent; values only in the facet-plane case.
+    """
+    status = _gmf_eval(dx, nbr, support, shape, normal, False, want_grad, vals, grads)
+    nn = 0.0
+    for k in range(dx.shape[1]):
+        nn += normal[k] * normal[k]
+    if status != OK and status != HULL_GRADIENT and nn > 0.0 and not want_grad:
+        status = _gmf_eval(dx, nbr, support, shape, normal, True, want_grad, vals, grads)
+    return status
+
+
+@njit(cache=True)
+def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, grads):
+    """GMF at one point; ``force_plane`` restricts to the facet plane of ``normal``."""
     n, d = dx.shape
     s = np.zeros(d)
     for j in range(n):
@@ -249,7 +268,7 @@ def _gmf_point(dx, nbr, support, shape, normal, want_grad, vals, grads):
                 if t > HULL_TOL:
                     outside = True
                     break
-        if not outside:
+        if force_plane or not outside:
             restricted = True
             for j in range(n):
                 if active[j]:
