@@ -13,7 +13,13 @@ from numba import njit, prange
 
 
 @njit(cache=True)
-def _gather(indptr, indices, N, s, I, buf):
+def _union(indptr, indices, N, s, I):
+    """Sorted unique particle indices of the neighbour lists of particle I's 1 + s points."""
+    m = indptr[I + 1] - indptr[I]
+    for t in range(s):
+        p = N + I * s + t
+        m += indptr[p + 1] - indptr[p]
+    buf = np.empty(m, dtype=np.int64)
     n = 0
     for q in range(indptr[I], indptr[I + 1]):
         buf[n] = indices[q]
@@ -23,7 +29,13 @@ def _gather(indptr, indices, N, s, I, buf):
         for q in range(indptr[p], indptr[p + 1]):
             buf[n] = indices[q]
             n += 1
-    return n
+    buf = np.sort(buf)
+    u = 0
+    for q in range(n):
+        if q == 0 or buf[q] != buf[q - 1]:
+            buf[u] = buf[q]
+            u += 1
+    return buf[:u]
 
 
 @njit(cache=True, parallel=True)
@@ -31,35 +43,13 @@ def stencils(indptr, indices, N, s):
     """Per-particle sorted union of the neighbour lists of its points: (st_indptr, st_indices)."""
     counts = np.zeros(N, dtype=np.int64)
     for I in prange(N):
-        m = indptr[I + 1] - indptr[I]
-        for t in range(s):
-            p = N + I * s + t
-            m += indptr[p + 1] - indptr[p]
-        buf = np.empty(m, dtype=np.int64)
-        n = _gather(indptr, indices, N, s, I, buf)
-        buf = np.sort(buf[:n])
-        u = 0
-        for q in range(n):
-            if q == 0 or buf[q] != buf[q - 1]:
-                u += 1
-        counts[I] = u
+        counts[I] = _union(indptr, indices, N, s, I).shape[0]
     st_indptr = np.zeros(N + 1, dtype=np.int64)
     for I in range(N):
         st_indptr[I + 1] = st_indptr[I] + counts[I]
     st_indices = np.empty(st_indptr[N], dtype=np.int64)
     for I in prange(N):
-        m = indptr[I + 1] - indptr[I]
-        for t in range(s):
-            p = N + I * s + t
-            m += indptr[p + 1] - indptr[p]
-        buf = np.empty(m, dtype=np.int64)
-        n = _gather(indptr, indices, N, s, I, buf)
-        buf = np.sort(buf[:n])
-        u = st_indptr[I]
-        for q in range(n):
-            if q == 0 or buf[q] != buf[q - 1]:
-                st_indices[u] = buf[q]
-                u += 1
+        st_indices[st_indptr[I]:st_indptr[I + 1]] = _union(indptr, indices, N, s, I)
     return st_indptr, st_indices
 
 
