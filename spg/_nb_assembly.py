@@ -107,11 +107,11 @@ def _add_btcb(Bt, B, C, w, K, CB):
 
 @njit(cache=True, parallel=True)
 def stiffness_triplets(indptr, indices, values, grads, N, s, st_indptr, st_indices,
-                       first, last, V, ws, beta, C, Cstab, xi, use_vci):
+                       first, last, V, ws, beta, C, Cstab, corr, use_vci):
     """COO triplets of the stiffness blocks of particles ``first <= I < last``.
 
-    Nodal term ``V_I Bhat0^T C B0`` (``Bhat0`` = B0 with VCI-corrected test gradients
-    ``grad Psi_J + xi_J Psi_J`` when ``use_vci``) plus the stabilisation
+    Nodal term ``V_I Bhat0^T C B0`` (``Bhat0`` = B0 with the VCI-corrected test gradients
+    ``grad Psi_J + corr[q]`` of the nodal CSR entries q when ``use_vci``) plus the stabilisation
     ``beta sum_t w_t (B_t - B0)^T Cstab (B_t - B0)``. DOF index ``d*J + k``.
     """
     d = grads.shape[1]
@@ -139,9 +139,8 @@ def stiffness_triplets(indptr, indices, values, grads, N, s, st_indptr, st_indic
             Gt[:, :] = G0
             for q in range(indptr[I], indptr[I + 1]):
                 slot = np.searchsorted(stencil, indices[q])
-                J = indices[q]
                 for k in range(d):
-                    Gt[slot, k] += xi[J, k] * values[q]
+                    Gt[slot, k] += corr[q, k]
             _bmatrix(Gt, Bt)
             _add_btcb(Bt, B0, C, V[I], K, CB)
         else:

@@ -67,8 +67,9 @@ class LinearModel:
     approximation : "gmf" (convex, interpolating on the boundary; default) or "rk".
     dilation : normalised support size, a float or one value per axis (>= 1.0).
     integration : "spg" (multiple nodal stress points) or "dni" (direct nodal integration).
-    vci : variationally consistent correction of the nodal test gradients (METHOD.md s. 5);
-        passes the linear patch test on any particle set; the stiffness becomes non-symmetric.
+    vci : first-order variationally consistent correction of the nodal test gradients
+        (Chen, Hillman & Rueter 2013; METHOD.md s. 5): the linear patch test passes on any
+        particle set; the stiffness becomes non-symmetric.
     beta : weight of the stress-point stabilisation (0.5 from the seed paper's energy).
     stress_points : "axis" (2d points) or "corner" (2^d points).
     stabilization : "full" (C) or "deviatoric" (deviatoric part of C only, no volumetric
@@ -102,6 +103,8 @@ class LinearModel:
         self.approximation = approximation
         self.dilation = dilation_vector(dilation, cloud.dim)
         self.integration = integration
+        if not isinstance(vci, (bool, np.bool_)):
+            raise ValueError(f"vci must be True or False, got {vci!r}")
         self.vci = bool(vci)
         self.beta = float(beta)
         self.stress_points = stress_points
@@ -149,28 +152,35 @@ class LinearModel:
 
     @cached_property
     def vci_correction(self) -> np.ndarray:
-        """VCI vectors xi_J (N, d) such that the corrected nodal test gradients satisfy the
-        first-order integration constraint sum_I V_I grad^Psi_J(x_I) = int_Gamma Psi_J n."""
+        """First-order VCI vectors xi_J (N, d) such that the corrected nodal test gradients
+        grad Psi_J + xi_J Psi_J satisfy the linear integration constraint
+        sum_I V_I grad^Psi_J(x_I) = int_Gamma Psi_J n dGamma (METHOD.md section 5)."""
         N, d = self.cloud.n, self.cloud.dim
         sf = self.shape_functions
-        nodal = slice(0, sf.indptr[N])
-        rows = np.repeat(np.arange(N), np.diff(sf.indptr[: N + 1]))
-        V = self.rule.nodal_weights
-        w = V[rows]
-        cols = sf.indices[nodal]
-        psi_sum = np.bincount(cols, weights=w * sf.values[nodal], minlength=N)
-        grad_sum = np.stack([np.bincount(cols, weights=w * sf.gradients[nodal, k], minlength=N)
+        end = sf.indptr[N]
+        cols = sf.indices[:end]
+        wv = self.rule.nodal_weights[np.repeat(np.arange(N), np.diff(sf.indptr[: N + 1]))]
+        psi_sum = np.bincount(cols, weights=wv * sf.values[:end], minlength=N)
+        grad_sum = np.stack([np.bincount(cols, weights=wv * sf.gradients[:end, k], minlength=N)
                              for k in range(d)], axis=1)
         boundary = np.zeros((N, d))
         F = self.cloud.facets
         if F.count:
             fs = self.facet_shape_functions
             q = F.points.shape[1]
-            fw = (F.weights.reshape(-1)[:, None] * np.repeat(F.normal, q, axis=0))  # (F*q, d)
-            frows = np.repeat(np.arange(fs.n_points), np.diff(fs.indptr))
+            wn = F.weights.reshape(-1)[:, None] * np.repeat(F.normal, q, axis=0)  # (F*q, d)
+            rows = np.repeat(np.arange(fs.n_points), np.diff(fs.indptr))
             for k in range(d):
-                boundary[:, k] = np.bincount(fs.indices, weights=fs.values * fw[frows, k], minlength=N)
+                boundary[:, k] = np.bincount(fs.indices, weights=fs.values * wn[rows, k], minlength=N)
         return (boundary - grad_sum) / psi_sum[:, None]
+
+    @cached_property
+    def test_gradient_correction(self) -> np.ndarray:
+        """Per nodal CSR entry (nnz0, d): xi_J Psi_J(x_I), added to the nodal test gradients."""
+        N = self.cloud.n
+        sf = self.shape_functions
+        end = sf.indptr[N]
+        return self.vci_correction[sf.indices[:end]] * sf.values[:end, None]
 
     # -- operators ---------------------------------------------------------------------------
     def _stab_elasticity(self) -> np.ndarray:
@@ -189,7 +199,7 @@ class LinearModel:
         s = self.rule.stress_per_particle
         C = np.ascontiguousarray(self.material.elasticity(d))
         Cs = np.ascontiguousarray(self._stab_elasticity())
-        xi = self.vci_correction if self.vci else np.zeros((N, d))
+        corr = self.test_gradient_correction if self.vci else np.zeros((sf.indptr[N], d))
         t0 = time.perf_counter()
         per = (d * np.diff(st_ptr)) ** 2
         bounds = _chunks(per, TRIPLET_CHUNK)
@@ -198,7 +208,7 @@ class LinearModel:
             r, c, v = _nb_assembly.stiffness_triplets(
                 sf.indptr, sf.indices, sf.values, sf.gradients, N, s, st_ptr, st_idx, a, b,
                 self.rule.nodal_weights, np.ascontiguousarray(self.rule.stress_weights), self.beta,
-                C, Cs, xi, self.vci)
+                C, Cs, corr, self.vci)
             part = sp.coo_matrix((v, (r, c)), shape=(d * N, d * N)).tocsr()
             K = part if K is None else K + part
         K.sum_duplicates()
