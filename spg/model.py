@@ -72,8 +72,8 @@ class LinearModel:
         particle set; the stiffness becomes non-symmetric.
     beta : weight of the stress-point stabilisation (0.5 from the seed paper's energy).
     stress_points : "axis" (2d points) or "corner" (2^d points).
-    stabilization : "full" (C) or "deviatoric" (deviatoric part of C only, no volumetric
-        locking of the stabilisation as nu -> 0.5).
+    stabilization : "deviatoric" (default: deviatoric part of C only, so the stabilisation
+        does not lock as nu -> 0.5) or "full" (C, the seed paper's form).
     support : kernel support shape, "box" (default) or "sphere".
     nodal_points : "particle" (X_I for interior particles, the nodal-domain centroid for
         boundary particles; default) or "centroid" (c_I everywhere).
@@ -85,7 +85,7 @@ class LinearModel:
 
     def __init__(self, cloud: ParticleCloud, material: LinearElastic, approximation: str = "gmf",
                  dilation=1.5, integration: str = "spg", vci: bool = False, beta: float = 0.5,
-                 stress_points: str = "axis", stabilization: str = "full", support: str = "box",
+                 stress_points: str = "axis", stabilization: str = "deviatoric", support: str = "box",
                  nodal_points: str = "particle"):
         if not isinstance(cloud, ParticleCloud):
             raise TypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
