@@ -28,6 +28,7 @@ Run: ``python -m verification --study modes [--quick]`` (writes ``reports/modes/
 """
 from __future__ import annotations
 
+import inspect
 import json
 import time
 from typing import Callable, Sequence
@@ -58,21 +59,39 @@ SPURIOUS_RATIO = 5.0
 #: the 3D P2 reference on init_tensor tetrahedra splits exact cube multiplets by ~1e-3.
 MIN_GAP = 0.02
 
-SCHEMES = {
-    # label: LinearModel keyword arguments
-    "dni D=1.5": dict(integration="dni", dilation=1.5),
-    "dni D=2.0": dict(integration="dni", dilation=2.0),
-    "spg b=0.5 D=1.5 axis": dict(integration="spg", beta=0.5, dilation=1.5, stress_points="axis"),
-    "spg b=1 D=1.5 axis": dict(integration="spg", beta=1.0, dilation=1.5, stress_points="axis"),
-    "spg b=0.5 D=2.0 axis": dict(integration="spg", beta=0.5, dilation=2.0, stress_points="axis"),
-    "spg b=1 D=2.0 axis": dict(integration="spg", beta=1.0, dilation=2.0, stress_points="axis"),
-    "spg b=0.5 D=1.5 corner": dict(integration="spg", beta=0.5, dilation=1.5, stress_points="corner"),
-    "spg b=1 D=1.5 corner": dict(integration="spg", beta=1.0, dilation=1.5, stress_points="corner"),
-    "spg b=0.5 D=2.0 corner": dict(integration="spg", beta=0.5, dilation=2.0, stress_points="corner"),
-    "spg b=1 D=2.0 corner": dict(integration="spg", beta=1.0, dilation=2.0, stress_points="corner"),
-}
-DEFAULT_SPG = "spg b=0.5 D=1.5 axis"
+def _spg_label(beta: float, dilation: float, layout: str, stabilization: str) -> str:
+    return f"spg b={beta:g} D={dilation:.1f} {layout} {'dev' if stabilization == 'deviatoric' else 'full'}"
+
+
+#: label -> LinearModel keyword arguments (every spg option spelled out, so that a change of the
+#: library defaults cannot change a case silently)
+SCHEMES = {"dni D=1.5": dict(integration="dni", dilation=1.5), "dni D=2.0": dict(integration="dni", dilation=2.0)}
+for _stab in ("full", "deviatoric"):
+    for _layout in ("axis", "corner"):
+        for _D in (1.5, 2.0):
+            for _b in (0.5, 1.0):
+                SCHEMES[_spg_label(_b, _D, _layout, _stab)] = dict(integration="spg", beta=_b, dilation=_D,
+                                                                   stress_points=_layout, stabilization=_stab)
 DEFAULT_DNI = "dni D=1.5"
+#: the configuration of the METHOD.md 9.2 table and of the study plan: b = 1/2, D = 1.5, axis, full C
+METHOD_SPG = "spg b=0.5 D=1.5 axis full"
+
+
+def _library_default() -> str:
+    """Label of spg.LinearModel's default configuration (read from its signature)."""
+    par = inspect.signature(spg.LinearModel).parameters
+    kw = {k: par[k].default for k in ("integration", "beta", "dilation", "stress_points", "stabilization")}
+    label = _spg_label(kw["beta"], float(np.max(kw["dilation"])), kw["stress_points"], kw["stabilization"])
+    if kw["integration"] != "spg" or np.ndim(kw["dilation"]):
+        raise RuntimeError(f"unexpected LinearModel defaults {kw}")
+    SCHEMES.setdefault(label, {**kw, "dilation": float(kw["dilation"])})
+    return label
+
+
+#: spg.LinearModel's defaults (b = 0.5, D = 1.5, axis, deviatoric stabilization at the time of writing)
+DEFAULT_SPG = _library_default()
+#: the spg configurations every check is made for
+MAIN_SPG = list(dict.fromkeys([DEFAULT_SPG, METHOD_SPG]))
 #: the spg schemes once more with grid-aligned principal axes of the nodal second moments (see
 #: :func:`align_principal_axes`): a workaround for round-off in spg's principal-axis choice.
 ALIGNED = {f"{k} aligned": {**v, "aligned_axes": True} for k, v in SCHEMES.items() if k.startswith("spg")}
@@ -146,7 +165,8 @@ def _model(cloud: spg.ParticleCloud, **kw) -> spg.LinearModel:
 
 # =========================================================================== 1. torus counts
 def torus_zero_count(dim: int, n: int, integration: str, dilation: float, stress_points: str = "axis",
-                     beta: float = 0.5, approximation: str = "gmf", tol: float = ZERO_TOL) -> dict:
+                     beta: float = 0.5, approximation: str = "gmf", tol: float = ZERO_TOL,
+                     stabilization: str = "full") -> dict:
     """Number of (near-)zero stiffness eigenvalues of a periodic uniform lattice.
 
     Parameters
@@ -165,6 +185,8 @@ def torus_zero_count(dim: int, n: int, integration: str, dilation: float, stress
     approximation : {"gmf", "rk"}
     tol : float
         Eigenvalues ``lambda < tol * lambda_max`` count as zero.
+    stabilization : {"full", "deviatoric"}
+        Elasticity of the "spg" stabilization term.
 
     Returns
     -------
@@ -178,7 +200,7 @@ def torus_zero_count(dim: int, n: int, integration: str, dilation: float, stress
                                    cell="quad" if dim == 2 else "hex")
     try:
         model = _model(cloud, integration=integration, dilation=dilation, stress_points=stress_points,
-                       beta=beta, approximation=approximation)
+                       beta=beta, approximation=approximation, stabilization=stabilization)
         K = model.stiffness().toarray()
     except ValueError as exc:  # support larger than half the period
         return {"zeros": -1, "lambda_max": float("nan"), "largest_zero": float("nan"),
@@ -209,20 +231,24 @@ def expected_torus_zeros(dim: int, integration: str) -> int:
 
 
 def torus_table(cases: Sequence[tuple], progress=print, use_cache: bool = True) -> pd.DataFrame:
-    """Run :func:`torus_zero_count` for ``(dim, n, integration, dilation, stress_points, approximation)``."""
+    """:func:`torus_zero_count` for ``(dim, n, integration, dilation, stress_points, approximation,
+    stabilization)`` tuples (``stress_points`` and ``stabilization`` are "-" for DNI)."""
     rows = []
-    for dim, n, integ, D, layout, approx in cases:
+    for dim, n, integ, D, layout, approx, stab in cases:
         params = dict(kind="torus", dim=dim, n=n, integration=integ, dilation=D,
-                      stress_points=layout if integ == "spg" else "-", approximation=approx)
-        progress(f"{STUDY}: torus {dim}D n={n} {integ} {params['stress_points']} D={D} {approx}")
-        r = _case(params, lambda: torus_zero_count(dim, n, integ, D, layout if integ == "spg" else "axis",
-                                                   approximation=approx), use_cache)
+                      stress_points=layout if integ == "spg" else "-", approximation=approx,
+                      stabilization=stab if integ == "spg" else "-")
+        progress(f"{STUDY}: torus {dim}D n={n} {integ} {params['stress_points']} {params['stabilization']} "
+                 f"D={D} {approx}")
+        r = _case(params, lambda: torus_zero_count(
+            dim, n, integ, D, layout if integ == "spg" else "axis", approximation=approx,
+            stabilization=stab if integ == "spg" else "full"), use_cache)
         r = {k: v for k, v in r.items() if k != "lowest_rel"}
         r["expected"] = expected_torus_zeros(dim, integ)
         rows.append(r)
     df = pd.DataFrame(rows)
     df["match"] = np.where(df["zeros"] < 0, "skipped", np.where(df["zeros"] == df["expected"], "yes", "NO"))
-    return df[["dim", "n", "approximation", "integration", "stress_points", "dilation", "dofs", "zeros",
+    return df[["dim", "n", "approximation", "integration", "stress_points", "stabilization", "dilation", "dofs", "zeros",
                "expected", "match", "largest_zero", "next_gap", "lambda_max", "seconds"]]
 
 
@@ -600,35 +626,43 @@ def linear_growth_error(rec: dict) -> float:
 
 # ============================================================================== the study
 def _params(quick: bool) -> dict:
+    b1 = "spg b=1 D=1.5 axis full"
+    d2 = "spg b=0.5 D=2.0 axis full"
+    corner = "spg b=0.5 D=1.5 corner full"
     if quick:
+        torus = [(dim, n, "dni", D, "-", "gmf", "-") for dim, n in ((2, 8), (3, 6)) for D in (1.5, 2.0)]
+        torus += [(dim, n, "spg", D, "axis", "gmf", st) for dim, n in ((2, 8), (3, 6)) for D in (1.5, 2.0)
+                  for st in ("full", "deviatoric")]
         return dict(
-            torus=[(2, 8, i, D, "axis", "gmf") for D in (1.5, 2.0) for i in ("dni", "spg")]
-            + [(3, 6, i, D, "axis", "gmf") for D in (1.5, 2.0) for i in ("dni", "spg")],
-            fe2=(16, 32), fe3=(6, 8),
-            free2=[DEFAULT_DNI, DEFAULT_SPG, "spg b=1 D=1.5 axis", "spg b=0.5 D=2.0 axis"],
-            aligned=[DEFAULT_SPG, "spg b=0.5 D=2.0 axis"],
-            refine=(8, 12, 16), refine_schemes=[DEFAULT_DNI, DEFAULT_SPG],
-            free3=[DEFAULT_DNI, DEFAULT_SPG], refine3=(6,),
+            torus=torus, fe2=(16, 32), fe3=(6, 8),
+            free2=[DEFAULT_DNI] + MAIN_SPG + [b1, d2], aligned=list(dict.fromkeys([METHOD_SPG, d2, DEFAULT_SPG])),
+            refine=(8, 12, 16), refine_schemes=[DEFAULT_DNI] + MAIN_SPG,
+            free3=[DEFAULT_DNI] + MAIN_SPG, refine3=(6,),
             rayleigh=[(2, 11, False), (2, 23, False), (2, 12, True), (3, 5, False), (3, 6, True)],
-            rayleigh_schemes=[DEFAULT_DNI, DEFAULT_SPG, "spg b=1 D=1.5 axis"],
+            rayleigh_schemes=[DEFAULT_DNI] + MAIN_SPG + [b1],
             steps=1500)
     torus = []
     for dim, ns in ((2, (8, 10)), (3, (6,))):
         for n in ns:
             for approx in ("gmf", "rk"):
                 for D in (1.2, 1.5, 1.8, 2.0, 2.5):
-                    torus += [(dim, n, "dni", D, "axis", approx), (dim, n, "spg", D, "axis", approx),
-                              (dim, n, "spg", D, "corner", approx)]
+                    torus.append((dim, n, "dni", D, "-", approx, "-"))
+                    torus += [(dim, n, "spg", D, layout, approx, st) for layout in ("axis", "corner")
+                              for st in ("full", "deviatoric")]
+    plain = [k for k in SCHEMES if k not in ALIGNED]
     return dict(
         torus=torus, fe2=(16, 32, 64), fe3=(6, 8, 10),
-        free2=[k for k in SCHEMES if k not in ALIGNED], aligned=[k for k in SCHEMES if k.startswith("spg") and k not in ALIGNED],
-        refine=(8, 12, 16, 24, 32), refine_schemes=[DEFAULT_DNI, "dni D=2.0", DEFAULT_SPG, "spg b=1 D=1.5 axis"],
-        free3=[DEFAULT_DNI, "dni D=2.0", DEFAULT_SPG, "spg b=1 D=1.5 axis", "spg b=0.5 D=2.0 axis",
-               "spg b=0.5 D=1.5 corner"], refine3=(6, 8, 10),
+        free2=plain, aligned=[k for k in plain if k.startswith("spg") and (k.endswith("full") or k == DEFAULT_SPG)],
+        refine=(8, 12, 16, 24, 32), refine_schemes=list(dict.fromkeys([DEFAULT_DNI, "dni D=2.0"] + MAIN_SPG + [b1])),
+        free3=list(dict.fromkeys([DEFAULT_DNI, "dni D=2.0"] + MAIN_SPG + [b1, d2, corner])), refine3=(6, 8, 10),
         rayleigh=[(2, 11, False), (2, 23, False), (2, 12, True), (3, 5, False), (3, 9, False), (3, 6, True)],
-        rayleigh_schemes=[DEFAULT_DNI, "dni D=2.0", DEFAULT_SPG, "spg b=1 D=1.5 axis", "spg b=0.5 D=2.0 axis",
-                          "spg b=0.5 D=1.5 corner", DEFAULT_SPG + " aligned"],
+        rayleigh_schemes=list(dict.fromkeys([DEFAULT_DNI, "dni D=2.0"] + MAIN_SPG + [b1, d2, corner]
+                                            + [k + " aligned" for k in MAIN_SPG])),
         steps=4000)
+
+
+def _line_style(scheme: str) -> str:
+    return "--" if scheme.startswith("dni") else ("-" if scheme == DEFAULT_SPG else "-.")
 
 
 def _fmt_list(v, n=7, f="{:.2f}") -> str:
@@ -671,13 +705,15 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
                       bool((sub.zeros == expected_torus_zeros(dim, integ)).all()))
     fig, axes = new_figure(2, 5.0, 4.0)
     for ax, (dim, n) in zip(axes, ((2, 8), (3, 6))):
-        for integ, layout, mk in (("dni", "-", "o"), ("spg", "axis", "s")):
+        for integ, layout, stab, mk in (("dni", "-", "-", "o"), ("spg", "axis", "full", "s"),
+                                        ("spg", "axis", "deviatoric", "^")):
             params = dict(kind="torus", dim=dim, n=n, integration=integ, dilation=1.5, stress_points=layout,
-                          approximation="gmf")
-            rec = _case(params, lambda: torus_zero_count(dim, n, integ, 1.5), use_cache)
+                          approximation="gmf", stabilization=stab)
+            rec = _case(params, lambda: torus_zero_count(dim, n, integ, 1.5,
+                                                         stabilization="full" if stab == "-" else stab), use_cache)
             rel = np.maximum(np.abs(np.asarray(rec["lowest_rel"])), 1e-18)
             ax.semilogy(np.arange(1, rel.size + 1), rel, mk, ms=4, mfc="none",
-                        label=f"{integ}: {rec['zeros']} below threshold")
+                        label=f"{integ} {'' if stab == '-' else stab}: {rec['zeros']} below threshold")
         ax.axhline(ZERO_TOL, color="k", lw=0.8, ls="--", label="1e-10 lambda_max")
         ax.set_xlabel("eigenvalue index")
         ax.set_ylabel("lambda / lambda_max")
@@ -691,7 +727,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              "stiffness counted below `1e-10 lambda_max` (dense `eigvalsh`). Expected (METHOD.md 9.1): DNI "
              "`d 2^d` (8 in 2D, 24 in 3D: the `2^d` parity classes `(-1)^(sum of a subset of i, j, k)` in each "
              "of the `d` components have zero nodal strain, the empty subset being the translation); MNSP "
-             "(`spg`) only the `d` translations. `largest_zero` is the largest counted eigenvalue and "
+             "(`spg`, b = 0.5, full or deviatoric stabilization) only the `d` translations. `largest_zero` is the largest counted eigenvalue and "
              "`next_gap` the first one above the threshold, both relative to `lambda_max`: the count does not "
              "depend on the threshold anywhere in between. `zeros = -1`: support wider than half the period "
              "(rejected by spg).",
@@ -756,7 +792,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     # 3D free cube
     rows3 = []
     for pts in P["refine3"]:
-        schemes = P["free3"] if pts == P["refine3"][0] else [DEFAULT_DNI, DEFAULT_SPG]
+        schemes = P["free3"] if pts == P["refine3"][0] else [DEFAULT_DNI] + MAIN_SPG
         for s in schemes:
             progress(f"{STUDY}: free cube {pts}^3 {s}")
             rec = free_body_spectrum(3, pts, s, use_cache=use_cache)
@@ -765,17 +801,19 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     write_csv(free3, STUDY, "free_cube.csv", index=False)
 
     # checks on the 12x12 square
-    spg12 = free2.loc[DEFAULT_SPG]
     dni12 = free2.loc[DEFAULT_DNI]
     spur_col = [c for c in free2.columns if c.startswith("spurious")][0]
-    check(f"free square 12x12, {DEFAULT_SPG}: spurious modes among first 20 (Q1 index > {SPURIOUS_RATIO:g})",
-          str(int(spg12[spur_col])), "0", int(spg12[spur_col]) == 0)
+    for sname in MAIN_SPG:
+        spg12 = free2.loc[sname]
+        check(f"free square 12x12, {sname}: spurious modes among first 20 (Q1 index > {SPURIOUS_RATIO:g})",
+              str(int(spg12[spur_col])), "0", int(spg12[spur_col]) == 0)
     check(f"free square 12x12, {DEFAULT_DNI}: spurious modes among first 20", str(int(dni12[spur_col])), ">= 1",
           int(dni12[spur_col]) >= 1)
-    for k in [k for k in cuts2 if k <= 9]:
-        col = f"intr {k}|{k + 1}"
-        check(f"free square 12x12, {DEFAULT_SPG}: intruders below cut {k}|{k + 1}", str(int(spg12[col])), "0",
-              int(spg12[col]) == 0)
+    for sname in MAIN_SPG:
+        spg12 = free2.loc[sname]
+        bad = {k: int(spg12[f"intr {k}|{k + 1}"]) for k in cuts2 if k <= 9}
+        check(f"free square 12x12, {sname}: intruders below the cuts k|k+1, k <= 9", str(bad), "all 0",
+              all(v == 0 for v in bad.values()))
     for k in [k for k in cuts2 if k <= 9]:
         col = f"intr {k}|{k + 1}"
         check(f"free square 12x12, {DEFAULT_DNI}: intruders below cut {k}|{k + 1}", str(int(dni12[col])), ">= 1",
@@ -791,15 +829,18 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     check(f"{DEFAULT_DNI}: lowest eigenvalue under refinement ('sinks', METHOD.md 9.2)",
           " -> ".join(f"{w:.3f}" for w in dni_ref.w1), "decreasing",
           bool(np.all(np.diff(dni_ref.w1.to_numpy()) < 0)))
-    spg_ref = refine[refine.scheme == DEFAULT_SPG].sort_values("points")
-    rate = fitted_rate(spg_ref.h, spg_ref["rel err w1"])
-    check(f"{DEFAULT_SPG}: lowest eigenvalue converges to FE w1 = {ref2[0]:.4f}",
-          " -> ".join(f"{w:.3f}" for w in spg_ref.w1) + f" (rate {rate:.2f})", "-> FE w1, rate > 0", rate > 0.5)
-    spg3 = free3[(free3.points == P["refine3"][0]) & (free3.scheme == DEFAULT_SPG)].iloc[0]
+    for sname in MAIN_SPG:
+        spg_ref = refine[refine.scheme == sname].sort_values("points")
+        rate = fitted_rate(spg_ref.h, spg_ref["rel err w1"])
+        check(f"{sname}: lowest eigenvalue converges to FE w1 = {ref2[0]:.4f}",
+              " -> ".join(f"{w:.3f}" for w in spg_ref.w1) + f" (rate {rate:.2f})", "-> FE w1 (rate > 0.5)",
+              rate > 0.5)
     dni3 = free3[(free3.points == P["refine3"][0]) & (free3.scheme == DEFAULT_DNI)].iloc[0]
     spur3 = [c for c in free3.columns if c.startswith("spurious")][0]
-    check(f"free cube {P['refine3'][0]}^3, {DEFAULT_SPG}: spurious modes among first 20", str(int(spg3[spur3])), "0",
-          int(spg3[spur3]) == 0)
+    for sname in MAIN_SPG:
+        spg3 = free3[(free3.points == P["refine3"][0]) & (free3.scheme == sname)].iloc[0]
+        check(f"free cube {P['refine3'][0]}^3, {sname}: spurious modes among first 20", str(int(spg3[spur3])), "0",
+              int(spg3[spur3]) == 0)
     check(f"free cube {P['refine3'][0]}^3, {DEFAULT_DNI}: spurious modes among first 20", str(int(dni3[spur3])),
           ">= 1", int(dni3[spur3]) >= 1)
 
@@ -823,7 +864,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     ax.set_title("free unit square, 12x12 particles (x: spurious index > 5)")
     ax.legend(fontsize=6)
     ax = axes[1]
-    for s, mk in zip(P["refine_schemes"], "osD^"):
+    for s, mk in zip(P["refine_schemes"], "osD^v<>"):
         sub = refine[refine.scheme == s].sort_values("points")
         ax.plot(sub.points, sub.w1, mk + "-", mfc="none", label=f"{s}: lowest")
         if s.startswith("spg"):
@@ -838,12 +879,12 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
 
     fig, axes = new_figure(1, 5.0, 4.0)
     ax = axes[0]
-    for s, mk in zip(P["refine_schemes"], "osD^"):
+    for s, mk in zip(P["refine_schemes"], "osD^v<>"):
         sub = refine[refine.scheme == s].sort_values("points")
         r = fitted_rate(sub.h, sub["rel err w1"])
         ax.loglog(sub.h, sub["rel err w1"], mk + ("-" if s.startswith("spg") else "--"), mfc="none",
                   label=f"{s}{'' if s.startswith('spg') else ' (lowest physical)'} (rate {r:.2f})")
-    sub = refine[refine.scheme == DEFAULT_SPG].sort_values("points")
+    sub = refine[refine.scheme == METHOD_SPG].sort_values("points")
     slope_triangle(ax, float(sub.h.min()) * 1.1, float(refine["rel err w1"].min()) * 0.5, 2.0, width=0.15)
     ax.set_xlabel("h = 1 / (particles per side - 1)")
     ax.set_ylabel("|w1 - w1_FE| / w1_FE  (lowest physical mode)")
@@ -878,10 +919,10 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         index=["FE P2 (fine)", "DNI, D = 1.5", "MNSP b=1/2, D = 1.5", "MNSP b=1, D = 1.5", "MNSP b=1/2, D = 2.0",
                "MNSP b=1, D = 2.0"], columns=[f"w{i}" for i in range(1, 8)])
     method_map = {"DNI, D = 1.5": (DEFAULT_DNI, DEFAULT_DNI),
-                  "MNSP b=1/2, D = 1.5": (DEFAULT_SPG, DEFAULT_SPG + " aligned"),
-                  "MNSP b=1, D = 1.5": ("spg b=1 D=1.5 axis", "spg b=1 D=1.5 axis aligned"),
-                  "MNSP b=1/2, D = 2.0": ("spg b=0.5 D=2.0 axis", "spg b=0.5 D=2.0 axis aligned"),
-                  "MNSP b=1, D = 2.0": ("spg b=1 D=2.0 axis", "spg b=1 D=2.0 axis aligned")}
+                  "MNSP b=1/2, D = 1.5": (METHOD_SPG, METHOD_SPG + " aligned"),
+                  "MNSP b=1, D = 1.5": ("spg b=1 D=1.5 axis full", "spg b=1 D=1.5 axis full aligned"),
+                  "MNSP b=1/2, D = 2.0": ("spg b=0.5 D=2.0 axis full", "spg b=0.5 D=2.0 axis full aligned"),
+                  "MNSP b=1, D = 2.0": ("spg b=1 D=2.0 axis full", "spg b=1 D=2.0 axis full aligned")}
     cmp_rows = []
     for row, (as_is, al) in method_map.items():
         if as_is in recs12 and al in recs12:
@@ -923,8 +964,8 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              "particles are rotated by up to 45 degrees and the square's symmetry is lost. Particles with "
              f"stress points off the grid axes: {', '.join(f'{k}: {v}' for k, v in rot.items())} "
              f"(of {sq.n} / {cube.n} particles). Symptom: the exactly degenerate FE pairs split (e.g. "
-             f"{recs12[DEFAULT_SPG]['eigenvalues'][6]:.3f} / {recs12[DEFAULT_SPG]['eigenvalues'][7]:.3f} for the "
-             "default). The rows below rerun the spg schemes after zeroing the off-diagonal round-off of M_I "
+             f"{recs12[METHOD_SPG]['eigenvalues'][6]:.3f} / {recs12[METHOD_SPG]['eigenvalues'][7]:.3f} for "
+             f"{METHOD_SPG}). The rows below rerun the spg schemes after zeroing the off-diagonal round-off of M_I "
              "(`align_principal_axes`, entries below 1e-12 trace(M_I)), which makes every stress point "
              "grid-aligned; all other tables use spg as it is.",
              markdown_table(aligned2[wcols + intr_cols + [spur_col]], floatfmt=".4g"),
@@ -959,10 +1000,16 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     piv.insert(0, "Q1/H8 rq", q1)
     for dim, cells, periodic in P["rayleigh"]:
         sub = ray[(ray.dim == dim) & (ray.grid == ("torus " if periodic else "open ") + f"{cells}^{dim} cells")]
-        s_min = sub[sub.scheme == DEFAULT_SPG].ratio.min()
         d_max = sub[sub.scheme == DEFAULT_DNI].ratio.abs().max()
         tag = f"{dim}D {'torus' if periodic else 'open'} {cells} cells"
-        check(f"Rayleigh {tag}: min over patterns of {DEFAULT_SPG} rq / Q1", f"{s_min:.3f}", ">= 0.1", s_min >= 0.1)
+        for sname in MAIN_SPG:
+            ss = sub[sub.scheme == sname]
+            c_min = ss[ss.pattern.str.startswith("checker")].ratio.min()
+            s_min = ss.ratio.min()
+            worst = ss.pattern.to_numpy()[int(np.argmin(ss.ratio.to_numpy()))]
+            check(f"Rayleigh {tag}: {sname} checkerboard rq / Q1", f"{c_min:.3f}", ">= 0.1", c_min >= 0.1)
+            check(f"Rayleigh {tag}: {sname} min over all patterns rq / Q1", f"{s_min:.3f} ({worst})", ">= 0.1",
+                  s_min >= 0.1)
         if periodic:
             check(f"Rayleigh {tag}: max |{DEFAULT_DNI} rq| / Q1 (exact null vectors)", f"{d_max:.2e}", "<= 1e-12",
                   d_max <= 1e-12)
@@ -1005,7 +1052,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     # ------------------------------------------------------------------ 4. dynamics
     dyn = {}
     for periodic in (False, True):
-        for s in (DEFAULT_DNI, DEFAULT_SPG):
+        for s in [DEFAULT_DNI] + MAIN_SPG:
             progress(f"{STUDY}: dynamics {'torus' if periodic else 'free'} 20x20 {s} {P['steps']} steps")
             dyn[(periodic, s)] = dynamic_run(20, periodic, s, P["steps"], use_cache=use_cache)
     dsum = pd.DataFrame([{"plate": "torus 20x20" if p else "free 20x20", "scheme": s, **dynamic_summary(r)}
@@ -1026,18 +1073,19 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         tag = f"dynamics {'torus' if p else 'free plate'} {s}"
         check(f"{tag}: modified leapfrog energy deviation", f"{r['energy_mod_dev']:.1e}", "round-off (< 1e-8)",
               r["energy_mod_dev"] < 1e-8)
-        if s == DEFAULT_SPG:
+        if s in MAIN_SPG:
             m = float(np.max(r["amp"]) / r["scale"])
             check(f"{tag}: max pattern displacement amplitude / s", f"{m:.2f}", "<= 10", m <= 10)
     check("dynamics torus dni: pattern displacement grows linearly (max rel deviation from a(v0) t)",
           f"{grow:.1e}", "< 1e-6", grow < 1e-6)
-    rfree = float(np.max(dyn[(False, DEFAULT_DNI)]["amp"]) / np.max(dyn[(False, DEFAULT_SPG)]["amp"]))
-    check("dynamics free plate: max amplitude dni / spg", f"{rfree:.2f}", ">= 2", rfree >= 2)
+    for sname in MAIN_SPG:
+        rfree = float(np.max(dyn[(False, DEFAULT_DNI)]["amp"]) / np.max(dyn[(False, sname)]["amp"]))
+        check(f"dynamics free plate: max amplitude dni / {sname}", f"{rfree:.2f}", ">= 2", rfree >= 2)
     fig, axes = new_figure(3, 4.6, 3.8)
     for (p, s), r in dyn.items():
         t = np.asarray(r["t"])[1:]
-        ls = "-" if s == DEFAULT_SPG else "--"
-        lab = f"{'torus' if p else 'free'}, {s.split()[0]}"
+        ls = _line_style(s)
+        lab = f"{'torus' if p else 'free'}, {s}"
         ax = axes[1 if p else 0]
         plot = ax.loglog if p else ax.semilogy
         for key, name in (("amp_checker", "checker"), ("amp_saw", "saw-tooth")):
@@ -1054,7 +1102,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         ax.set_xlabel("t")
         ax.set_ylabel("pattern displacement amplitude / s")
         ax.set_title(f"{title}", fontsize=9)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=5)
     axes[2].set_xlabel("t")
     axes[2].set_ylabel("energy / E0")
     axes[2].set_title("energy: kinetic (mid-step v) + strain, and modified", fontsize=9)
@@ -1063,8 +1111,8 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     fig, axes = new_figure(2, 5.0, 3.8)
     for (p, s), r in dyn.items():
         t = np.asarray(r["t"])
-        ls = "-" if s == DEFAULT_SPG else "--"
-        lab = f"{'torus' if p else 'free'}, {s.split()[0]}"
+        ls = _line_style(s)
+        lab = f"{'torus' if p else 'free'}, {s}"
         axes[0 if not p else 1].semilogy(t, np.maximum((np.asarray(r["ke_checker"]) + np.asarray(r["ke_saw"]))
                                                        / r["e0"], 1e-16), ls, lw=0.6, label=lab)
     for ax, title in zip(axes, ("free plate", "torus")):
@@ -1100,7 +1148,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
            if len(cmp_method) else "")
         + _aligned_difference(free2, aligned2, spur_col))
     body = ["## Summary of checks", markdown_table(summary, index=False), _interpretation(
-        torus, free2, recs12[DEFAULT_SPG], refine, free3, ray, dsum, ref2, ref3, cuts2, P) + "\n\n" + axes_par] + body
+        torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, cuts2, P) + "\n\n" + axes_par] + body
     write_markdown(STUDY, "Zero-energy and spurious modes (METHOD.md section 9)", body)
     progress(f"{STUDY}: wrote reports/{STUDY}/{STUDY}.md")
     return summary
@@ -1174,45 +1222,74 @@ def _extra_modes(rec: dict, reference: np.ndarray, cuts: dict) -> str:
     return "; ".join(parts)
 
 
-def _interpretation(torus, free2, rec12, refine, free3, ray, dsum, ref2, ref3, cuts2, P) -> str:
+def _spg_free_sentence(name: str, free2, rec12: dict, refine, cuts2, ref2) -> str:
+    """What the 12x12 spectrum and the refinement say about one spg configuration."""
+    spur = [c for c in free2.columns if c.startswith("spurious")][0]
+    r = free2.loc[name]
+    nonzero = {k: int(r[f"intr {k}|{k + 1}"]) for k in cuts2 if k <= 9 and r[f"intr {k}|{k + 1}"] != 0}
+    ref = refine[refine.scheme == name].sort_values("points")
+    txt = (f"{name} has {int(r[spur])} spurious modes among the first 20 (all indices <= "
+           f"{r['max index physical']:.2f}) and follows the FE spectrum from below "
+           f"({_fmt_list(r[[f'w{i}' for i in range(1, 8)]])}). ")
+    if nonzero:
+        txt += (f"Below the log-midpoint cuts it nevertheless has non-zero intruder counts {nonzero} on 12x12 "
+                f"particles; the extra eigenvalues below those cuts are {_extra_modes(rec12[name], ref2, nonzero)} "
+                "(omega^2, spurious index): physical modes that are too soft, not spurious ones. ")
+    else:
+        txt += "Below every well-separated cut k <= 9 its intruder count is 0. "
+    if len(ref):
+        fin = ref.iloc[-1]
+        bad = {k: int(fin[f"intr {k}|{k + 1}"]) for k in cuts2 if k <= 9 and fin[f"intr {k}|{k + 1}"] != 0}
+        txt += (f"Under refinement its lowest eigenvalue goes {' -> '.join(f'{w:.3f}' for w in ref.w1)} "
+                f"(observed rate {fitted_rate(ref.h, ref['rel err w1']):.2f} in h), and at "
+                f"{int(fin.points)}x{int(fin.points)} particles the intruder counts below the cuts k <= 9 are "
+                f"{'all 0' if not bad else bad}. ")
+    return txt
+
+
+def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, cuts2, P) -> str:
     """Paragraphs interpreting the measured numbers (text built from the tables)."""
-    spg12 = free2.loc[DEFAULT_SPG]
     dni12 = free2.loc[DEFAULT_DNI]
     spur = [c for c in free2.columns if c.startswith("spurious")][0]
     dni_ref = refine[refine.scheme == DEFAULT_DNI].sort_values("points")
-    spg_ref = refine[refine.scheme == DEFAULT_SPG].sort_values("points")
-    nonzero_spg = {k: int(spg12[f"intr {k}|{k + 1}"]) for k in cuts2 if k <= 9 and spg12[f"intr {k}|{k + 1}"] != 0}
-    finest = spg_ref.iloc[-1]
-    fin_bad = {k: int(finest[f"intr {k}|{k + 1}"]) for k in cuts2 if k <= 9 and finest[f"intr {k}|{k + 1}"] != 0}
     d_free = dsum[(dsum.plate == "free 20x20") & (dsum.scheme == DEFAULT_DNI)].iloc[0]
-    s_free = dsum[(dsum.plate == "free 20x20") & (dsum.scheme == DEFAULT_SPG)].iloc[0]
     d_tor = dsum[(dsum.plate == "torus 20x20") & (dsum.scheme == DEFAULT_DNI)].iloc[0]
-    s_tor = dsum[(dsum.plate == "torus 20x20") & (dsum.scheme == DEFAULT_SPG)].iloc[0]
     tor_ok = bool((torus[torus.zeros >= 0].zeros == torus[torus.zeros >= 0].expected).all())
     other = [s for s in free2.index if s.startswith("spg") and int(free2.loc[s, spur]) > 0]
+    ray_txt = []
+    for name in MAIN_SPG:
+        rr = ray[ray.scheme == name]
+        worst = rr.iloc[int(np.argmin(rr.ratio.to_numpy()))]
+        ray_txt.append(f"{name} keeps at least {rr[rr.pattern.str.startswith('checker')].ratio.min():.3f} of the "
+                       f"Q1 value for the checkerboards and {worst.ratio:.3f} for the weakest pattern "
+                       f"({worst.pattern}, {worst.grid})")
+    dyn_txt = []
+    for name in MAIN_SPG:
+        sf = dsum[(dsum.plate == "free 20x20") & (dsum.scheme == name)].iloc[0]
+        st = dsum[(dsum.plate == "torus 20x20") & (dsum.scheme == name)].iloc[0]
+        dyn_txt.append(f"{name}: max {st['max amp / s']:.2f} s on the torus, {sf['max amp / s']:.2f} s on the "
+                       f"free plate (DNI / spg = {d_free['max amp / s'] / sf['max amp / s']:.1f})")
     txt = [
         "## Interpretation",
+        (f"Two spg configurations are checked throughout: {DEFAULT_SPG} (spg.LinearModel's defaults) and "
+         f"{METHOD_SPG} (the configuration of the METHOD.md 9.2 table and of the study plan)."
+         if len(MAIN_SPG) > 1 else f"The spg configuration checked throughout is {DEFAULT_SPG} (spg.LinearModel's "
+         "defaults, also the configuration of the METHOD.md 9.2 table)."),
         f"**Torus.** {'Every' if tor_ok else 'Not every'} case reproduces the expected count: DNI leaves "
         "8 (2D) / 24 (3D) zero eigenvalues, the d translations plus every parity pattern in every component, "
         "independent of the dilation, the approximation (GMF or RK) and n; the multiple nodal stress points "
-        "(axis and corner layouts) remove all of them and leave only the translations. The gap above the "
-        "threshold (`next_gap`) is many orders of magnitude, so the counts do not depend on the 1e-10 threshold.",
+        "(axis and corner layouts, full or deviatoric stabilization) remove all of them and leave only the "
+        "translations. The gap above the threshold (`next_gap`) is many orders of magnitude, so the counts do "
+        "not depend on the 1e-10 threshold.",
         f"**Free square.** DNI (D = 1.5) shows {int(dni12[spur])} spurious modes among the first 20, the "
         f"lowest at omega^2 = {dni12.w1:.2f} against FE {ref2[0]:.2f}; its spurious indices are >= "
-        f"{dni12['min index spurious']:.0f} and its physical ones <= {dni12['max index physical']:.2f}; all "
-        f"indices of the default spg are <= {spg12['max index physical']:.2f}. Intermediate indices (up to "
-        f"{_max_intermediate(refine, free2)}) occur only where a spurious and a physical eigenvalue nearly "
-        "coincide and the two modes mix. The default spg "
-        f"(b = 0.5, D = 1.5, axis) has {int(spg12[spur])} spurious modes among the first 20 and follows the FE "
-        f"spectrum from below ({_fmt_list(spg12[[f'w{i}' for i in range(1, 8)]])} vs FE {_fmt_list(ref2)}). "
-        + (f"Below the log-midpoint cuts it nevertheless shows non-zero intruder counts {nonzero_spg} on 12x12 "
-           f"particles. The extra eigenvalues below those cuts are {_extra_modes(rec12, ref2, nonzero_spg)} "
-           "(omega^2, spurious index): physical modes that are too soft, not spurious ones; the cut criterion "
-           "cannot tell discretization error from a spurious mode when the error exceeds the half-gap of the cut. "
-           f"At {int(finest.points)}x{int(finest.points)} particles the counts below cuts k <= 9 are "
-           f"{'all 0' if not fin_bad else fin_bad}. " if nonzero_spg else
-           "Below every well-separated cut k <= 9 its intruder count is 0. ")
-        + (f"Other spg variants with spurious modes on 12x12: {', '.join(other)} (the weakly stabilized D = 2.0 "
+        f"{dni12['min index spurious']:.0f} and its physical ones <= {dni12['max index physical']:.2f}. "
+        f"Intermediate indices (up to {_max_intermediate(refine, free2)}) occur only where a spurious and a "
+        "physical eigenvalue nearly coincide and the two modes mix. "
+        + " ".join(_spg_free_sentence(n, free2, recs12, refine, cuts2, ref2) for n in MAIN_SPG)
+        + "The cut criterion cannot tell discretization error from a spurious mode when the error exceeds the "
+        "half-gap of the cut; the spurious index can. "
+        + (f"spg variants with spurious modes on 12x12: {', '.join(other)} (the weakly stabilized D = 2.0 "
            "cases of METHOD.md 9.2). " if other else ""),
         f"**Refinement.** The lowest DNI eigenvalue goes {' -> '.join(f'{w:.3f}' for w in dni_ref.w1)} for "
         f"{', '.join(str(p) for p in dni_ref.points)} particles per side: it does "
@@ -1221,30 +1298,24 @@ def _interpretation(torus, free2, rec12, refine, free3, ray, dsum, ref2, ref3, c
         "envelope: in the interior the nodal strain of the carrier vanishes and only the envelope's gradient "
         "and the boundary rows store energy, so the eigenvalue stays O(1) while its Q1 energy grows like "
         "1/h^2 - the spurious index grows accordingly). METHOD.md 9.2 expects these modes to sink under "
-        "refinement; that is not what is measured here. The default spg's lowest eigenvalue goes "
-        f"{' -> '.join(f'{w:.3f}' for w in spg_ref.w1)} toward FE {ref2[0]:.3f} with observed rate "
-        f"{fitted_rate(spg_ref.h, spg_ref['rel err w1']):.2f} in h.",
+        "refinement; that is not what is measured here.",
         _cube_paragraph(free3, ref3),
         f"**Rayleigh quotients.** On the torus DNI gives zero (round-off) for every pattern: the patterns are "
         "exact null vectors. On the open grid only the boundary rows store energy, so the DNI quotient is "
         "non-zero (up to "
         f"{ray[(ray.scheme == DEFAULT_DNI) & ray.grid.str.startswith('open')].ratio.max():.3f} of Q1 on the "
         "coarsest grids) but falls like h relative to Q1 under refinement (boundary-layer energy ~ 1/h against "
-        "the Q1 value ~ 1/h^2); it is not small on a 12x12 or 6x6x6 grid. The default spg keeps at least "
-        f"{ray[ray.scheme == DEFAULT_SPG].ratio.min():.3f} of the Q1 value for every pattern and grid, "
-        "independent of the grid size.",
-        f"**Dynamics.** The modified leapfrog energy is conserved to round-off in all four runs (largest "
+        "the Q1 value ~ 1/h^2); it is not small on a 12x12 or 6x6x6 grid. " + "; ".join(ray_txt) + ".",
+        f"**Dynamics.** The modified leapfrog energy is conserved to round-off in all runs (largest "
         f"deviation {dsum['modified energy dev'].max():.1e}); the integer-step energy with the mid-step "
         f"velocity oscillates by up to {dsum['energy fluct'].max():.2f} E0 (the O((omega dt)^2) difference "
         f"between the two energies at 0.9 of the stability limit) without secular drift (largest drift of the "
         f"windowed mean {np.abs(dsum['energy drift']).max():.1e} E0). On the torus the DNI pattern displacement "
         f"grows linearly in time (deviation from a(v0) t: {d_tor['linear growth dev']:.1e}) to "
-        f"{d_tor['final amp / s']:.0f} s at t = {d_tor['T']:.0f}, while the spg one never exceeds "
-        f"{s_tor['max amp / s']:.2f} s. On the free plate the boundary gives the DNI patterns a small "
-        f"stiffness, so the DNI amplitude saturates instead of growing (max {d_free['max amp / s']:.1f} s, of "
-        f"which {d_free['max amp first 1% / s']:.1f} s are already reached in the first 1 % of the steps), "
-        f"{d_free['max amp / s'] / s_free['max amp / s']:.1f}x the spg amplitude (max "
-        f"{s_free['max amp / s']:.2f} s). METHOD.md 9.4's unbounded growth holds for the exact zero-energy "
-        "modes (torus), not on the free plate.",
+        f"{d_tor['final amp / s']:.0f} s at t = {d_tor['T']:.0f}. On the free plate the boundary gives the DNI "
+        f"patterns a small stiffness, so the DNI amplitude saturates instead of growing (max "
+        f"{d_free['max amp / s']:.1f} s, of which {d_free['max amp first 1% / s']:.1f} s are already reached in "
+        "the first 1 % of the steps). spg stays bounded: " + "; ".join(dyn_txt) + ". METHOD.md 9.4's "
+        "unbounded growth holds for the exact zero-energy modes (torus), not on the free plate.",
     ]
     return "\n\n".join(txt)
