@@ -69,7 +69,25 @@ class IntegrationRule:
 
 
 def _principal_axes(cloud: ParticleCloud):
-    mu, E = np.linalg.eigh(cloud.second_moment)  # mu (N, d) ascending, E (N, d, d) columns
+    """Eigenvalues (N, d) and eigenvectors (N, d, d, columns) of the nodal second moments.
+
+    Off-diagonal round-off below 1e-12 of the trace is removed first: where the moment tensor
+    is then diagonal (every cell of an axis-aligned grid) the principal axes are the coordinate
+    axes. Without this, a degenerate (isotropic) tensor returns round-off-dependent rotated
+    axes, and the stress points of a uniform grid would be rotated at random.
+    """
+    M = cloud.second_moment.copy()
+    d = M.shape[1]
+    tr = np.trace(M, axis1=1, axis2=2)[:, None, None]
+    off = ~np.eye(d, dtype=bool)[None]
+    M[(np.abs(M) < 1e-12 * tr) & off] = 0.0
+    diag = np.all(M[:, off[0]] == 0.0, axis=1)
+    mu = np.empty((M.shape[0], d))
+    E = np.empty_like(M)
+    mu[diag] = np.diagonal(M[diag], axis1=1, axis2=2)
+    E[diag] = np.eye(d)
+    if (~diag).any():
+        mu[~diag], E[~diag] = np.linalg.eigh(M[~diag])
     return np.maximum(mu, 0.0), E
 
 
