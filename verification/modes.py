@@ -1289,8 +1289,15 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
         + " ".join(_spg_free_sentence(n, free2, recs12, refine, cuts2, ref2) for n in MAIN_SPG)
         + "The cut criterion cannot tell discretization error from a spurious mode when the error exceeds the "
         "half-gap of the cut; the spurious index can. "
-        + (f"spg variants with spurious modes on 12x12: {', '.join(other)} (the weakly stabilized D = 2.0 "
-           "cases of METHOD.md 9.2). " if other else ""),
+        + (f"spg variants with spurious modes on 12x12 (count among the first 20, smallest index): "
+           + ", ".join(f"{o} ({int(free2.loc[o, spur])}, {free2.loc[o, 'min index spurious']:.1f})" for o in other)
+           + (". All D = 2.0 variants are among them" if all(o in other for o in free2.index
+                                                              if o.startswith("spg") and "D=2.0" in o)
+              else ". Not every D = 2.0 variant is among them")
+           + " (METHOD.md 9.2 shows the weakly stabilized D = 2.0 cases)"
+           + ("" if all("D=2.0" in o for o in other) else
+              f"; with D = 1.5 only {', '.join(o for o in other if 'D=1.5' in o)}")
+           + ". " if other else ""),
         f"**Refinement.** The lowest DNI eigenvalue goes {' -> '.join(f'{w:.3f}' for w in dni_ref.w1)} for "
         f"{', '.join(str(p) for p in dni_ref.points)} particles per side: it does "
         f"{'not sink' if not np.all(np.diff(dni_ref.w1.to_numpy()) < 0) else 'sink'}; the spurious branch "
