@@ -850,7 +850,8 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     idx = np.arange(1, 21)
     ax.plot(idx, ref2[:20], "k-", lw=1.5, label=f"FE P2 n={P['fe2'][-1]} (consistent mass)")
     marks = "osD^v<>ph*"
-    for (s, rec), mk in zip([(k, v) for k, v in recs12.items() if k not in ALIGNED], marks):
+    shown = list(dict.fromkeys([DEFAULT_DNI] + MAIN_SPG + ["spg b=1 D=1.5 axis full", "spg b=0.5 D=2.0 axis full"]))
+    for (s, rec), mk in zip([(k, recs12[k]) for k in shown if k in recs12], marks):
         w = np.asarray(rec["eigenvalues"][:20])
         sp_ = np.asarray(rec["spurious_index"]) > SPURIOUS_RATIO
         ax.plot(idx, w, mk, ms=4, mfc="none", label=s)
