@@ -324,7 +324,15 @@ def _spg_slab(scheme: str, h: float, quad: dict) -> dict:
     dirichlet = [spg.Dirichlet(lambda X: np.abs(X[:, 0]) < tol, s.displacement),
                  spg.Dirichlet(lambda X: (np.abs(X[:, 2]) < tol) | (np.abs(X[:, 2] - W) < tol), 0.0,
                                components=[2])]
-    sol = model.solve(dirichlet=dirichlet, traction=[spg.Traction(lambda x: np.abs(x[:, 0] - L) < tol, s.traction)])
+    traction = [spg.Traction(lambda x: np.abs(x[:, 0] - L) < tol, s.traction)]
+    note = ""
+    try:
+        sol = model.solve(dirichlet=dirichlet, traction=traction)
+    except np.linalg.LinAlgError as exc:
+        # workaround (measured at 1ee33c9): pyamg GMRES (VCI, non-symmetric, 5e4 DOFs) stops at
+        # a true relative residual ~6e-8 > spg's 1e-8 acceptance; ask for a tighter tolerance
+        note = f"retried with tol=1e-13 after: {exc}"
+        sol = model.solve(dirichlet=dirichlet, traction=traction, tol=1e-13)
     t3 = time.perf_counter()
     tip = float(sol.displacement(np.array([[L, 0.0, 0.5 * W]]))[0, 1])
     pts, w = quadrature(quad, "slab")
@@ -337,6 +345,7 @@ def _spg_slab(scheme: str, h: float, quad: dict) -> dict:
             "energy": float(err["energy"]), "tip": tip, "t_setup": t1 - t0, "t_assembly": t2 - t1,
             "t_solve": t3 - t2, "t_total": t3 - t0, "t_errors": t4 - t3,
             "solver": str(sol.info.get("method", "")), "iterations": sol.info.get("iterations"),
+            "residual": sol.info.get("residual"), "solver_note": note,
             "nodal_points": str(getattr(model, "nodal_points", "centroid")),
             "stabilization": str(getattr(model, "stabilization", "full")), "load_avg": load0,
             "computed": time.strftime("%Y-%m-%d %H:%M:%S")}
