@@ -35,10 +35,22 @@ def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _warm_up(dim: int) -> None:
+    """Run every stage once on a tiny model so that the timed run excludes loading the numba
+    cache and first-call dispatch (both are per process)."""
+    import spg
+
+    cloud = spg.ParticleCloud.grid((0.0,) * dim, (1.0,) * dim, (4,) * dim, cell="quad" if dim == 2 else "hex")
+    model = spg.LinearModel(cloud, spg.LinearElastic(1.0, 0.3, plane="stress" if dim == 2 else None))
+    model.solve(dirichlet=[spg.Dirichlet(lambda X: X[:, 0] == 0.0, 0.0)],
+                traction=[spg.Traction(lambda x: np.isclose(x[:, 0], 1.0), (0.0,) * (dim - 1) + (1e-3,))])
+
+
 def run_spg(dim: int, n: int, solve: bool = True, assemble: bool = True) -> dict:
     """Time the SPG stages for a unit box with ``n`` cells per axis (in this process)."""
     import spg
 
+    _warm_up(dim)
     out: dict = {"dim": dim, "cells": n}
     t0 = time.perf_counter()
     cloud = spg.ParticleCloud.grid((0.0,) * dim, (1.0,) * dim, (n,) * dim, cell="quad" if dim == 2 else "hex")
@@ -139,7 +151,8 @@ def write_report(table, scale) -> None:
     lines = ["# Benchmark: SPG pipeline vs scikit-fem P1 assembly", "",
              "Wall times in seconds on this machine (see reports/index.md for CPU, threads and versions); "
              "warm numba cache; each case in its own process (peak RSS in MB). Throughput = assembled "
-             "stiffness nonzeros per second of assembly wall time (SPG: triplet kernel + COO->CSR; "
+             "stiffness nonzeros per second of assembly wall time (SPG: triplet kernel + COO->CSR, after a "
+             "warm-up run of every stage on a tiny model in the same process; "
              "scikit-fem: `asm(linear_elasticity, basis)` on a P1 mesh with the same node count).", ""]
     cols = [c for c in ["particles", "points", "t_cloud", "t_neighbors", "t_shape", "t_assembly", "nnz",
                         "nnz_per_s", "t_solve", "solver", "iterations", "peak_mb", "fe_nodes", "fe_t_assembly",
