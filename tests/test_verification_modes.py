@@ -140,9 +140,10 @@ def test_rayleigh_torus(torus_rq, dim):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured: with the deviatoric stabilization (spg's default) the longitudinal saw-tooth (-1)^i in u_x "
-    "keeps only 9.3 % (2D torus) / 9.5 % (3D torus) of the Q1/H8 quotient; its strain gradient is largely "
-    "volumetric, which the deviatoric C does not penalize. Recorded in reports/modes/modes.md."))
+    "measured: with the deviatoric stabilization (spg's default) the longitudinal saw-tooth ((-1)^i in u_x "
+    "and its rotations) keeps only 8.3 % (2D torus) / 6.3 % (3D torus) of the Q1/H8 quotient; its strain "
+    "gradient is largely volumetric, which the deviatoric C does not penalize. Recorded in "
+    "reports/modes/modes.md."))
 @pytest.mark.parametrize("dim", [2, 3])
 def test_rayleigh_torus_deviatoric_sawtooth(torus_rq, dim):
     # The same 10 % requirement for every pattern with the deviatoric stabilization.

@@ -144,17 +144,20 @@ def align_principal_axes(cloud: spg.ParticleCloud, rtol: float = 1e-12) -> int:
 def rotated_stress_points(cloud: spg.ParticleCloud, layout: str = "axis") -> int:
     """Number of particles whose spg stress points are not placed along the grid axes.
 
-    Directions of ``stress point - centroid`` from :func:`spg.build_rule`; "along the grid axes"
-    means every direction cosine is 0 or +-1 (axis layout) or +-1/sqrt(d) (corner layout) to 1e-6.
+    Offsets ``o = stress point - centroid`` from :func:`spg.build_rule`. Axis layout: every offset
+    has a single non-zero component (direction cosines 0 or +-1 to 1e-6). Corner layout
+    (``sum_k +-a_k e_k``): with grid-aligned ``e_k`` every offset of a particle has the same
+    ``|o_k|`` per axis k (to 1e-6 of the largest offset component).
     """
     rule = spg.build_rule(cloud, "spg", layout)
     o = rule.stress_points - cloud.centroid[:, None, :]
-    u = np.abs(o / np.linalg.norm(o, axis=2, keepdims=True))
     if layout == "axis":
-        dev = np.minimum(u, np.abs(1.0 - u))
+        u = np.abs(o / np.linalg.norm(o, axis=2, keepdims=True))
+        dev = np.minimum(u, np.abs(1.0 - u)).max(axis=(1, 2))
     else:
-        dev = np.abs(u - 1.0 / np.sqrt(cloud.dim))
-    return int(np.sum(dev.max(axis=(1, 2)) > 1e-6))
+        a = np.abs(o)  # (N, s, d)
+        dev = ((a.max(axis=1) - a.min(axis=1)).max(axis=1)) / a.max(axis=(1, 2))
+    return int(np.sum(dev > 1e-6))
 
 
 def _model(cloud: spg.ParticleCloud, **kw) -> spg.LinearModel:
@@ -935,7 +938,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     if len(cmp_method):
         check("12x12 square, first 7 eigenvalues vs the METHOD.md 9.2 rows (max |diff| as is / aligned axes)",
               f"{cmp_method['max |diff| as is'].max():.3f} / {cmp_method['max |diff| aligned'].max():.3f}",
-              "<= 0.01 (2-decimal table)", cmp_method["max |diff| as is"].max() <= 0.01)
+              "<= 0.005 (rounding of the 2-decimal table)", cmp_method["max |diff| as is"].max() <= 0.005)
     body += ["## 2. Free-body spectra against scikit-fem P2",
              f"Reference: `references.modal.fe_free_spectrum`, P2 on the crossed triangle mesh (2D) / P2 "
              f"tetrahedra (3D), consistent mass, E = 1, rho = 1, nu = 0.3, plane stress. Convergence of the "
@@ -957,18 +960,17 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              markdown_table(free2[diag_cols], floatfmt=".3g"),
              "The METHOD.md 9.2 table for comparison (its author's runs, not a reference):",
              markdown_table(method_rows, floatfmt=".2f"),
-             "### Principal axes of the nodal second moments (a defect in spg, with a workaround)",
-             "spg places the axis (and corner) stress points along the eigenvectors of the nodal second moment "
-             "M_I (`numpy.linalg.eigh`). On a uniform grid M_I is exactly diagonal, and isotropic for interior "
-             "particles, but the computed M_I carry ~1e-22 (1e-16 relative) off-diagonal round-off; for a "
-             "(partly) isotropic M_I that round-off alone picks the eigenvectors, so stress points of many "
-             "particles are rotated by up to 45 degrees and the square's symmetry is lost. Particles with "
-             f"stress points off the grid axes: {', '.join(f'{k}: {v}' for k, v in rot.items())} "
-             f"(of {sq.n} / {cube.n} particles). Symptom: the exactly degenerate FE pairs split (e.g. "
-             f"{recs12[METHOD_SPG]['eigenvalues'][6]:.3f} / {recs12[METHOD_SPG]['eigenvalues'][7]:.3f} for "
-             f"{METHOD_SPG}). The rows below rerun the spg schemes after zeroing the off-diagonal round-off of M_I "
-             "(`align_principal_axes`, entries below 1e-12 trace(M_I)), which makes every stress point "
-             "grid-aligned; all other tables use spg as it is.",
+             "### Principal axes of the nodal second moments",
+             "spg places the axis (and corner) stress points along the principal axes of the nodal second "
+             "moment M_I. On a uniform grid M_I is exactly diagonal, and isotropic for interior particles, but "
+             "the computed M_I carry ~1e-16 relative off-diagonal round-off; if the axes are taken as the "
+             "eigenvectors of such an M_I, that round-off alone picks them, stress points of many particles are "
+             "rotated by up to 45 degrees and the square's symmetry is lost (split degenerate pairs). Particles "
+             f"whose stress points are off the grid axes in this run: {', '.join(f'{k}: {v}' for k, v in rot.items())} "
+             f"(of {sq.n} / {cube.n} particles; `rotated_stress_points`). For comparison the rows below rerun the "
+             "spg schemes after zeroing the off-diagonal round-off of M_I (`align_principal_axes`, entries below "
+             "1e-12 trace(M_I)), which makes every stress point grid-aligned whatever spg does; all other tables "
+             "use spg as it is.",
              markdown_table(aligned2[wcols + intr_cols + [spur_col]], floatfmt=".4g"),
              "Agreement of the first seven eigenvalues with the METHOD.md 9.2 rows (which are given to two "
              "decimals), as is and with aligned stress points:",
@@ -1140,10 +1142,13 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     summary = pd.DataFrame(checks)
     write_csv(summary, STUDY, "summary.csv", index=False)
     axes_par = (
-        "**Stress-point axes.** spg's stress points are rotated off the grid axes at "
-        f"{rot['square 12x12 axis']} of {sq.n} particles of the 12x12 square and {rot['cube 6^3 axis']} of "
-        f"{cube.n} of the 6^3 cube, because round-off decides the eigenvectors of (nearly) isotropic second "
-        "moments; this breaks the grid symmetry (split degenerate pairs). "
+        ("**Stress-point axes.** spg's stress points are rotated off the grid axes at "
+         f"{rot['square 12x12 axis']} of {sq.n} particles of the 12x12 square and {rot['cube 6^3 axis']} of "
+         f"{cube.n} of the 6^3 cube, because round-off decides the eigenvectors of (nearly) isotropic second "
+         "moments; this breaks the grid symmetry (split degenerate pairs). "
+         if any(rot.values()) else
+         "**Stress-point axes.** All spg stress points of the uniform test grids lie on the grid axes "
+         "(axis layout) or diagonals (corner layout). ")
         + (f"With the round-off removed the 12x12 spectra agree with the METHOD.md 9.2 rows to "
            f"{cmp_method['max |diff| aligned'].max():.3f} (as is: {cmp_method['max |diff| as is'].max():.3f}); "
            if len(cmp_method) else "")
