@@ -1285,8 +1285,10 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
         "8 (2D) / 24 (3D) zero eigenvalues, the d translations plus every parity pattern in every component, "
         "independent of the dilation, the approximation (GMF or RK) and n; the multiple nodal stress points "
         "(axis and corner layouts, full or deviatoric stabilization) remove all of them and leave only the "
-        "translations. The gap above the threshold (`next_gap`) is many orders of magnitude, so the counts do "
-        "not depend on the 1e-10 threshold.",
+        "translations. The first eigenvalue above the threshold is at least "
+        f"{torus[torus.zeros >= 0].next_gap.min():.1e} lambda_max and the largest counted one at most "
+        f"{torus[torus.zeros >= 0].largest_zero.max():.1e} lambda_max, so the counts do not depend on the "
+        "1e-10 threshold.",
         f"**Free square.** DNI (D = 1.5) shows {int(dni12[spur])} spurious modes among the first 20, the "
         f"lowest at omega^2 = {dni12.w1:.2f} against FE {ref2[0]:.2f}; its spurious indices are >= "
         f"{dni12['min index spurious']:.0f} and its physical ones <= {dni12['max index physical']:.2f}. "
