@@ -77,7 +77,7 @@ RATE_BAND = 0.1
 TIP_EXACT = 0.0089000  # BENCHMARKS.md s. 1 [C]; re-derived by TimoshenkoBeam.tip_deflection
 
 #: background quadrature specs: cells of size h_min / refine, order^d Gauss points per cell
-QUAD_FULL = {"h_min": 0.1875, "refine": 4, "order": 4}
+QUAD_FULL = {"h_min": 0.1875, "refine": 2, "order": 4}
 QUAD_QUICK = {"h_min": 0.75, "refine": 4, "order": 4}
 SLAB_QUAD_FULL = {"h_min": 0.5, "refine": 2, "order": 3}
 SLAB_QUAD_QUICK = {"h_min": 0.75, "refine": 2, "order": 3}
