@@ -43,8 +43,25 @@ def study_dir(study: str) -> Path:
     return d
 
 
+_SOURCE_HASH: str | None = None
+
+
+def source_hash() -> str:
+    """Hash of the Python sources of ``spg`` and ``references``: part of every cache key, so a
+    cached case is never reused after the numerics change."""
+    global _SOURCE_HASH
+    if _SOURCE_HASH is None:
+        h = hashlib.sha1()
+        for pkg in ("spg", "references"):
+            for f in sorted((ROOT / pkg).glob("*.py")):
+                h.update(f.name.encode())
+                h.update(f.read_bytes())
+        _SOURCE_HASH = h.hexdigest()[:12]
+    return _SOURCE_HASH
+
+
 def _key(params: dict) -> str:
-    blob = json.dumps({"v": CACHE_VERSION, **params}, sort_keys=True, default=str)
+    blob = json.dumps({"v": CACHE_VERSION, "src": source_hash(), **params}, sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
