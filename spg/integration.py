@@ -1,17 +1,19 @@
 """Integration points: direct nodal integration and multiple nodal stress points (layer 4).
 
-For every particle I the nodal point is the centroid ``c_I`` of its nodal domain, weight
-``V_I``. The SPG scheme adds stress points that reproduce the nodal domain's volume, centroid
+For every particle I the nodal point (weight ``V_I``) is the particle ``X_I`` if it is an
+interior particle and the centroid ``c_I`` of its nodal domain if it is a boundary particle
+(``nodal="centroid"``: centroids everywhere). The SPG scheme adds stress points that reproduce the nodal domain's volume, centroid
 and second-moment tensor ``M_I`` (METHOD.md section 4):
 
-* ``layout="axis"`` (default): 2d points ``c_I +/- r_k e_k`` along the principal axes ``e_k``
+* ``layout="axis"``: 2d points ``c_I +/- r_k e_k`` along the principal axes ``e_k``
   of ``M_I`` with ``r_k = sqrt(d mu_k / V_I)`` and weight ``V_I / (2d)``;
-* ``layout="corner"``: 2^d points ``c_I + sum_k (+/-) sqrt(mu_k / V_I) e_k``, weight ``V_I / 2^d``.
+* ``layout="corner"`` (LinearModel's default): 2^d points ``c_I + sum_k (+/-) sqrt(mu_k / V_I) e_k``, weight ``V_I / 2^d``.
 
 In 3D the axis points of a boundary particle fall exactly on the body surface (``r = h/4`` =
-the centroid's distance to the face), where the convex approximation is singular. Stress
-points are therefore kept inside every boundary facet plane incident to their particle by at
-least 10 % of the centroid's distance to that plane: the +/- pair along an axis is shortened
+the centroid's distance to the face), where the convex approximation is singular, and on
+strongly irregular particles an interior particle's points can leave the body. Stress points
+are therefore kept inside every nearby boundary facet plane by at least 10 % of the nodal
+point's distance to that plane: the +/- pair along an axis (all corner points) is shortened
 symmetrically when needed (it then reproduces ``M_I`` only approximately for those
 particles; interior particles are unchanged). The stabilisation energy of the stress points is
 
@@ -105,18 +107,35 @@ def _offsets(cloud: ParticleCloud, layout: str) -> np.ndarray:
     return np.einsum("sk,nk,nik->nsi", signs, rho, E)
 
 
-def _inside_scale(cloud: ParticleCloud, offsets: np.ndarray, layout: str) -> np.ndarray:
-    """Scale factors for the offsets so that stress points stay inside incident facet planes."""
+def _inside_scale(cloud: ParticleCloud, x0: np.ndarray, offsets: np.ndarray, layout: str) -> np.ndarray:
+    """Scale factors for the offsets so that stress points stay inside nearby facet planes.
+
+    Every boundary facet whose centroid lies within reach of a particle's stress points (the
+    facets incident to boundary particles, and those near interior particles whose nodal point
+    is the particle itself) limits the outward offset to 90 % of the nodal point's distance to
+    the facet plane. Facets whose plane the nodal point does not lie inside of (concave corners)
+    are ignored.
+    """
+    from scipy.spatial import cKDTree
+
     N, s, d = offsets.shape
     ngroups = s // 2 if layout == "axis" else 1
     scale = np.ones((N, ngroups))
     F = cloud.facets
     if F.count == 0:
         return scale
-    fac = np.repeat(np.arange(F.count), F.nodes.shape[1])
-    par = F.nodes.reshape(-1)
+    reach = np.linalg.norm(offsets, axis=2).max(axis=1)  # (N,)
+    frad = np.linalg.norm(cloud.X[F.nodes] - F.centroid[:, None, :], axis=2).max()
+    cand = cKDTree(F.centroid).query_ball_point(x0, reach + frad)
+    counts = np.fromiter((len(c) for c in cand), dtype=np.int64, count=N)
+    par = np.repeat(np.arange(N), counts)
+    fac = np.fromiter((f for c in cand for f in c), dtype=np.int64, count=int(counts.sum()))
+    inc_fac = np.repeat(np.arange(F.count), F.nodes.shape[1])
+    inc_par = F.nodes.reshape(-1)
+    par = np.concatenate([par, inc_par])
+    fac = np.concatenate([fac, inc_fac])
     n = F.normal[fac]  # (m, d)
-    dist0 = np.einsum("md,md->m", n, F.centroid[fac] - cloud.centroid[par])  # > 0 inside
+    dist0 = np.einsum("md,md->m", n, F.centroid[fac] - x0[par])  # > 0: nodal point inside the plane
     if layout == "axis":
         out = np.abs(np.einsum("md,mkd->mk", n, offsets[par, :ngroups, :]))  # (m, d)
     else:
@@ -157,7 +176,7 @@ def build_rule(cloud: ParticleCloud, scheme: str = "spg", layout: str = "axis",
     if scheme == "dni":
         return IntegrationRule(scheme, layout, x0, cloud.volume.copy(), np.zeros((N, 0, d)), np.zeros((N, 0)))
     off = _offsets(cloud, layout)
-    scale = _inside_scale(cloud, off, layout)
+    scale = _inside_scale(cloud, x0, off, layout)
     if layout == "axis":
         off = off * np.concatenate([scale, scale], axis=1)[:, :, None]
     else:

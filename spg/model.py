@@ -70,8 +70,11 @@ class LinearModel:
     vci : first-order variationally consistent correction of the nodal test gradients
         (Chen, Hillman & Rueter 2013; METHOD.md s. 5): the linear patch test passes on any
         particle set; the stiffness becomes non-symmetric.
-    beta : weight of the stress-point stabilisation (0.5 from the seed paper's energy).
-    stress_points : "axis" (2d points) or "corner" (2^d points).
+    beta : weight of the stress-point stabilisation (default 1.0; the seed paper's energy has
+        0.5). Defaults beta = 1, corner points, deviatoric stabilisation, dilation 1.5 were
+        chosen in reports/ablation/ablation.md: no spurious modes, no locking at nu = 0.4999,
+        the most accurate such set on the cantilever and the graded curved cylinder.
+    stress_points : "corner" (2^d points, default) or "axis" (2d points).
     stabilization : "deviatoric" (default: deviatoric part of C only, so the stabilisation
         does not lock as nu -> 0.5) or "full" (C, the seed paper's form).
     support : kernel support shape, "box" (default) or "sphere".
@@ -84,8 +87,8 @@ class LinearModel:
     """
 
     def __init__(self, cloud: ParticleCloud, material: LinearElastic, approximation: str = "gmf",
-                 dilation=1.5, integration: str = "spg", vci: bool = False, beta: float = 0.5,
-                 stress_points: str = "axis", stabilization: str = "deviatoric", support: str = "box",
+                 dilation=1.5, integration: str = "spg", vci: bool = False, beta: float = 1.0,
+                 stress_points: str = "corner", stabilization: str = "deviatoric", support: str = "box",
                  nodal_points: str = "particle"):
         if not isinstance(cloud, ParticleCloud):
             raise TypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")

@@ -58,11 +58,13 @@ SLAB_LEVELS_QUICK = (1.5, 1.0, 0.75)
 PARTICLE_SETS = {"regular": 0.0, "jitter0.3": 0.3}
 JITTER_SEED = 1
 
-#: SPG scheme name -> LinearModel keyword arguments (library defaults otherwise)
+#: SPG scheme name -> LinearModel keyword arguments (library defaults otherwise). The stress
+#: points are pinned to the seed paper's configuration (axis layout, beta 0.5 below) so that this
+#: study's numbers do not move with the library defaults; the ablation study compares those.
 SPG_SCHEMES = {
     "dni": {"integration": "dni", "vci": False},
-    "spg": {"integration": "spg", "vci": False},
-    "spg+vci": {"integration": "spg", "vci": True},
+    "spg": {"integration": "spg", "vci": False, "stress_points": "axis"},
+    "spg+vci": {"integration": "spg", "vci": True, "stress_points": "axis"},
 }
 FE_ELEMENTS = ("P1", "Q1", "P2")
 SLAB_SPG = ("spg", "spg+vci")
