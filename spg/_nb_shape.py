@@ -90,17 +90,33 @@ def solve_small(A, B):
     return pmin / pmax
 
 
-@njit(cache=True)
-def _rk_point(dx, nbr, support, shape, want_grad, vals, grads):
-    """Linear RK at one point. ``dx`` (n, d) = x - X_J. Fills vals (n,), grads (n, d)."""
-    n, d = dx.shape
-    nb = d + 1
+@njit(cache=True, inline="always")
+def _mean_support(nbr, support, d):
+    """Mean support half-width per axis over the neighbours (the scaling of the local systems)."""
     s = np.zeros(d)
+    n = nbr.shape[0]
     for j in range(n):
         for k in range(d):
             s[k] += support[nbr[j], k]
     for k in range(d):
         s[k] /= n
+    return s
+
+
+@njit(cache=True, inline="always")
+def _basis(dxj, s, H):
+    """Scaled linear basis H = [1, (x - X_J) / s] of one neighbour, into ``H`` (d + 1,)."""
+    H[0] = 1.0
+    for k in range(dxj.shape[0]):
+        H[k + 1] = dxj[k] / s[k]
+
+
+@njit(cache=True)
+def _rk_point(dx, nbr, support, shape, want_grad, vals, grads):
+    """Linear RK at one point. ``dx`` (n, d) = x - X_J. Fills vals (n,), grads (n, d)."""
+    n, d = dx.shape
+    nb = d + 1
+    s = _mean_support(nbr, support, d)
     w = np.empty(n)
     gw = np.zeros((n, d))
     g = np.empty(d)
@@ -114,9 +130,7 @@ def _rk_point(dx, nbr, support, shape, want_grad, vals, grads):
     M = np.zeros((nb, nb))
     H = np.empty(nb)
     for j in range(n):
-        H[0] = 1.0
-        for k in range(d):
-            H[k + 1] = dx[j, k] / s[k]
+        _basis(dx[j], s, H)
         for p in range(nb):
             for q in range(nb):
                 M[p, q] += w[j] * H[p] * H[q]
@@ -127,9 +141,7 @@ def _rk_point(dx, nbr, support, shape, want_grad, vals, grads):
     if ratio < PIVOT_TOL:
         return SINGULAR_MOMENT
     for j in range(n):
-        H[0] = 1.0
-        for k in range(d):
-            H[k + 1] = dx[j, k] / s[k]
+        _basis(dx[j], s, H)
         v = 0.0
         for p in range(nb):
             v += b[p, 0] * H[p]
@@ -141,9 +153,7 @@ def _rk_point(dx, nbr, support, shape, want_grad, vals, grads):
     for k in range(d):
         Mk = np.zeros((nb, nb))
         for j in range(n):
-            H[0] = 1.0
-            for m in range(d):
-                H[m + 1] = dx[j, m] / s[m]
+            _basis(dx[j], s, H)
             for p in range(nb):
                 for q in range(nb):
                     Mk[p, q] += gw[j, k] * H[p] * H[q]
@@ -159,9 +169,7 @@ def _rk_point(dx, nbr, support, shape, want_grad, vals, grads):
     Mf = M.copy()
     solve_small(Mf, rhs)
     for j in range(n):
-        H[0] = 1.0
-        for m in range(d):
-            H[m + 1] = dx[j, m] / s[m]
+        _basis(dx[j], s, H)
         bh = 0.0
         for p in range(nb):
             bh += b[p, 0] * H[p]
@@ -221,12 +229,7 @@ def _gmf_point(dx, nbr, support, shape, normal, want_grad, vals, grads):
 def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, grads):
     """GMF at one point; ``force_plane`` restricts to the facet plane of ``normal``."""
     n, d = dx.shape
-    s = np.zeros(d)
-    for j in range(n):
-        for k in range(d):
-            s[k] += support[nbr[j], k]
-    for k in range(d):
-        s[k] /= n
+    s = _mean_support(nbr, support, d)
     # scaled r_J = (X_J - x) / s
     r = np.empty((n, d))
     for j in range(n):
