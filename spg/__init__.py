@@ -4,17 +4,20 @@ Layers (one module each): particles -> neighbours -> shape functions -> integrat
 assembly -> solvers. See README.md for the architecture.
 """
 from .boundary import Dirichlet, Traction
+from .errors import (InputError, InputTypeError, MeshError, ShapeFunctionError, SingularSystemError,
+                     SolverError, SPGError)
 from .integration import IntegrationRule, build_rule
 from .materials import LinearElastic
 from .model import LinearModel, Solution
 from .neighbors import find_neighbors, support_sizes
 from .particles import BoundaryFacets, ParticleCloud
-from .shape import ShapeFunctionError, ShapeFunctions, evaluate
+from .shape import ShapeFunctions, evaluate
 
 __version__ = "0.1.0"
 
 __all__ = [
     "BoundaryFacets", "Dirichlet", "IntegrationRule", "LinearElastic", "LinearModel", "ParticleCloud",
     "ShapeFunctionError", "ShapeFunctions", "Solution", "Traction", "build_rule", "evaluate",
-    "find_neighbors", "support_sizes",
+    "find_neighbors", "support_sizes", "SPGError", "InputError", "InputTypeError", "MeshError",
+    "SingularSystemError", "SolverError",
 ]

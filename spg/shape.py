@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _nb_shape
+from .errors import ShapeFunctionError
 from .neighbors import SUPPORT_SHAPES, Neighbors, find_neighbors
 
 APPROXIMATIONS = {"rk": _nb_shape.RK, "gmf": _nb_shape.GMF}
@@ -26,10 +27,6 @@ _STATUS_TEXT = {
     _nb_shape.HULL_GRADIENT: "the point lies on the convex hull of its neighbours, where the convex "
                              "approximation has values but no gradient (evaluate strains inside the body)",
 }
-
-
-class ShapeFunctionError(ValueError):
-    """A shape function could not be evaluated at some point (the message names it)."""
 
 
 @dataclass(frozen=True, eq=False)
