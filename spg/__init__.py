@@ -8,6 +8,8 @@ from .errors import (InputError, InputTypeError, MeshError, ShapeFunctionError, 
                      SolverError, SPGError)
 from .integration import IntegrationRule, build_rule
 from .materials import LinearElastic
+from .options import Options
+from .discretization import Discretization, IntegrationPoints
 from .model import LinearModel, Solution
 from .neighbors import find_neighbors, support_sizes
 from .particles import BoundaryFacets, ParticleCloud
@@ -16,7 +18,7 @@ from .shape import ShapeFunctions, evaluate
 __version__ = "0.1.0"
 
 __all__ = [
-    "BoundaryFacets", "Dirichlet", "IntegrationRule", "LinearElastic", "LinearModel", "ParticleCloud",
+    "BoundaryFacets", "Dirichlet", "Discretization", "IntegrationPoints", "Options", "IntegrationRule", "LinearElastic", "LinearModel", "ParticleCloud",
     "ShapeFunctionError", "ShapeFunctions", "Solution", "Traction", "build_rule", "evaluate",
     "find_neighbors", "support_sizes", "SPGError", "InputError", "InputTypeError", "MeshError",
     "SingularSystemError", "SolverError",

@@ -1,10 +1,16 @@
-"""Numba kernels: particle stencils and stiffness triplets of nodal/stress-point integration.
+"""Numba kernels: block stencils and stiffness blocks over integration-point groups.
 
-Layout of the integration points (see ``spg.integration``): point ``I`` (0 <= I < N) is the
-nodal point of particle I; its ``s`` stress points are ``N + I*s + t``. The *stencil* of a
-particle is the sorted union of the neighbour lists of its 1 + s points. Each particle
-contributes one dense block over its stencil, like a finite element; blocks are written as
-COO triplets in parallel (offsets precomputed, no races).
+Contract (see :class:`spg.discretization.IntegrationPoints`): the points are split into
+consistency points ``0 <= p < n_cons`` and stabilization points ``n_cons <= p < P``. Group
+``g`` owns the consistency points ``cons_ptr[g] <= p < cons_ptr[g + 1]`` and the
+stabilization points ``n_cons + stab_ptr[g] <= p < n_cons + stab_ptr[g + 1]``; every
+stabilization point ``p`` names the consistency point ``anchor[p]`` of its group whose
+gradient it is compared with. For nodal rules group g is particle g; for Gauss quadrature it
+is a mesh cell. Shape functions are CSR rows per point (``indptr``, ``indices``), with trial
+and test gradients ``(nnz, d)`` (equal unless a Petrov-Galerkin correction is used).
+
+The *stencil* of a group is the sorted union of its points' neighbour lists. Each group
+contributes one dense block over its stencil, like a finite element.
 """
 from __future__ import annotations
 
@@ -13,19 +19,20 @@ from numba import njit, prange
 
 
 @njit(cache=True)
-def _union(indptr, indices, N, s, I):
-    """Sorted unique particle indices of the neighbour lists of particle I's 1 + s points."""
-    m = indptr[I + 1] - indptr[I]
-    for t in range(s):
-        p = N + I * s + t
+def _union(indptr, indices, n_cons, cons_ptr, stab_ptr, g):
+    """Sorted unique particle indices of the neighbour lists of group g's points."""
+    m = 0
+    for p in range(cons_ptr[g], cons_ptr[g + 1]):
+        m += indptr[p + 1] - indptr[p]
+    for p in range(n_cons + stab_ptr[g], n_cons + stab_ptr[g + 1]):
         m += indptr[p + 1] - indptr[p]
     buf = np.empty(m, dtype=np.int64)
     n = 0
-    for q in range(indptr[I], indptr[I + 1]):
-        buf[n] = indices[q]
-        n += 1
-    for t in range(s):
-        p = N + I * s + t
+    for p in range(cons_ptr[g], cons_ptr[g + 1]):
+        for q in range(indptr[p], indptr[p + 1]):
+            buf[n] = indices[q]
+            n += 1
+    for p in range(n_cons + stab_ptr[g], n_cons + stab_ptr[g + 1]):
         for q in range(indptr[p], indptr[p + 1]):
             buf[n] = indices[q]
             n += 1
@@ -39,17 +46,18 @@ def _union(indptr, indices, N, s, I):
 
 
 @njit(cache=True, parallel=True)
-def stencils(indptr, indices, N, s):
-    """Per-particle sorted union of the neighbour lists of its points: (st_indptr, st_indices)."""
-    counts = np.zeros(N, dtype=np.int64)
-    for I in prange(N):
-        counts[I] = _union(indptr, indices, N, s, I).shape[0]
-    st_indptr = np.zeros(N + 1, dtype=np.int64)
-    for I in range(N):
-        st_indptr[I + 1] = st_indptr[I] + counts[I]
-    st_indices = np.empty(st_indptr[N], dtype=np.int64)
-    for I in prange(N):
-        st_indices[st_indptr[I]:st_indptr[I + 1]] = _union(indptr, indices, N, s, I)
+def stencils(indptr, indices, n_cons, cons_ptr, stab_ptr):
+    """Per-group sorted union of its points' neighbour lists: ``(st_indptr, st_indices)``."""
+    G = cons_ptr.shape[0] - 1
+    counts = np.zeros(G, dtype=np.int64)
+    for g in prange(G):
+        counts[g] = _union(indptr, indices, n_cons, cons_ptr, stab_ptr, g).shape[0]
+    st_indptr = np.zeros(G + 1, dtype=np.int64)
+    for g in range(G):
+        st_indptr[g + 1] = st_indptr[g] + counts[g]
+    st_indices = np.empty(st_indptr[G], dtype=np.int64)
+    for g in prange(G):
+        st_indices[st_indptr[g]:st_indptr[g + 1]] = _union(indptr, indices, n_cons, cons_ptr, stab_ptr, g)
     return st_indptr, st_indices
 
 
@@ -105,62 +113,78 @@ def _add_btcb(Bt, B, C, w, K, CB):
                     K[r, c] += t * CB[a, c]
 
 
-@njit(cache=True, parallel=True)
-def stiffness_triplets(indptr, indices, values, grads, N, s, st_indptr, st_indices,
-                       first, last, V, ws, beta, C, Cstab, corr, use_vci):
-    """COO triplets of the stiffness blocks of particles ``first <= I < last``.
+@njit(cache=True)
+def _group_block(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
+                 beta, C, Cs, g, stencil, K):
+    """Dense stiffness block K (d n, d n) of group g over its stencil (n particles).
 
-    Nodal term ``V_I Bhat0^T C B0`` (``Bhat0`` = B0 with the VCI-corrected test gradients
-    ``grad Psi_J + corr[q]`` of the nodal CSR entries q when ``use_vci``) plus the stabilisation
-    ``beta sum_t w_t (B_t - B0)^T Cstab (B_t - B0)``. DOF index ``d*J + k``.
+    Consistency points: ``w_p Btest_p^T C Btrial_p``. Stabilization points:
+    ``beta w_p (B_p - B_a)^T Cs (B_p - B_a)`` with the trial gradients of the point and of its
+    anchor ``a``.
     """
-    d = grads.shape[1]
+    d = trial.shape[1]
     nv = C.shape[0]
+    n = stencil.shape[0]
+    m = d * n
+    K[:, :] = 0.0
+    CB = np.empty((nv, m))
+    G0 = np.empty((n, d))
+    Gt = np.empty((n, d))
+    B0 = np.empty((nv, m))
+    Bt = np.empty((nv, m))
+    for p in range(cons_ptr[g], cons_ptr[g + 1]):
+        local_gradients(indptr, indices, trial, p, stencil, G0)
+        _bmatrix(G0, B0)
+        if petrov:
+            local_gradients(indptr, indices, test, p, stencil, Gt)
+            _bmatrix(Gt, Bt)
+            _add_btcb(Bt, B0, C, weight[p], K, CB)
+        else:
+            _add_btcb(B0, B0, C, weight[p], K, CB)
+    last_anchor = -1
+    for p in range(n_cons + stab_ptr[g], n_cons + stab_ptr[g + 1]):
+        a = anchor[p]
+        if a != last_anchor:
+            local_gradients(indptr, indices, trial, a, stencil, G0)
+            last_anchor = a
+        local_gradients(indptr, indices, trial, p, stencil, Gt)
+        for j in range(n):
+            for k in range(d):
+                Gt[j, k] -= G0[j, k]
+        _bmatrix(Gt, Bt)
+        _add_btcb(Bt, Bt, Cs, beta * weight[p], K, CB)
+
+
+@njit(cache=True, parallel=True)
+def stiffness_triplets(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
+                       beta, C, Cs, st_indptr, st_indices, first, last):
+    """COO triplets (rows, cols, data) of the stiffness blocks of groups ``first <= g < last``.
+
+    DOF index ``d*J + k``. Blocks are written in parallel at precomputed offsets (no races).
+    """
+    d = trial.shape[1]
     offs = np.zeros(last - first + 1, dtype=np.int64)
-    for I in range(first, last):
-        m = d * (st_indptr[I + 1] - st_indptr[I])
-        offs[I - first + 1] = offs[I - first] + m * m
+    for g in range(first, last):
+        m = d * (st_indptr[g + 1] - st_indptr[g])
+        offs[g - first + 1] = offs[g - first] + m * m
     rows = np.empty(offs[-1], dtype=np.int32)
     cols = np.empty(offs[-1], dtype=np.int32)
     data = np.empty(offs[-1])
-    for I in prange(first, last):
-        stencil = st_indices[st_indptr[I]:st_indptr[I + 1]]
+    for g in prange(first, last):
+        stencil = st_indices[st_indptr[g]:st_indptr[g + 1]]
         n = stencil.shape[0]
         m = d * n
-        K = np.zeros((m, m))
-        CB = np.empty((nv, m))
-        G0 = np.empty((n, d))
-        Gt = np.empty((n, d))
-        B0 = np.empty((nv, m))
-        Bt = np.empty((nv, m))
-        local_gradients(indptr, indices, grads, I, stencil, G0)
-        _bmatrix(G0, B0)
-        if use_vci:
-            Gt[:, :] = G0
-            for q in range(indptr[I], indptr[I + 1]):
-                slot = np.searchsorted(stencil, indices[q])
-                for k in range(d):
-                    Gt[slot, k] += corr[q, k]
-            _bmatrix(Gt, Bt)
-            _add_btcb(Bt, B0, C, V[I], K, CB)
-        else:
-            _add_btcb(B0, B0, C, V[I], K, CB)
-        for t in range(s):
-            local_gradients(indptr, indices, grads, N + I * s + t, stencil, Gt)
-            for j in range(n):
-                for k in range(d):
-                    Gt[j, k] -= G0[j, k]
-            _bmatrix(Gt, Bt)
-            _add_btcb(Bt, Bt, Cstab, beta * ws[I, t], K, CB)
-        o = offs[I - first]
+        K = np.empty((m, m))
+        _group_block(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
+                     beta, C, Cs, g, stencil, K)
+        o = offs[g - first]
         for a in range(n):
             for ka in range(d):
                 r = a * d + ka
                 for b in range(n):
                     for kb in range(d):
-                        c = b * d + kb
                         rows[o] = d * stencil[a] + ka
                         cols[o] = d * stencil[b] + kb
-                        data[o] = K[r, c]
+                        data[o] = K[r, b * d + kb]
                         o += 1
     return rows, cols, data

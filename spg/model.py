@@ -1,4 +1,4 @@
-"""Linear elastostatics with SPG (layer 5-6): assembly, loads, constraints, solution.
+"""``LinearModel``: the statics facade (discretization + material + stiffness + solve).
 
 Example
 -------
@@ -7,54 +7,29 @@ Example
 >>> sol = model.solve(dirichlet=[spg.Dirichlet(lambda X: X[:, 0] == 0, 0.0)],
 ...                   traction=[spg.Traction(lambda x: x[:, 0] == 48, (0.0, -100.0))])
 >>> sol.displacement(np.array([[24.0, 0.0]]))
+
+The work is done by plain functions: :class:`spg.Discretization` (points and shape
+functions), :mod:`spg.assembly` (stiffness, loads, mass) and :mod:`spg.statics` (condense,
+solve, evaluate).
 """
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
-from . import _nb_assembly
-from .boundary import check_rigid_modes, dirichlet_dofs, rigid_modes, traction_points
-from .integration import build_rule
+from . import assembly, statics
+from .discretization import Discretization, vci_correction
+from .errors import InputTypeError
 from .materials import LinearElastic
-from .neighbors import SUPPORT_SHAPES, dilation_vector, find_neighbors, support_sizes
+from .options import DEFAULTS, Options
 from .particles import ParticleCloud
-from .shape import APPROXIMATIONS, ShapeFunctions, evaluate
-from .solvers import solve_linear
+from .shape import ShapeFunctions
+from .statics import Solution
+from .voigt import strain_tensor, tensor_to_voigt_strain, voigt_to_tensor  # noqa: F401 (public helpers)
 
-STABILIZATIONS = ("full", "deviatoric")
-# Upper bound on COO triplets held at once (about 16 bytes each); larger models assemble in chunks.
-TRIPLET_CHUNK = 40_000_000
-
-
-def strain_tensor(G: np.ndarray) -> np.ndarray:
-    """Small strain (P, d, d) from displacement gradients (P, d, d)."""
-    return 0.5 * (G + np.swapaxes(G, 1, 2))
-
-
-def voigt_to_tensor(v: np.ndarray, dim: int) -> np.ndarray:
-    """Stress in Voigt order (P, nv) to full tensors (P, d, d)."""
-    T = np.empty((v.shape[0], dim, dim))
-    if dim == 2:
-        T[:, 0, 0], T[:, 1, 1] = v[:, 0], v[:, 1]
-        T[:, 0, 1] = T[:, 1, 0] = v[:, 2]
-    else:
-        for a, (i, j) in enumerate([(0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1)]):
-            T[:, i, j] = T[:, j, i] = v[:, a]
-    return T
-
-
-def tensor_to_voigt_strain(e: np.ndarray) -> np.ndarray:
-    """Strain tensors (P, d, d) to Voigt with engineering shear (P, nv)."""
-    d = e.shape[1]
-    if d == 2:
-        return np.stack([e[:, 0, 0], e[:, 1, 1], 2 * e[:, 0, 1]], axis=1)
-    return np.stack([e[:, 0, 0], e[:, 1, 1], e[:, 2, 2], 2 * e[:, 1, 2], 2 * e[:, 0, 2], 2 * e[:, 0, 1]], axis=1)
+_D = DEFAULTS
 
 
 class LinearModel:
@@ -64,166 +39,118 @@ class LinearModel:
     ----------
     cloud : ParticleCloud
     material : LinearElastic (``plane`` set in 2D, None in 3D).
-    approximation : "gmf" (convex, interpolating on the boundary; default) or "rk".
-    dilation : normalised support size, a float or one value per axis (>= 1.0).
-    integration : "spg" (multiple nodal stress points) or "dni" (direct nodal integration).
-    vci : first-order variationally consistent correction of the nodal test gradients
-        (Chen, Hillman & Rueter 2013; METHOD.md s. 5): the linear patch test passes on any
-        particle set; the stiffness becomes non-symmetric.
-    beta : weight of the stress-point stabilisation (default 1.0; the seed paper's energy has
-        0.5). Defaults beta = 1, corner points, deviatoric stabilisation, dilation 1.5 were
-        chosen in reports/ablation/ablation.md: no spurious modes, no locking at nu = 0.4999,
-        the most accurate such set on the cantilever and the graded curved cylinder.
-    stress_points : "corner" (2^d points, default) or "axis" (2d points).
-    stabilization : "deviatoric" (default: deviatoric part of C only, so the stabilisation
-        does not lock as nu -> 0.5) or "full" (C, the seed paper's form).
-    support : kernel support shape, "box" (default) or "sphere".
-    nodal_points : "particle" (X_I for interior particles, the nodal-domain centroid for
-        boundary particles; default) or "centroid" (c_I everywhere).
+    approximation, dilation, integration, vci, beta, stress_points, stabilization, support,
+    nodal_points : method options; see :class:`spg.Options` for their meaning and
+        :data:`spg.options.REASONS` for why the defaults are what they are.
+    options : an :class:`spg.Options` instead of the keywords (keywords given as well override it).
 
     Attributes
     ----------
+    discretization : the :class:`spg.Discretization`.
+    options : the :class:`spg.Options` in force.
+    support : (N, d) support half-widths.
     timings : dict of wall times in seconds ("neighbors", "shape_functions", "assembly", "solve").
     """
 
-    def __init__(self, cloud: ParticleCloud, material: LinearElastic, approximation: str = "gmf",
-                 dilation=1.5, integration: str = "spg", vci: bool = False, beta: float = 1.0,
-                 stress_points: str = "corner", stabilization: str = "deviatoric", support: str = "box",
-                 nodal_points: str = "particle"):
+    def __init__(self, cloud: ParticleCloud, material: LinearElastic, approximation: str = _D.approximation,
+                 dilation=_D.dilation, integration: str = _D.integration, vci: bool = _D.vci,
+                 beta: float = _D.beta, stress_points: str = _D.stress_points,
+                 stabilization: str = _D.stabilization, support: str = _D.support,
+                 nodal_points: str = _D.nodal_points, options: Options | None = None):
         if not isinstance(cloud, ParticleCloud):
-            raise TypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
-        if approximation not in APPROXIMATIONS:
-            raise ValueError(f"approximation must be one of {sorted(APPROXIMATIONS)}, got {approximation!r}")
-        if stabilization not in STABILIZATIONS:
-            raise ValueError(f"stabilization must be one of {STABILIZATIONS}, got {stabilization!r}")
-        if support not in SUPPORT_SHAPES:
-            raise ValueError(f"support must be one of {sorted(SUPPORT_SHAPES)}, got {support!r}")
-        if not np.isfinite(beta) or beta < 0.0:
-            raise ValueError(f"beta must be a non-negative number, got {beta}")
+            raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
+        if not isinstance(material, LinearElastic):
+            raise InputTypeError(f"material must be a spg.LinearElastic, got {type(material).__name__} "
+                                 f"({material!r}); e.g. spg.LinearElastic(E, nu, plane='strain')")
+        given = dict(approximation=approximation, dilation=dilation, integration=integration, vci=vci, beta=beta,
+                     stress_points=stress_points, stabilization=stabilization, support=support,
+                     nodal_points=nodal_points)
+        if options is None:
+            options = Options(**given)
+        else:
+            if not isinstance(options, Options):
+                raise InputTypeError(f"options must be a spg.Options, got {type(options).__name__}")
+            base = Options()
+            changed = {k: v for k, v in given.items() if not _same(v, getattr(base, k))}
+            options = options.replace(**changed) if changed else options
         material._check_dim(cloud.dim)
         self.cloud = cloud
         self.material = material
-        self.approximation = approximation
-        self.dilation = dilation_vector(dilation, cloud.dim)
-        self.integration = integration
-        if not isinstance(vci, (bool, np.bool_)):
-            raise ValueError(f"vci must be True or False, got {vci!r}")
-        self.vci = bool(vci)
-        self.beta = float(beta)
-        self.stress_points = stress_points
-        self.stabilization = stabilization
-        self.support_shape = support
-        self.support = support_sizes(cloud.spacing, self.dilation)
-        self.nodal_points = nodal_points
-        self.rule = build_rule(cloud, integration, stress_points, nodal_points)
-        self.timings: dict[str, float] = {}
+        self.options = options
+        self.discretization = Discretization(cloud, options)
+
+    # -- read-only views of the options (for callers of the statics API) ----------------------
+    def __getattr__(self, name):
+        # options read back as attributes: model.beta, model.integration, ...
+        if name in ("approximation", "integration", "vci", "beta", "stress_points", "stabilization",
+                    "nodal_points"):
+            return getattr(self.options, name)
+        raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
+
+    @property
+    def dilation(self) -> np.ndarray:
+        return self.discretization.dilation
+
+    @property
+    def support(self) -> np.ndarray:
+        """(N, d) support half-widths (length)."""
+        return self.discretization.support
+
+    @property
+    def support_shape(self) -> str:
+        return self.options.support
+
+    @property
+    def timings(self) -> dict:
+        return self.discretization.timings
+
+    @property
+    def rule(self):
+        return self.discretization.rule
+
+    @property
+    def points(self):
+        """The integration seam (:class:`spg.discretization.IntegrationPoints`)."""
+        return self.discretization.points
+
+    @property
+    def stencils(self):
+        return self.discretization.stencils
 
     # -- shape functions ---------------------------------------------------------------------
     def evaluate(self, points, gradients: bool = True, normals=None) -> ShapeFunctions:
         """Shape functions of this model at arbitrary points (P, d)."""
-        return evaluate(points, self.cloud.X, self.support, self.approximation, self.support_shape,
-                        self.cloud.period, normals=normals, gradients=gradients)
+        return self.discretization.evaluate(points, gradients=gradients, normals=normals)
 
-    @cached_property
+    @property
     def shape_functions(self) -> ShapeFunctions:
-        """Shape functions and gradients at all integration points (nodal points first)."""
-        pts = self.rule.all_points()
-        t0 = time.perf_counter()
-        nb = find_neighbors(pts, self.cloud.X, self.support, self.support_shape, self.cloud.period)
-        t1 = time.perf_counter()
-        sf = evaluate(pts, self.cloud.X, self.support, self.approximation, self.support_shape,
-                      self.cloud.period, gradients=True, neighbors=nb)
-        t2 = time.perf_counter()
-        self.timings["neighbors"] = t1 - t0
-        self.timings["shape_functions"] = t2 - t1
-        return sf
+        """Values and trial gradients at all integration points (consistency points first)."""
+        p = self.points
+        return ShapeFunctions(p.indptr, p.indices, p.values, p.trial, p.n_particles)
 
-    @cached_property
-    def stencils(self):
-        """Per-particle union of its points' neighbour lists (indptr (N+1,), indices)."""
-        sf = self.shape_functions
-        return _nb_assembly.stencils(sf.indptr, sf.indices, self.cloud.n, self.rule.stress_per_particle)
-
-    @cached_property
+    @property
     def facet_shape_functions(self) -> ShapeFunctions:
-        """Shape-function values at all boundary-facet Gauss points (F*q rows)."""
-        F = self.cloud.facets
-        d = self.cloud.dim
-        pts = F.points.reshape(-1, d)
-        nrm = np.repeat(F.normal, F.points.shape[1], axis=0)
-        return self.evaluate(pts, gradients=False, normals=nrm)
+        return self.discretization.facet_shape_functions
 
     @cached_property
     def vci_correction(self) -> np.ndarray:
-        """First-order VCI vectors xi_J (N, d) such that the corrected nodal test gradients
-        grad Psi_J + xi_J Psi_J satisfy the linear integration constraint
-        sum_I V_I grad^Psi_J(x_I) = int_Gamma Psi_J n dGamma (METHOD.md section 5)."""
-        N, d = self.cloud.n, self.cloud.dim
-        sf = self.shape_functions
-        end = sf.indptr[N]
-        cols = sf.indices[:end]
-        wv = self.rule.nodal_weights[np.repeat(np.arange(N), np.diff(sf.indptr[: N + 1]))]
-        psi_sum = np.bincount(cols, weights=wv * sf.values[:end], minlength=N)
-        grad_sum = np.stack([np.bincount(cols, weights=wv * sf.gradients[:end, k], minlength=N)
-                             for k in range(d)], axis=1)
-        boundary = np.zeros((N, d))
-        F = self.cloud.facets
-        if F.count:
-            fs = self.facet_shape_functions
-            q = F.points.shape[1]
-            wn = F.weights.reshape(-1)[:, None] * np.repeat(F.normal, q, axis=0)  # (F*q, d)
-            rows = np.repeat(np.arange(fs.n_points), np.diff(fs.indptr))
-            for k in range(d):
-                boundary[:, k] = np.bincount(fs.indices, weights=fs.values * wn[rows, k], minlength=N)
-        return (boundary - grad_sum) / psi_sum[:, None]
-
-    @cached_property
-    def test_gradient_correction(self) -> np.ndarray:
-        """Per nodal CSR entry (nnz0, d): xi_J Psi_J(x_I), added to the nodal test gradients."""
-        N = self.cloud.n
-        sf = self.shape_functions
-        end = sf.indptr[N]
-        return self.vci_correction[sf.indices[:end]] * sf.values[:end, None]
+        """First-order VCI vectors xi_J (N, d) of the point rules (see
+        :func:`spg.discretization.vci_correction`)."""
+        return vci_correction(self.discretization, self.shape_functions)
 
     # -- operators ---------------------------------------------------------------------------
-    def _stab_elasticity(self) -> np.ndarray:
-        d = self.cloud.dim
-        if self.stabilization == "deviatoric":
-            return self.material.deviatoric_elasticity(d)
-        return self.material.elasticity(d)
+    @cached_property
+    def _stiffness(self) -> sp.csr_matrix:
+        return statics.stiffness(self.discretization, self.material)
 
     def stiffness(self) -> sp.csr_matrix:
-        """Global stiffness (d N, d N) CSR, DOF index d*I + k (cached)."""
-        if getattr(self, "_K", None) is not None:
-            return self._K
-        sf = self.shape_functions
-        st_ptr, st_idx = self.stencils
-        N, d = self.cloud.n, self.cloud.dim
-        s = self.rule.stress_per_particle
-        C = np.ascontiguousarray(self.material.elasticity(d))
-        Cs = np.ascontiguousarray(self._stab_elasticity())
-        corr = self.test_gradient_correction if self.vci else np.zeros((sf.indptr[N], d))
-        t0 = time.perf_counter()
-        per = (d * np.diff(st_ptr)) ** 2
-        bounds = _chunks(per, TRIPLET_CHUNK)
-        K = None
-        for a, b in bounds:
-            r, c, v = _nb_assembly.stiffness_triplets(
-                sf.indptr, sf.indices, sf.values, sf.gradients, N, s, st_ptr, st_idx, a, b,
-                self.rule.nodal_weights, np.ascontiguousarray(self.rule.stress_weights), self.beta,
-                C, Cs, corr, self.vci)
-            part = sp.coo_matrix((v, (r, c)), shape=(d * N, d * N)).tocsr()
-            K = part if K is None else K + part
-        K.sum_duplicates()
-        self.timings["assembly"] = time.perf_counter() - t0
-        self._K = K
-        return K
+        """Global stiffness (d N, d N) CSR, DOF index d*I + k (computed once)."""
+        return self._stiffness
 
     def lumped_mass(self, density: float) -> np.ndarray:
-        """Row-sum lumped mass (d N,): m_I = density * V_I for every component."""
-        if not np.isfinite(density) or density <= 0:
-            raise ValueError(f"density must be positive, got {density}")
-        return np.repeat(density * self.cloud.volume, self.cloud.dim)
+        """Lumped mass (d N,), ``m_I`` repeated per component (``m_I = density * V_I`` for nodal
+        schemes; see :func:`spg.assembly.lumped_mass`)."""
+        return np.repeat(assembly.lumped_mass(self.points, density), self.cloud.dim)
 
     def internal_force(self, coefficients: np.ndarray) -> np.ndarray:
         """Internal force (N, d) = K d for coefficients (N, d)."""
@@ -231,29 +158,16 @@ class LinearModel:
         return (self.stiffness() @ c).reshape(self.cloud.n, self.cloud.dim)
 
     def body_force_vector(self, body_force) -> np.ndarray:
-        """Load (d N,) of a body force ``b(x) -> (q, d)`` integrated at the nodal points."""
-        N, d = self.cloud.n, self.cloud.dim
-        x = self.rule.nodal_points
-        b = np.asarray(body_force(x), float)
-        if b.shape != (N, d):
-            raise ValueError(f"body_force(x) must return shape {(N, d)}, got {b.shape}")
-        sf = self.shape_functions
-        Phi = sp.csr_matrix((sf.values[: sf.indptr[N]], sf.indices[: sf.indptr[N]], sf.indptr[: N + 1]),
-                            shape=(N, N))
-        return (Phi.T @ (b * self.rule.nodal_weights[:, None])).reshape(-1)
+        """Load (d N,) of a body force ``b(x) -> (P, d)`` integrated at the consistency points."""
+        return assembly.body_force_vector(self.points, body_force)
 
     def traction_vector(self, traction) -> np.ndarray:
         """Load (d N,) of a list of :class:`spg.Traction` by facet Gauss quadrature."""
-        N, d = self.cloud.n, self.cloud.dim
-        x, n, tw = traction_points(self.cloud, traction)
-        if x.shape[0] == 0:
-            return np.zeros(d * N)
-        Phi = self.evaluate(x, gradients=False, normals=n).matrix()
-        return (Phi.T @ tw).reshape(-1)
+        return assembly.traction_vector(self.discretization, traction)
 
     # -- solve -------------------------------------------------------------------------------
     def solve(self, dirichlet=(), traction=(), body_force=None, solver: str = "auto",
-              tol: float = 1e-10) -> "Solution":
+              tol: float = 1e-10) -> Solution:
         """Solve K d = f with the given essential and natural conditions.
 
         Parameters
@@ -265,104 +179,13 @@ class LinearModel:
             preconditioner whose near-null space is the rigid-body modes).
         tol : relative residual of the iterative solver.
         """
-        N, d = self.cloud.n, self.cloud.dim
-        dofs, vals = dirichlet_dofs(self.cloud, list(dirichlet), self.approximation)
-        check_rigid_modes(self.cloud.X, dofs)
-        K = self.stiffness()
-        f = self.traction_vector(list(traction))
-        if body_force is not None:
-            f = f + self.body_force_vector(body_force)
-        u = np.zeros(d * N)
-        u[dofs] = vals
-        free = np.setdiff1d(np.arange(d * N), dofs)
-        rhs = f[free] - K[free][:, dofs] @ vals
-        Kff = K[free][:, free]
-        t0 = time.perf_counter()
-        B = rigid_modes(self.cloud.X)[0][free]
-        u[free], info = solve_linear(Kff, rhs, solver, tol, symmetric=not self.vci, near_null=B, dim=d)
-        self.timings["solve"] = time.perf_counter() - t0
-        return Solution(self, u.reshape(N, d), info)
+        sol = statics.solve(self.discretization, self.material, self.stiffness(), dirichlet, traction,
+                            body_force, solver, tol)
+        return Solution(self, sol.coefficients, sol.info)
 
 
-def _chunks(sizes: np.ndarray, limit: int):
-    """Split 0..len(sizes) into consecutive ranges whose summed sizes stay below ``limit``."""
-    csum = np.concatenate([[0], np.cumsum(sizes)])
-    bounds, a = [], 0
-    n = len(sizes)
-    while a < n:
-        b = int(np.searchsorted(csum, csum[a] + limit, side="right")) - 1
-        b = min(max(b, a + 1), n)
-        bounds.append((a, b))
-        a = b
-    return bounds
-
-
-@dataclass(eq=False)
-class Solution:
-    """Result of :meth:`LinearModel.solve`.
-
-    Attributes
-    ----------
-    model : the LinearModel.
-    coefficients : (N, d) generalised nodal displacements d_J (not the displacement at X_J for RK).
-    info : solver information (method, iterations, residual).
-    """
-
-    model: LinearModel
-    coefficients: np.ndarray
-    info: dict = field(default_factory=dict)
-
-    def _shape(self, points, gradients):
-        points = np.atleast_2d(np.asarray(points, dtype=float))
-        m = self.model
-        normals = _boundary_normals(m.cloud, points) if m.approximation == "gmf" else None
-        return m.evaluate(points, gradients=gradients, normals=normals)
-
-    def displacement(self, points) -> np.ndarray:
-        """Displacement u^h (P, d) at points (P, d), boundary points included."""
-        return self._shape(points, False).interpolate(self.coefficients)
-
-    def displacement_gradient(self, points) -> np.ndarray:
-        """grad u^h (P, d, d), ``G[p, i, k] = d u_i / d X_k``, at interior points."""
-        return self._shape(points, True).gradient(self.coefficients)
-
-    def strain(self, points) -> np.ndarray:
-        """Small strain tensor (P, d, d) at interior points."""
-        return strain_tensor(self.displacement_gradient(points))
-
-    def stress(self, points) -> np.ndarray:
-        """Cauchy stress tensor (P, d, d) (in-plane components in 2D)."""
-        e = self.strain(points)
-        d = e.shape[1]
-        C = self.model.material.elasticity(d)
-        return voigt_to_tensor(tensor_to_voigt_strain(e) @ C.T, d)
-
-    @property
-    def nodal_displacement(self) -> np.ndarray:
-        """u^h at the particles (N, d)."""
-        return self.displacement(self.model.cloud.X)
-
-
-def _boundary_normals(cloud: ParticleCloud, points: np.ndarray) -> np.ndarray | None:
-    """Outward normals (P, d) of a boundary facet containing each point (zeros elsewhere)."""
-    F = cloud.facets
-    if F.count == 0:
-        return None
-    d = cloud.dim
-    verts = cloud.X[F.nodes]  # (F, k, d)
-    radius = np.linalg.norm(verts - F.centroid[:, None, :], axis=2).max()
-    tol = 1e-9 * radius
-    tree = cKDTree(F.centroid)
-    cand = tree.query_ball_point(points, radius * (1 + 1e-9))
-    counts = np.array([len(c) for c in cand])
-    normals = np.zeros_like(points)
-    if counts.sum() == 0:
-        return normals
-    p = np.repeat(np.arange(len(points)), counts)
-    f = np.concatenate([np.asarray(c, dtype=np.int64) for c in cand if len(c)])
-    dist = np.abs(np.einsum("md,md->m", points[p] - F.centroid[f], F.normal[f]))
-    lo = verts.min(axis=1)[f] - tol
-    hi = verts.max(axis=1)[f] + tol
-    inside = (dist < tol) & np.all((points[p] >= lo) & (points[p] <= hi), axis=1)
-    normals[p[inside]] = F.normal[f[inside]]
-    return normals
+def _same(a, b) -> bool:
+    try:
+        return bool(np.all(np.asarray(a) == np.asarray(b))) and np.shape(a) == np.shape(b)
+    except Exception:
+        return False

@@ -259,7 +259,7 @@ def test_errors():
     with pytest.raises(ValueError, match="plane"):
         spg.LinearModel(cloud, spg.LinearElastic(1.0, 0.3))
     with pytest.raises(ValueError, match="integration"):
-        spg.LinearModel(cloud, mat, integration="gauss")
+        spg.LinearModel(cloud, mat, integration="nodal")
     rk = spg.LinearModel(cloud, mat, approximation="rk")
     with pytest.raises(ValueError, match="does not interpolate"):
         rk.solve(dirichlet=[spg.Dirichlet(lambda X: X[:, 0] == 0, 0.0)])

@@ -1,0 +1,101 @@
+"""Assembly over the integration seam: stiffness, internal force, loads, mass.
+
+Plain functions of an :class:`spg.discretization.IntegrationPoints` table (and its group
+stencils); nothing here knows which scheme produced the points.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _nb_assembly
+from .boundary import traction_points
+from .errors import InputError
+from .discretization import IntegrationPoints
+
+# Upper bound on COO triplets held at once (about 16 bytes each); larger models assemble in chunks.
+TRIPLET_CHUNK = 40_000_000
+
+
+def _chunks(sizes: np.ndarray, limit: int):
+    """Split 0..len(sizes) into consecutive ranges whose summed sizes stay below ``limit``."""
+    csum = np.concatenate([[0], np.cumsum(sizes)])
+    bounds, a = [], 0
+    n = len(sizes)
+    while a < n:
+        b = int(np.searchsorted(csum, csum[a] + limit, side="right")) - 1
+        b = min(max(b, a + 1), n)
+        bounds.append((a, b))
+        a = b
+    return bounds
+
+
+def stiffness(points: IntegrationPoints, stencils, C: np.ndarray, C_stab: np.ndarray, beta: float,
+              timings: dict | None = None) -> sp.csr_matrix:
+    """Global stiffness (d N, d N) CSR, DOF index ``d*J + k``.
+
+    ``sum_c w_c Btest_c^T C Btrial_c`` over consistency points plus
+    ``beta sum_s w_s (B_s - B_a)^T C_stab (B_s - B_a)`` over stabilization points ``s`` with
+    anchors ``a``. ``C``, ``C_stab``: Voigt elasticity (3x3 in 2D, 6x6 in 3D).
+    """
+    p = points
+    st_ptr, st_idx = stencils
+    N, d = p.n_particles, p.dim
+    C = np.ascontiguousarray(C, dtype=float)
+    Cs = np.ascontiguousarray(C_stab, dtype=float)
+    t0 = time.perf_counter()
+    per = (d * np.diff(st_ptr)) ** 2
+    K = None
+    for a, b in _chunks(per, TRIPLET_CHUNK):
+        r, c, v = _nb_assembly.stiffness_triplets(
+            p.indptr, p.indices, p.trial, p.test, p.petrov, p.n_consistency, p.cons_ptr, p.stab_ptr, p.anchor,
+            p.weight, float(beta), C, Cs, st_ptr, st_idx, a, b)
+        part = sp.coo_matrix((v, (r, c)), shape=(d * N, d * N)).tocsr()
+        K = part if K is None else K + part
+    K.sum_duplicates()
+    if timings is not None:
+        timings["assembly"] = time.perf_counter() - t0
+    return K
+
+
+def lumped_mass(points: IntegrationPoints, density: float) -> np.ndarray:
+    """Lumped mass per particle (N,): ``m_J = density * sum of the consistency weights of J's
+    own points`` (the nodal volume V_J for nodal schemes); points without a parent particle
+    (Gauss points) are lumped by row sum, ``density * sum_p w_p Psi_J(x_p)``. Mass units."""
+    if isinstance(density, bool) or not np.isfinite(density) or density <= 0:
+        raise InputError(f"density must be a positive finite number, got {density!r}")
+    nc = points.n_consistency
+    par = points.parent[:nc]
+    w = points.weight[:nc]
+    own = par >= 0
+    m = np.bincount(par[own], weights=w[own], minlength=points.n_particles)
+    if (~own).any():
+        Phi = points.value_matrix()
+        m += Phi[np.flatnonzero(~own)].T @ w[~own]
+    return density * m
+
+
+def body_force_vector(points: IntegrationPoints, body_force) -> np.ndarray:
+    """Load (d N,) of a body force ``b(x) -> (P_c, d)`` (force per unit volume) integrated at
+    the consistency points: ``f_J = sum_c w_c Psi_J(x_c) b(x_c)``."""
+    nc, d = points.n_consistency, points.dim
+    x = points.x[:nc]
+    b = np.asarray(body_force(x), float)
+    if b.shape != (nc, d):
+        raise InputError(f"body_force(x) must return shape {(nc, d)}, got {b.shape}")
+    if not np.all(np.isfinite(b)):
+        raise InputError("body_force(x) returned non-finite values")
+    return (points.value_matrix().T @ (b * points.weight[:nc, None])).reshape(-1)
+
+
+def traction_vector(disc, traction) -> np.ndarray:
+    """Load (d N,) of a list of :class:`spg.Traction` by facet Gauss quadrature."""
+    cloud = disc.cloud
+    N, d = cloud.n, cloud.dim
+    x, n, tw = traction_points(cloud, traction)
+    if x.shape[0] == 0:
+        return np.zeros(d * N)
+    Phi = disc.evaluate(x, gradients=False, normals=n).matrix()
+    return (Phi.T @ tw).reshape(-1)
