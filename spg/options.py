@@ -42,7 +42,7 @@ REASONS = {
     "nodal_points": "interior nodal points at the particles, boundary ones at the nodal-domain centroids "
                     "(strictly inside, where the convex approximation has gradients)",
     "gauss_order": "accurate-quadrature Galerkin reference: Gauss points per source-mesh cell "
-                   "(order per axis for quads/hexes, degree for simplices)",
+                   "(Gauss points per direction on every median-dual sub-cell; 2 gives 12 per triangle)",
 }
 
 
@@ -96,7 +96,7 @@ class Options:
     stabilization: str = "deviatoric"
     vci: bool = False
     nodal_points: str = "particle"
-    gauss_order: int = 4
+    gauss_order: int = 2
 
     def __post_init__(self):
         _choice("approximation", self.approximation, APPROXIMATIONS)

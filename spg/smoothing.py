@@ -1,0 +1,287 @@
+"""Stabilized conforming nodal integration (SCNI) over the median-dual sub-cells.
+
+The nodal domain Omega_I of particle I (its median-dual cell) is the union of its
+*sub-cells*: in every source-mesh cell touching I, the part that belongs to I (the
+multilinear image of a unit box whose corners are I, edge midpoints, face centroids and the
+cell centroid; see :mod:`spg._dualcell`). Strains are smoothed over each sub-cell S and over
+each nodal domain by the divergence theorem (Chen, Wu, Yoon, You 2001, IJNME 50:435):
+
+    grad~Psi_J(S) = (1/|S|) int_{dS} Psi_J n dA,
+    grad~Psi_J(I) = (1/|Omega_I|) int_{dOmega_I} Psi_J n dA,
+
+with Gauss points on the faces (one per straight edge in 2D, 2 x 2 per bilinear face in 3D:
+exact for the linear part of Psi, so linear fields give their exact gradient). Interior faces
+are evaluated once and enter the two cells they separate with opposite signs, so
+``sum_I |Omega_I| grad~Psi_J(I)`` equals the boundary integral of ``Psi_J n`` for every J:
+the linear integration constraint (and the linear patch test) holds by construction on any
+particle set, and the stiffness is symmetric.
+
+The energy is (Puso, Chen, Zywicz, Elmer 2008, IJNME 74:416, modified SCNI, with the
+multiple-stress-point idea of the SPG method):
+
+    sum_I |Omega_I| eps~_I : C : eps~_I
+      + beta sum_S |S| (eps~_S - eps~_I(S)) : C_stab : (eps~_S - eps~_I(S)),
+
+so in the integration seam the nodal domains are consistency points and the sub-cells are
+stabilization points anchored at their particle. Values at the nodal points (for mass and
+body forces) are the shape functions at the nodal points of :func:`spg.integration.nodal_points`.
+"""
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from . import _nb_smoothing
+from ._dualcell import _BOX, CELL_DIM, CELL_NV, LOCAL_FACES, box_shape, gauss_unit, subcell_corner_weights
+from .discretization import IntegrationPoints, STABILIZATION
+from .errors import MeshError
+from .integration import nodal_points
+
+#: Gauss points per direction on a sub-cell face: 2D edges are straight (1 point is exact for
+#: linear integrands); 3D faces are bilinear patches (2 x 2 points integrate x n dA exactly).
+FACE_ORDER = {2: 1, 3: 2}
+
+
+@lru_cache(maxsize=None)
+def local_faces(cell_type: str):
+    """Local face table of the sub-cells of one cell type.
+
+    Returns
+    -------
+    interior : list of ((s, k, side), (s2, k2, side2)) pairs of sub-cell faces that coincide
+        inside the cell (they separate the sub-cells of two different vertices).
+    on_cell_face : dict (s, k, side) -> local cell face index (the sub-cell face lies on it).
+    """
+    d, nv = CELL_DIM[cell_type], CELL_NV[cell_type]
+    W = subcell_corner_weights(cell_type)
+    R = _BOX[d]
+    faces_of_cell = [set(f) for f in LOCAL_FACES[cell_type]]
+    on_cell_face, interior_keys = {}, {}
+    for s in range(nv):
+        a0 = int(np.argmax(W[s, :, s]))  # the corner that is the vertex itself
+        for k in range(d):
+            for side in (0, 1):
+                corners = np.flatnonzero(R[:, k] == side)
+                rows = W[s, corners]
+                if side == R[a0, k]:
+                    support = set(np.flatnonzero(np.abs(rows).sum(axis=0) > 1e-12))
+                    f = [i for i, fs in enumerate(faces_of_cell) if support <= fs]
+                    if len(f) != 1:
+                        raise AssertionError(f"sub-cell face of {cell_type} on {len(f)} cell faces")
+                    on_cell_face[(s, k, side)] = f[0]
+                else:
+                    key = tuple(sorted(tuple(np.round(r * 6).astype(int)) for r in rows))
+                    interior_keys.setdefault(key, []).append((s, k, side))
+    interior = []
+    for key, members in interior_keys.items():
+        if len(members) != 2:
+            raise AssertionError(f"interior sub-cell face of {cell_type} shared by {len(members)}")
+        interior.append((members[0], members[1]))
+    return interior, on_cell_face
+
+
+def _face_rule(d: int, k: int, side: int):
+    """Parametric points (q, d) and reference weights (q,) on face (k, side) of the unit box."""
+    x, w = gauss_unit(FACE_ORDER[d])
+    others = [j for j in range(d) if j != k]
+    grids = np.meshgrid(*([x] * (d - 1)), indexing="ij")
+    wg = np.meshgrid(*([w] * (d - 1)), indexing="ij")
+    xi = np.empty((grids[0].size, d))
+    xi[:, k] = side
+    for j, g in zip(others, grids):
+        xi[:, j] = g.ravel()
+    return xi, np.prod(np.stack([g.ravel() for g in wg], axis=1), axis=1)
+
+
+def _face_points(Xsub: np.ndarray, k: int, side: int):
+    """Gauss points (E, q, d) and area vectors n dA (E, q, d) of face (k, side) of sub-cells
+    with corners Xsub (E, 2^d, d); outward for positively oriented sub-cells."""
+    E, nb, d = Xsub.shape
+    xi, w = _face_rule(d, k, side)
+    N, dN = box_shape(xi, d)  # (q, nb), (q, d, nb)
+    x = np.einsum("qa,ead->eqd", N, Xsub)
+    J = np.einsum("qja,eai->eqij", dN, Xsub)  # J[..., i, j] = dX_i / dxi_j
+    if d == 2:
+        t = J[..., :, 1 - k]
+        cof = np.stack([t[..., 1], -t[..., 0]], axis=-1) if k == 0 else np.stack([-t[..., 1], t[..., 0]], axis=-1)
+    else:
+        cof = np.cross(J[..., :, (k + 1) % 3], J[..., :, (k + 2) % 3])
+    return x, (2 * side - 1) * cof * w[None, :, None]
+
+
+def _cell_coordinates(cloud) -> np.ndarray:
+    """Vertex coordinates per cell (E, nv, d), unwrapped across the period for a torus."""
+    Xc = cloud.X[cloud.cells]
+    if cloud.period is not None:
+        rel = Xc - Xc[:, :1]
+        rel -= cloud.period * np.round(rel / cloud.period)
+        Xc = Xc[:, :1] + rel
+    return Xc
+
+
+def smoothing_geometry(cloud):
+    """Face records and sub-cells of the cloud's median-dual decomposition.
+
+    Returns a dict with
+    ``xq`` (R, q, d) face Gauss points, ``nda`` (R, q, d) area vectors, ``boundary`` (R,) bool
+    (record on the physical boundary), ``sub_rec`` / ``sub_sign`` (S, 2d) the faces of every
+    sub-cell (sub-cell ``c * nv + s``) with their orientation, ``sub_parent`` (S,),
+    ``sub_volume`` (S,), ``sub_center`` (S, d), and ``nodal`` = (particle, record, sign)
+    arrays of the faces on the boundary of each nodal domain.
+    """
+    ct = cloud.cell_type
+    d, nv = CELL_DIM[ct], CELL_NV[ct]
+    cells = cloud.cells
+    E = cells.shape[0]
+    W = subcell_corner_weights(ct)
+    Xc = _cell_coordinates(cloud)
+    Xsub = np.einsum("sab,ebi->esai", W, Xc)  # (E, nv, 2^d, d)
+    interior, on_cell_face = local_faces(ct)
+    nface = 2 * d
+    sub_rec = np.full((E, nv, nface), -1, dtype=np.int64)
+    sub_sign = np.zeros((E, nv, nface))
+    xs, ns, bnd = [], [], []
+    nrec = 0
+    nodal_par, nodal_rec, nodal_sgn = [], [], []
+    ar = np.arange(E)
+    # interior faces: one record per cell and pair, + for the first sub-cell, - for the second
+    for (s, k, side), (s2, k2, side2) in interior:
+        x, nda = _face_points(Xsub[:, s], k, side)
+        rec = nrec + ar
+        nrec += E
+        xs.append(x), ns.append(nda), bnd.append(np.zeros(E, dtype=bool))
+        sub_rec[:, s, 2 * k + side] = rec
+        sub_sign[:, s, 2 * k + side] = 1.0
+        sub_rec[:, s2, 2 * k2 + side2] = rec
+        sub_sign[:, s2, 2 * k2 + side2] = -1.0
+        nodal_par += [cells[:, s], cells[:, s2]]
+        nodal_rec += [rec, rec]
+        nodal_sgn += [np.ones(E), -np.ones(E)]
+    # faces on the cells' faces: matched across cells by (global face, vertex)
+    lf = LOCAL_FACES[ct]
+    keys = sorted(on_cell_face)
+    gnodes = np.sort(cells[:, lf], axis=2).reshape(E * lf.shape[0], -1)  # (E*F, k)
+    _, gface = np.unique(gnodes, axis=0, return_inverse=True)
+    gface = gface.reshape(E, lf.shape[0])
+    sub_keys = np.stack([gface[:, on_cell_face[key]] * cloud.n + cells[:, key[0]] for key in keys], axis=1)
+    flat = sub_keys.reshape(-1)  # order: cell-major, then local key
+    uniq, first, inverse, counts = np.unique(flat, return_index=True, return_inverse=True, return_counts=True)
+    if counts.max(initial=0) > 2:
+        raise MeshError("a cell face is shared by more than two cells (non-manifold mesh); the median-dual "
+                        "sub-cells cannot be matched")
+    c_first, j_first = np.divmod(first, len(keys))
+    rec_of_unique = np.empty(uniq.size, dtype=np.int64)
+    for j, (s, k, side) in enumerate(keys):
+        sel = np.flatnonzero(j_first == j)
+        if sel.size == 0:
+            continue
+        x, nda = _face_points(Xsub[c_first[sel], s], k, side)
+        rec_of_unique[sel] = nrec + np.arange(sel.size)
+        nrec += sel.size
+        xs.append(x), ns.append(nda), bnd.append(counts[sel] == 1)
+    owner = np.zeros(flat.size, dtype=bool)
+    owner[first] = True
+    rec_all = rec_of_unique[inverse].reshape(E, len(keys))
+    sgn_all = np.where(owner, 1.0, -1.0).reshape(E, len(keys))
+    for j, (s, k, side) in enumerate(keys):
+        sub_rec[:, s, 2 * k + side] = rec_all[:, j]
+        sub_sign[:, s, 2 * k + side] = sgn_all[:, j]
+    xq = np.concatenate(xs, axis=0)
+    nda = np.concatenate(ns, axis=0)
+    boundary = np.concatenate(bnd)
+    once = counts == 1
+    nodal_par.append(cells[:, [k[0] for k in keys]].reshape(-1)[first[once]])
+    nodal_rec.append(rec_of_unique[once])
+    nodal_sgn.append(np.ones(int(once.sum())))
+    sub_rec = sub_rec.reshape(E * nv, nface)
+    sub_sign = sub_sign.reshape(E * nv, nface)
+    # sub-cell volumes by the divergence theorem with the same face rule (exact), relative to
+    # the sub-cell's vertex corner to limit round-off
+    xv = Xc.reshape(E * nv, d)
+    xrel = xq[sub_rec] - xv[:, None, None, :]  # (S, 2d, q, d)
+    vol = np.einsum("sfqd,sfqd,sf->s", xrel, nda[sub_rec], sub_sign) / d
+    if np.any(vol <= 0):
+        bad = int(np.flatnonzero(vol <= 0)[0])
+        raise MeshError(f"median-dual sub-cell {bad % nv} of cell {bad // nv} has non-positive volume {vol[bad]:.3e}")
+    return {
+        "xq": xq, "nda": nda, "boundary": boundary, "sub_rec": sub_rec, "sub_sign": sub_sign,
+        "sub_parent": cells.reshape(-1).astype(np.int64), "sub_volume": vol,
+        "sub_center": Xsub.mean(axis=2).reshape(E * nv, d),
+        "nodal": (np.concatenate(nodal_par).astype(np.int64), np.concatenate(nodal_rec),
+                  np.concatenate(nodal_sgn)),
+    }
+
+
+def _wrap(cloud, x: np.ndarray) -> np.ndarray:
+    if cloud.period is None:
+        return x
+    lo = np.zeros(cloud.dim) if cloud.origin is None else np.asarray(cloud.origin, float)
+    return lo + np.mod(x - lo, cloud.period)
+
+
+def smoothed_points(disc) -> IntegrationPoints:
+    """The SCNI integration seam of a discretization (see the module docstring)."""
+    cloud = disc.cloud
+    N, d = cloud.n, cloud.dim
+    t0 = time.perf_counter()
+    g = smoothing_geometry(cloud)
+    R, q = g["xq"].shape[:2]
+    t1 = time.perf_counter()
+    # shape-function values at the face points and the nodal points (no gradients needed)
+    x0 = nodal_points(cloud, disc.options.nodal_points)
+    pts = np.concatenate([g["xq"].reshape(R * q, d), x0], axis=0)
+    nrm = np.zeros_like(pts)
+    b = np.repeat(g["boundary"], q)
+    a = g["nda"].reshape(R * q, d)[b]
+    nrm[: R * q][b] = a / np.linalg.norm(a, axis=1)[:, None]
+    sf = disc._timed_evaluate(_wrap(cloud, pts), gradients=False, normals=nrm)
+    t2 = time.perf_counter()
+    # targets: nodal domains first, then the sub-cells sorted by particle
+    par, rec, sgn = g["nodal"]
+    order = np.argsort(par, kind="stable")
+    par, rec, sgn = par[order], rec[order], sgn[order]
+    Vsub = g["sub_volume"]
+    V = np.bincount(g["sub_parent"], weights=Vsub, minlength=N)
+    nda = g["nda"]
+    # nodal entries: the value point, then q face points per face record
+    n_face = np.bincount(par, minlength=N) * q
+    nod_ptr = np.concatenate([[0], np.cumsum(n_face + 1)])
+    e_pt = np.empty(nod_ptr[-1], dtype=np.int64)
+    e_w = np.zeros((nod_ptr[-1], d))
+    e_c = np.zeros(nod_ptr[-1])
+    e_pt[nod_ptr[:-1]] = R * q + np.arange(N)
+    e_c[nod_ptr[:-1]] = 1.0
+    face_slots = np.ones(nod_ptr[-1], dtype=bool)
+    face_slots[nod_ptr[:-1]] = False
+    e_pt[face_slots] = (rec[:, None] * q + np.arange(q)[None, :]).reshape(-1)
+    e_w[face_slots] = (sgn[:, None, None] * nda[rec] / V[par][:, None, None]).reshape(-1, d)
+    # sub-cell entries
+    sorder = np.argsort(g["sub_parent"], kind="stable")
+    srec = g["sub_rec"][sorder]
+    ssgn = g["sub_sign"][sorder]
+    S = srec.shape[0]
+    s_pt = (srec[:, :, None] * q + np.arange(q)[None, None, :]).reshape(-1)
+    s_w = (ssgn[:, :, None, None] * nda[srec] / Vsub[sorder][:, None, None, None]).reshape(-1, d)
+    s_ptr = nod_ptr[-1] + np.arange(S + 1) * srec.shape[1] * q
+    t_ptr = np.concatenate([nod_ptr, s_ptr[1:]])
+    t_pt = np.concatenate([e_pt, s_pt])
+    t_w = np.ascontiguousarray(np.concatenate([e_w, s_w]))
+    t_c = np.concatenate([e_c, np.zeros(s_pt.size)])
+    indptr, indices, values, grads = _nb_smoothing.smoothed_rows(t_ptr, t_pt, t_w, t_c, sf.indptr, sf.indices,
+                                                                  sf.values)
+    t3 = time.perf_counter()
+    disc.timings["smoothing_geometry"] = t1 - t0
+    disc.timings["smoothing"] = t3 - t2
+    sub_parent = g["sub_parent"][sorder]
+    P = N + S
+    role = np.zeros(P, dtype=np.int8)
+    role[N:] = STABILIZATION
+    parent = np.concatenate([np.arange(N), sub_parent])
+    return IntegrationPoints(
+        x=np.concatenate([x0, g["sub_center"][sorder]]), weight=np.concatenate([V, Vsub[sorder]]), role=role,
+        parent=parent, anchor=parent.copy(), cons_ptr=np.arange(N + 1, dtype=np.int64),
+        stab_ptr=np.concatenate([[0], np.cumsum(np.bincount(sub_parent, minlength=N))]).astype(np.int64),
+        indptr=indptr, indices=indices, values=values, trial=grads, test=grads, petrov=False,
+        stab_values=False, n_particles=N)
