@@ -42,6 +42,9 @@ from .integration import nodal_points
 #: Gauss points per direction on a sub-cell face: 2D edges are straight (1 point is exact for
 #: linear integrands); 3D faces are bilinear patches (2 x 2 points integrate x n dA exactly).
 FACE_ORDER = {2: 1, 3: 2}
+#: A 3D sub-cell face counts as planar (one point at its area centroid) when its fourth corner
+#: lies within this fraction of the face size (cubed, as a volume) of the plane of the others.
+PLANAR_TOL = 1e-12
 
 
 @lru_cache(maxsize=None)
@@ -111,6 +114,26 @@ def _face_points(Xsub: np.ndarray, k: int, side: int):
     return x, (2 * side - 1) * cof * w[None, :, None]
 
 
+def _planar_faces(Xsub: np.ndarray, k: int, side: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For 3D sub-cell faces: which are planar (E,), and for those the area centroid (E, d)
+    and the total area vector (from the exact bilinear rule). On a planar face one point at
+    the area centroid integrates linear functions times n dA exactly."""
+    R = _BOX[3]
+    u, v = (k + 1) % 3, (k + 2) % 3
+    corners = [int(np.flatnonzero((R[:, k] == side) & (R[:, u] == cu) & (R[:, v] == cv))[0])
+               for cu, cv in ((0, 0), (1, 0), (1, 1), (0, 1))]
+    q4 = Xsub[:, corners]  # (E, 4, 3) in cyclic order around the face
+    a, b, c, e = q4[:, 0], q4[:, 1], q4[:, 2], q4[:, 3]
+    size = np.linalg.norm(c - a, axis=1)
+    tri1 = np.cross(b - a, c - a)
+    tri2 = np.cross(c - a, e - a)
+    twist = np.abs(np.einsum("ed,ed->e", e - a, tri1))
+    planar = twist <= PLANAR_TOL * size ** 3
+    A1, A2 = np.linalg.norm(tri1, axis=1), np.linalg.norm(tri2, axis=1)
+    cen = ((a + b + c) * A1[:, None] + (a + c + e) * A2[:, None]) / (3.0 * np.maximum(A1 + A2, 1e-300)[:, None])
+    return planar, cen
+
+
 def _cell_coordinates(cloud) -> np.ndarray:
     """Vertex coordinates per cell (E, nv, d), unwrapped across the period for a torus."""
     Xc = cloud.X[cloud.cells]
@@ -121,15 +144,56 @@ def _cell_coordinates(cloud) -> np.ndarray:
     return Xc
 
 
+class _Records:
+    """Face records with a variable number of points each (flat arrays + offsets)."""
+
+    def __init__(self):
+        self.x, self.nda, self.boundary, self.count = [], [], [], 0
+
+    def add(self, x: np.ndarray, nda: np.ndarray, Xsub: np.ndarray, k: int, side: int, boundary) -> np.ndarray:
+        """Add E faces (points x, area vectors nda, (E, q, d)); planar 3D faces get one point.
+        Returns the record ids (E,)."""
+        E, q, d = x.shape
+        length = np.full(E, q)
+        if d == 3:
+            planar, cen = _planar_faces(Xsub, k, side)
+            length[planar] = 1
+            x = x.copy()
+            x[planar, 0] = cen[planar]
+            nda = nda.copy()
+            nda[planar, 0] = nda[planar].sum(axis=1)
+        keep = np.arange(q)[None, :] < length[:, None]
+        self.x.append(x[keep])
+        self.nda.append(nda[keep])
+        self.boundary.append(np.repeat(np.broadcast_to(boundary, (E,)), length))
+        self.length = getattr(self, "length", []) + [length]
+        ids = self.count + np.arange(E)
+        self.count += E
+        return ids
+
+    def arrays(self):
+        length = np.concatenate(self.length)
+        ptr = np.concatenate([[0], np.cumsum(length)]).astype(np.int64)
+        return np.concatenate(self.x), np.concatenate(self.nda), np.concatenate(self.boundary), ptr
+
+
+def expand(rec: np.ndarray, ptr: np.ndarray):
+    """Point indices of the records ``rec`` (flat) and the record slot of each point."""
+    length = ptr[rec + 1] - ptr[rec]
+    slot = np.repeat(np.arange(rec.size), length)
+    start = np.repeat(ptr[rec] - np.concatenate([[0], np.cumsum(length)[:-1]]), length)
+    return start + np.arange(slot.size), slot
+
+
 def smoothing_geometry(cloud):
     """Face records and sub-cells of the cloud's median-dual decomposition.
 
-    Returns a dict with
-    ``xq`` (R, q, d) face Gauss points, ``nda`` (R, q, d) area vectors, ``boundary`` (R,) bool
-    (record on the physical boundary), ``sub_rec`` / ``sub_sign`` (S, 2d) the faces of every
-    sub-cell (sub-cell ``c * nv + s``) with their orientation, ``sub_parent`` (S,),
-    ``sub_volume`` (S,), ``sub_center`` (S, d), and ``nodal`` = (particle, record, sign)
-    arrays of the faces on the boundary of each nodal domain.
+    Returns a dict with ``xq`` (Q, d) face points and ``nda`` (Q, d) their area vectors,
+    ``rec_ptr`` (R+1,) the points of every face record, ``boundary`` (Q,) bool (point on the
+    physical boundary), ``sub_rec`` / ``sub_sign`` (S, 2d) the face records of every sub-cell
+    (sub-cell ``c * nv + s``) with their orientation, ``sub_parent`` (S,), ``sub_volume`` (S,),
+    ``sub_center`` (S, d), and ``nodal`` = (particle, record, sign) of the faces on the boundary
+    of each nodal domain.
     """
     ct = cloud.cell_type
     d, nv = CELL_DIM[ct], CELL_NV[ct]
@@ -142,16 +206,12 @@ def smoothing_geometry(cloud):
     nface = 2 * d
     sub_rec = np.full((E, nv, nface), -1, dtype=np.int64)
     sub_sign = np.zeros((E, nv, nface))
-    xs, ns, bnd = [], [], []
-    nrec = 0
+    recs = _Records()
     nodal_par, nodal_rec, nodal_sgn = [], [], []
-    ar = np.arange(E)
     # interior faces: one record per cell and pair, + for the first sub-cell, - for the second
     for (s, k, side), (s2, k2, side2) in interior:
         x, nda = _face_points(Xsub[:, s], k, side)
-        rec = nrec + ar
-        nrec += E
-        xs.append(x), ns.append(nda), bnd.append(np.zeros(E, dtype=bool))
+        rec = recs.add(x, nda, Xsub[:, s], k, side, False)
         sub_rec[:, s, 2 * k + side] = rec
         sub_sign[:, s, 2 * k + side] = 1.0
         sub_rec[:, s2, 2 * k2 + side2] = rec
@@ -177,10 +237,9 @@ def smoothing_geometry(cloud):
         sel = np.flatnonzero(j_first == j)
         if sel.size == 0:
             continue
-        x, nda = _face_points(Xsub[c_first[sel], s], k, side)
-        rec_of_unique[sel] = nrec + np.arange(sel.size)
-        nrec += sel.size
-        xs.append(x), ns.append(nda), bnd.append(counts[sel] == 1)
+        Xs = Xsub[c_first[sel], s]
+        x, nda = _face_points(Xs, k, side)
+        rec_of_unique[sel] = recs.add(x, nda, Xs, k, side, counts[sel] == 1)
     owner = np.zeros(flat.size, dtype=bool)
     owner[first] = True
     rec_all = rec_of_unique[inverse].reshape(E, len(keys))
@@ -188,9 +247,7 @@ def smoothing_geometry(cloud):
     for j, (s, k, side) in enumerate(keys):
         sub_rec[:, s, 2 * k + side] = rec_all[:, j]
         sub_sign[:, s, 2 * k + side] = sgn_all[:, j]
-    xq = np.concatenate(xs, axis=0)
-    nda = np.concatenate(ns, axis=0)
-    boundary = np.concatenate(bnd)
+    xq, nda, boundary, rec_ptr = recs.arrays()
     once = counts == 1
     nodal_par.append(cells[:, [k[0] for k in keys]].reshape(-1)[first[once]])
     nodal_rec.append(rec_of_unique[once])
@@ -198,16 +255,18 @@ def smoothing_geometry(cloud):
     sub_rec = sub_rec.reshape(E * nv, nface)
     sub_sign = sub_sign.reshape(E * nv, nface)
     # sub-cell volumes by the divergence theorem with the same face rule (exact), relative to
-    # the sub-cell's vertex corner to limit round-off
+    # the sub-cell's vertex to limit round-off
     xv = Xc.reshape(E * nv, d)
-    xrel = xq[sub_rec] - xv[:, None, None, :]  # (S, 2d, q, d)
-    vol = np.einsum("sfqd,sfqd,sf->s", xrel, nda[sub_rec], sub_sign) / d
+    pts, slot = expand(sub_rec.reshape(-1), rec_ptr)
+    sc = slot // nface
+    contrib = np.einsum("pd,pd->p", xq[pts] - xv[sc], nda[pts]) * sub_sign.reshape(-1)[slot]
+    vol = np.bincount(sc, weights=contrib, minlength=E * nv) / d
     if np.any(vol <= 0):
         bad = int(np.flatnonzero(vol <= 0)[0])
         raise MeshError(f"median-dual sub-cell {bad % nv} of cell {bad // nv} has non-positive volume {vol[bad]:.3e}")
     return {
-        "xq": xq, "nda": nda, "boundary": boundary, "sub_rec": sub_rec, "sub_sign": sub_sign,
-        "sub_parent": cells.reshape(-1).astype(np.int64), "sub_volume": vol,
+        "xq": xq, "nda": nda, "rec_ptr": rec_ptr, "boundary": boundary, "sub_rec": sub_rec,
+        "sub_sign": sub_sign, "sub_parent": cells.reshape(-1).astype(np.int64), "sub_volume": vol,
         "sub_center": Xsub.mean(axis=2).reshape(E * nv, d),
         "nodal": (np.concatenate(nodal_par).astype(np.int64), np.concatenate(nodal_rec),
                   np.concatenate(nodal_sgn)),
@@ -227,53 +286,56 @@ def smoothed_points(disc) -> IntegrationPoints:
     N, d = cloud.n, cloud.dim
     t0 = time.perf_counter()
     g = smoothing_geometry(cloud)
-    R, q = g["xq"].shape[:2]
+    xq, nda, rec_ptr = g["xq"], g["nda"], g["rec_ptr"]
+    Q = xq.shape[0]
     t1 = time.perf_counter()
     # shape-function values at the face points and the nodal points (no gradients needed)
     x0 = nodal_points(cloud, disc.options.nodal_points)
-    pts = np.concatenate([g["xq"].reshape(R * q, d), x0], axis=0)
+    pts = np.concatenate([xq, x0], axis=0)
     nrm = np.zeros_like(pts)
-    b = np.repeat(g["boundary"], q)
-    a = g["nda"].reshape(R * q, d)[b]
-    nrm[: R * q][b] = a / np.linalg.norm(a, axis=1)[:, None]
+    b = g["boundary"]
+    nrm[:Q][b] = nda[b] / np.linalg.norm(nda[b], axis=1)[:, None]
     sf = disc._timed_evaluate(_wrap(cloud, pts), gradients=False, normals=nrm)
     t2 = time.perf_counter()
-    # targets: nodal domains first, then the sub-cells sorted by particle
+    Vsub = g["sub_volume"]
+    V = np.bincount(g["sub_parent"], weights=Vsub, minlength=N)
+    # nodal targets: the value point, then the points of the faces on the nodal domain's boundary
     par, rec, sgn = g["nodal"]
     order = np.argsort(par, kind="stable")
     par, rec, sgn = par[order], rec[order], sgn[order]
-    Vsub = g["sub_volume"]
-    V = np.bincount(g["sub_parent"], weights=Vsub, minlength=N)
-    nda = g["nda"]
-    # nodal entries: the value point, then q face points per face record
-    n_face = np.bincount(par, minlength=N) * q
-    nod_ptr = np.concatenate([[0], np.cumsum(n_face + 1)])
-    e_pt = np.empty(nod_ptr[-1], dtype=np.int64)
-    e_w = np.zeros((nod_ptr[-1], d))
-    e_c = np.zeros(nod_ptr[-1])
-    e_pt[nod_ptr[:-1]] = R * q + np.arange(N)
+    fpts, fslot = expand(rec, rec_ptr)
+    fpar = par[fslot]
+    n_face = np.bincount(fpar, minlength=N)
+    nod_ptr = np.concatenate([[0], np.cumsum(n_face + 1)]).astype(np.int64)
+    n_ent = int(nod_ptr[-1])
+    e_pt = np.empty(n_ent, dtype=np.int64)
+    e_w = np.zeros((n_ent, d))
+    e_c = np.zeros(n_ent)
+    e_pt[nod_ptr[:-1]] = Q + np.arange(N)
     e_c[nod_ptr[:-1]] = 1.0
-    face_slots = np.ones(nod_ptr[-1], dtype=bool)
+    face_slots = np.ones(n_ent, dtype=bool)
     face_slots[nod_ptr[:-1]] = False
-    e_pt[face_slots] = (rec[:, None] * q + np.arange(q)[None, :]).reshape(-1)
-    e_w[face_slots] = (sgn[:, None, None] * nda[rec] / V[par][:, None, None]).reshape(-1, d)
-    # sub-cell entries
+    e_pt[face_slots] = fpts  # fpar is sorted, so the face entries fill the slots in order
+    e_w[face_slots] = sgn[fslot, None] * nda[fpts] / V[fpar, None]
+    # sub-cell targets, sorted by particle
     sorder = np.argsort(g["sub_parent"], kind="stable")
     srec = g["sub_rec"][sorder]
     ssgn = g["sub_sign"][sorder]
     S = srec.shape[0]
-    s_pt = (srec[:, :, None] * q + np.arange(q)[None, None, :]).reshape(-1)
-    s_w = (ssgn[:, :, None, None] * nda[srec] / Vsub[sorder][:, None, None, None]).reshape(-1, d)
-    s_ptr = nod_ptr[-1] + np.arange(S + 1) * srec.shape[1] * q
-    t_ptr = np.concatenate([nod_ptr, s_ptr[1:]])
-    t_pt = np.concatenate([e_pt, s_pt])
+    spts, sslot = expand(srec.reshape(-1), rec_ptr)
+    ssub = sslot // srec.shape[1]
+    s_w = ssgn.reshape(-1)[sslot, None] * nda[spts] / Vsub[sorder][ssub, None]
+    s_ptr = n_ent + np.concatenate([[0], np.cumsum(np.bincount(ssub, minlength=S))])
+    t_ptr = np.concatenate([nod_ptr, s_ptr[1:]]).astype(np.int64)
+    t_pt = np.concatenate([e_pt, spts]).astype(np.int64)
     t_w = np.ascontiguousarray(np.concatenate([e_w, s_w]))
-    t_c = np.concatenate([e_c, np.zeros(s_pt.size)])
+    t_c = np.concatenate([e_c, np.zeros(spts.size)])
     indptr, indices, values, grads = _nb_smoothing.smoothed_rows(t_ptr, t_pt, t_w, t_c, sf.indptr, sf.indices,
                                                                   sf.values)
     t3 = time.perf_counter()
     disc.timings["smoothing_geometry"] = t1 - t0
     disc.timings["smoothing"] = t3 - t2
+    disc.timings["face_points"] = Q
     sub_parent = g["sub_parent"][sorder]
     P = N + S
     role = np.zeros(P, dtype=np.int8)
