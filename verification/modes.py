@@ -78,12 +78,17 @@ METHOD_SPG = "spg b=0.5 D=1.5 axis full"
 
 
 def _library_default() -> str:
-    """Label of spg.LinearModel's default configuration (read from its signature)."""
-    par = inspect.signature(spg.LinearModel).parameters
-    kw = {k: par[k].default for k in ("integration", "beta", "dilation", "stress_points", "stabilization")}
+    """Label of the library's default configuration (read from :class:`spg.Options`)."""
+    o = spg.Options()
+    if o.integration == "scni":
+        label = f"scni b={o.beta:g} D={float(np.max(o.dilation)):.1f} {'dev' if o.stabilization == 'deviatoric' else 'full'}"
+        SCHEMES.setdefault(label, dict(integration="scni", beta=o.beta, dilation=float(np.max(o.dilation)),
+                                       stabilization=o.stabilization))
+        return label
+    kw = {k: getattr(o, k) for k in ("integration", "beta", "dilation", "stress_points", "stabilization")}
     label = _spg_label(kw["beta"], float(np.max(kw["dilation"])), kw["stress_points"], kw["stabilization"])
     if kw["integration"] != "spg" or np.ndim(kw["dilation"]):
-        raise RuntimeError(f"unexpected LinearModel defaults {kw}")
+        raise RuntimeError(f"unexpected library defaults {kw}")
     SCHEMES.setdefault(label, {**kw, "dilation": float(kw["dilation"])})
     return label
 
@@ -95,6 +100,7 @@ MAIN_SPG = list(dict.fromkeys([DEFAULT_SPG, METHOD_SPG]))
 #: the spg schemes once more with grid-aligned principal axes of the nodal second moments (see
 #: :func:`align_principal_axes`): a workaround for round-off in spg's principal-axis choice.
 ALIGNED = {f"{k} aligned": {**v, "aligned_axes": True} for k, v in SCHEMES.items() if k.startswith("spg")}
+STABILIZED = ("spg", "scni")
 SCHEMES.update(ALIGNED)
 
 
@@ -638,7 +644,7 @@ def _params(quick: bool) -> dict:
                   for st in ("full", "deviatoric")]
         return dict(
             torus=torus, fe2=(16, 32), fe3=(6, 8),
-            free2=[DEFAULT_DNI] + MAIN_SPG + [b1, d2], aligned=list(dict.fromkeys([METHOD_SPG, d2, DEFAULT_SPG])),
+            free2=[DEFAULT_DNI] + MAIN_SPG + [b1, d2], aligned=list(dict.fromkeys([k for k in (METHOD_SPG, d2, DEFAULT_SPG) if k.startswith("spg")])),
             refine=(8, 12, 16), refine_schemes=[DEFAULT_DNI] + MAIN_SPG,
             free3=[DEFAULT_DNI] + MAIN_SPG, refine3=(6,),
             rayleigh=[(2, 11, False), (2, 23, False), (2, 12, True), (3, 5, False), (3, 6, True)],
@@ -660,7 +666,7 @@ def _params(quick: bool) -> dict:
         free3=list(dict.fromkeys([DEFAULT_DNI, "dni D=2.0"] + MAIN_SPG + [b1, d2, corner])), refine3=(6, 8, 10),
         rayleigh=[(2, 11, False), (2, 23, False), (2, 12, True), (3, 5, False), (3, 9, False), (3, 6, True)],
         rayleigh_schemes=list(dict.fromkeys([DEFAULT_DNI, "dni D=2.0"] + MAIN_SPG + [b1, d2, corner]
-                                            + [k + " aligned" for k in MAIN_SPG])),
+                                            + [k + " aligned" for k in MAIN_SPG if k.startswith("spg")])),
         steps=4000)
 
 
@@ -824,7 +830,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     finest = refine[refine.points == max(P["refine"])]
     for s in P["refine_schemes"]:
         r = finest[finest.scheme == s].iloc[0]
-        if s.startswith("spg"):
+        if s.startswith(STABILIZED):
             bad = {k: int(r[f"intr {k}|{k + 1}"]) for k in cuts2 if k <= 9}
             check(f"free square {int(r.points)}x{int(r.points)}, {s}: intruders below cuts k <= 9",
                   str(bad), "all 0", all(v == 0 for v in bad.values()))
@@ -871,7 +877,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     for s, mk in zip(P["refine_schemes"], "osD^v<>"):
         sub = refine[refine.scheme == s].sort_values("points")
         ax.plot(sub.points, sub.w1, mk + "-", mfc="none", label=f"{s}: lowest")
-        if s.startswith("spg"):
+        if s.startswith(STABILIZED):
             continue
         ax.plot(sub.points, sub["lowest physical"], mk + "--", mfc="none", ms=3, label=f"{s}: lowest physical")
     ax.axhline(ref2[0], color="k", lw=1.2, label=f"FE P2 w1 = {ref2[0]:.3f}")
@@ -886,8 +892,8 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     for s, mk in zip(P["refine_schemes"], "osD^v<>"):
         sub = refine[refine.scheme == s].sort_values("points")
         r = fitted_rate(sub.h, sub["rel err w1"])
-        ax.loglog(sub.h, sub["rel err w1"], mk + ("-" if s.startswith("spg") else "--"), mfc="none",
-                  label=f"{s}{'' if s.startswith('spg') else ' (lowest physical)'} (rate {r:.2f})")
+        ax.loglog(sub.h, sub["rel err w1"], mk + ("-" if s.startswith(STABILIZED) else "--"), mfc="none",
+                  label=f"{s}{'' if s.startswith(STABILIZED) else ' (lowest physical)'} (rate {r:.2f})")
     sub = refine[refine.scheme == METHOD_SPG].sort_values("points")
     slope_triangle(ax, float(sub.h.min()) * 1.1, float(refine["rel err w1"].min()) * 0.5, 2.0, width=0.15)
     ax.set_xlabel("h = 1 / (particles per side - 1)")
@@ -1261,7 +1267,7 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
     d_free = dsum[(dsum.plate == "free 20x20") & (dsum.scheme == DEFAULT_DNI)].iloc[0]
     d_tor = dsum[(dsum.plate == "torus 20x20") & (dsum.scheme == DEFAULT_DNI)].iloc[0]
     tor_ok = bool((torus[torus.zeros >= 0].zeros == torus[torus.zeros >= 0].expected).all())
-    other = [s for s in free2.index if s.startswith("spg") and int(free2.loc[s, spur]) > 0]
+    other = [s for s in free2.index if s.startswith(STABILIZED) and int(free2.loc[s, spur]) > 0]
     ray_txt = []
     for name in MAIN_SPG:
         rr = ray[ray.scheme == name]
@@ -1300,7 +1306,7 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
         + (f"spg variants with spurious modes on 12x12 (count among the first 20, smallest index): "
            + ", ".join(f"{o} ({int(free2.loc[o, spur])}, {free2.loc[o, 'min index spurious']:.1f})" for o in other)
            + (". All D = 2.0 variants are among them" if all(o in other for o in free2.index
-                                                              if o.startswith("spg") and "D=2.0" in o)
+                                                              if o.startswith(STABILIZED) and "D=2.0" in o)
               else ". Not every D = 2.0 variant is among them")
            + " (METHOD.md 9.2 shows the weakly stabilized D = 2.0 cases)"
            + ("" if all("D=2.0" in o for o in other) else
