@@ -1,0 +1,278 @@
+"""Numba kernel: the multiplicative logarithmic (Hencky) return map of Simo (1992).
+
+One kernel serves every material of :mod:`spg.materials` (Hencky elasticity, J2 with linear
+isotropic hardening, Johnson-Cook), one material point per ``prange`` iteration.
+
+Per point (Simo 1992, CMAME 99:61; Simo & Hughes 1998, *Computational Inelasticity*, ch. 9):
+
+1. trial elastic left Cauchy-Green tensor ``be_tr = F Cp_inv_n F^T`` (``Cp_inv = I`` for
+   elasticity, so ``be_tr = F F^T``);
+2. spectral decomposition ``be_tr = sum_a lam_a^2 n_a n_a^T`` (cyclic Jacobi, accurate to
+   round-off, also for repeated eigenvalues) and trial principal log strains
+   ``e_a = 1/2 ln(lam_a^2)``;
+3. trial principal Kirchhoff stresses ``tau_a = lambda tr(e) + 2 mu e_a``; Mises stress
+   ``q_tr = sqrt(3/2) |dev tau|``;
+4. if ``q_tr > sigma_f(ep_n)``, radial return in principal log-strain space:
+   ``q_tr - 3 mu dg - sigma_f(ep_n + dg, dg/dt, T_n) = 0`` for the equivalent plastic strain
+   increment ``dg`` (closed form for linear hardening, otherwise a bracketed Newton iteration),
+   ``e_a <- e_a - dg * 3/2 * s_a / q_tr``;
+5. ``be_{n+1} = sum_a exp(2 e_a) n_a n_a^T``, ``Cp_inv_{n+1} = F^-1 be_{n+1} F^-T``.
+
+Flow stress (Johnson & Cook 1983)::
+
+    sigma_f = (A + B ep^n) * (1 + C ln(max(dg / (dt eps_dot0), 1))) * (1 - T*^m)
+
+with the rate factor only when ``rate`` is set and the softening factor only when ``thermal``
+is set (temperature ``T_n`` of the start of the step: isothermal split). Linear isotropic
+hardening is ``A = yield stress, B = hardening modulus, n = 1`` with ``linear`` set.
+
+The plastic work increment per unit reference volume is ``dw = tau_{n+1} : d eps^p
+= q_{n+1} dg`` and the adiabatic temperature rise ``heat * dw`` with
+``heat = taylor_quinney / (density * heat_capacity)``.
+
+Status per point: ``OK``, ``NOT_CONVERGED`` (Newton), ``BAD_F`` (det F <= 0 or non-finite).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+OK = 0
+NOT_CONVERGED = 1
+BAD_F = 2
+
+
+@njit(cache=True, inline="always")
+def _jacobi_eig3(a, w, V):
+    """Eigen-decomposition of the symmetric 3x3 ``a`` (overwritten): ``a = V diag(w) V^T``."""
+    for i in range(3):
+        for j in range(3):
+            V[i, j] = 1.0 if i == j else 0.0
+    for sweep in range(50):
+        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+        dia = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+        if off == 0.0 or off <= 1e-40 * dia:
+            break
+        for r in range(3):
+            if r == 0:
+                p, q = 0, 1
+            elif r == 1:
+                p, q = 0, 2
+            else:
+                p, q = 1, 2
+            apq = a[p, q]
+            if apq == 0.0:
+                continue
+            theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+            t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+            if theta < 0.0:
+                t = -t
+            c = 1.0 / np.sqrt(t * t + 1.0)
+            s = t * c
+            for k in range(3):  # a <- a J
+                akp = a[k, p]
+                akq = a[k, q]
+                a[k, p] = c * akp - s * akq
+                a[k, q] = s * akp + c * akq
+            for k in range(3):  # a <- J^T a
+                apk = a[p, k]
+                aqk = a[q, k]
+                a[p, k] = c * apk - s * aqk
+                a[q, k] = s * apk + c * aqk
+            a[p, q] = 0.0
+            a[q, p] = 0.0
+            for k in range(3):  # V <- V J
+                vkp = V[k, p]
+                vkq = V[k, q]
+                V[k, p] = c * vkp - s * vkq
+                V[k, q] = s * vkp + c * vkq
+    for i in range(3):
+        w[i] = a[i, i]
+
+
+@njit(cache=True, inline="always")
+def _flow(ep, dg, dt, A, B, nexp, C, epsdot0, rate, soft):
+    """Flow stress and its derivative with respect to the increment ``dg``."""
+    if ep > 0.0:
+        h = A + B * ep ** nexp
+        if nexp == 0.0:
+            dh = 0.0
+        else:
+            dh = B * nexp * ep ** (nexp - 1.0)
+    else:
+        h = A + (B if nexp == 0.0 else 0.0)
+        if nexp == 0.0 or B == 0.0:
+            dh = 0.0
+        elif nexp == 1.0:
+            dh = B
+        elif nexp > 1.0:
+            dh = 0.0
+        else:
+            dh = np.inf
+    g = 1.0
+    dg_ = 0.0
+    if rate:
+        x = dg / (dt * epsdot0)
+        if x > 1.0:
+            g = 1.0 + C * np.log(x)
+            dg_ = C / dg
+    return h * g * soft, (dh * g + h * dg_) * soft
+
+
+@njit(cache=True, parallel=True)
+def hencky_update(F, Cp_inv, ep, T, dt, lam, mu, A, B, nexp, C, epsdot0, mexp, T_room, T_melt,
+                  heat, plastic, rate, thermal, linear, tol, maxit,
+                  tau, Cp_inv_new, ep_new, T_new, dw, status):
+    """Kirchhoff stress and new history of every point (see the module docstring).
+
+    ``Cp_inv``/``ep`` are read only if ``plastic``, ``T`` only if ``thermal``; the outputs of the
+    unused history are not written. ``tol``: Newton tolerance on the residual relative to
+    ``q_tr``; ``maxit``: iteration cap.
+    """
+    P = F.shape[0]
+    for p in prange(P):
+        status[p] = OK
+        dw[p] = 0.0
+        M = np.empty((3, 3))
+        G = np.empty((3, 3))
+        V = np.empty((3, 3))
+        w = np.empty(3)
+        e = np.empty(3)
+        # be_tr = F Cp_inv F^T (F F^T for elasticity)
+        if plastic:
+            for i in range(3):
+                for j in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc += F[p, i, k] * Cp_inv[p, k, j]
+                    G[i, j] = acc
+        else:
+            for i in range(3):
+                for j in range(3):
+                    G[i, j] = F[p, i, j]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += G[i, k] * F[p, j, k]
+                M[i, j] = acc
+        for i in range(3):
+            for j in range(i + 1, 3):
+                sym = 0.5 * (M[i, j] + M[j, i])
+                M[i, j] = sym
+                M[j, i] = sym
+        detF = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
+                - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
+                + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
+        if not (detF > 0.0) or not np.isfinite(detF):
+            status[p] = BAD_F
+            continue
+        _jacobi_eig3(M, w, V)
+        bad = False
+        for a in range(3):
+            if not (w[a] > 0.0) or not np.isfinite(w[a]):
+                bad = True
+        if bad:
+            status[p] = BAD_F
+            continue
+        for a in range(3):
+            e[a] = 0.5 * np.log(w[a])
+        tr = e[0] + e[1] + e[2]
+        mean = tr / 3.0
+        s0 = 2.0 * mu * (e[0] - mean)
+        s1 = 2.0 * mu * (e[1] - mean)
+        s2 = 2.0 * mu * (e[2] - mean)
+        q_tr = np.sqrt(1.5 * (s0 * s0 + s1 * s1 + s2 * s2))
+        dg = 0.0
+        yielded = False
+        if plastic:
+            soft = 1.0
+            if thermal:
+                Ts = (T[p] - T_room) / (T_melt - T_room)
+                if Ts < 0.0:
+                    Ts = 0.0
+                if Ts > 1.0:
+                    Ts = 1.0
+                soft = 1.0 - Ts ** mexp
+            sig0, dsig0 = _flow(ep[p], 0.0, dt, A, B, nexp, C, epsdot0, rate, soft)
+            f = q_tr - sig0
+            if f > 0.0:
+                yielded = True
+                if linear:
+                    dg = f / (3.0 * mu + B * soft)
+                else:
+                    lo = 0.0
+                    hi = f / (3.0 * mu)  # residual <= 0 there: sigma_f is nondecreasing in dg
+                    x = hi
+                    conv = False
+                    for it in range(maxit):
+                        sig, dsig = _flow(ep[p] + x, x, dt, A, B, nexp, C, epsdot0, rate, soft)
+                        r = q_tr - 3.0 * mu * x - sig
+                        if abs(r) <= tol * q_tr:
+                            conv = True
+                            break
+                        if r > 0.0:
+                            lo = x
+                        else:
+                            hi = x
+                        if hi - lo <= 1e-15 * hi:
+                            conv = True
+                            break
+                        dr = -3.0 * mu - dsig
+                        xn = x - r / dr
+                        if not (xn > lo and xn < hi) or not np.isfinite(xn):
+                            xn = 0.5 * (lo + hi)
+                        x = xn
+                    dg = x
+                    if not conv:
+                        status[p] = NOT_CONVERGED
+                factor = 1.5 * dg / q_tr
+                e[0] -= factor * s0
+                e[1] -= factor * s1
+                e[2] -= factor * s2
+                dw[p] = (q_tr - 3.0 * mu * dg) * dg
+            ep_new[p] = ep[p] + dg
+            if thermal:
+                T_new[p] = T[p] + heat * dw[p]
+        # Kirchhoff stress, tau = sum_a tau_a n_a n_a^T
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for a in range(3):
+                    acc += (lam * tr + 2.0 * mu * e[a]) * V[i, a] * V[j, a]
+                tau[p, i, j] = acc
+        if plastic:
+            if not yielded:
+                for i in range(3):
+                    for j in range(3):
+                        Cp_inv_new[p, i, j] = Cp_inv[p, i, j]
+            else:
+                # be_{n+1} = V diag(exp(2 e)) V^T; Cp_inv = F^-1 be F^-T
+                for i in range(3):
+                    for j in range(3):
+                        acc = 0.0
+                        for a in range(3):
+                            acc += np.exp(2.0 * e[a]) * V[i, a] * V[j, a]
+                        M[i, j] = acc
+                # inverse of F by cofactors
+                G[0, 0] = (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1]) / detF
+                G[0, 1] = (F[p, 0, 2] * F[p, 2, 1] - F[p, 0, 1] * F[p, 2, 2]) / detF
+                G[0, 2] = (F[p, 0, 1] * F[p, 1, 2] - F[p, 0, 2] * F[p, 1, 1]) / detF
+                G[1, 0] = (F[p, 1, 2] * F[p, 2, 0] - F[p, 1, 0] * F[p, 2, 2]) / detF
+                G[1, 1] = (F[p, 0, 0] * F[p, 2, 2] - F[p, 0, 2] * F[p, 2, 0]) / detF
+                G[1, 2] = (F[p, 0, 2] * F[p, 1, 0] - F[p, 0, 0] * F[p, 1, 2]) / detF
+                G[2, 0] = (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]) / detF
+                G[2, 1] = (F[p, 0, 1] * F[p, 2, 0] - F[p, 0, 0] * F[p, 2, 1]) / detF
+                G[2, 2] = (F[p, 0, 0] * F[p, 1, 1] - F[p, 0, 1] * F[p, 1, 0]) / detF
+                for i in range(3):
+                    for j in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            for l in range(3):
+                                acc += G[i, k] * M[k, l] * G[j, l]
+                        Cp_inv_new[p, i, j] = acc
+                for i in range(3):
+                    for j in range(i + 1, 3):
+                        sym = 0.5 * (Cp_inv_new[p, i, j] + Cp_inv_new[p, j, i])
+                        Cp_inv_new[p, i, j] = sym
+                        Cp_inv_new[p, j, i] = sym
