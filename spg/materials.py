@@ -133,6 +133,8 @@ def von_mises(tau: np.ndarray) -> np.ndarray:
 def _real(name: str, value, *, what: str = "") -> float:
     """``value`` as a finite float; InputTypeError for None / bool / complex / strings / arrays."""
     label = f"{what} {name}".strip()
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise InputTypeError(f"{label} must be a real number, got {value!r} ({type(value).__name__})")
     v = float(value)

@@ -273,6 +273,16 @@ def test_johnson_cook_B0_is_perfect_plasticity():
     assert np.abs(tau - tau2).max() < 1e-10 * SY and np.abs(ep - ep2).max() < 1e-12
 
 
+def test_johnson_cook_n0_is_perfect_plasticity_at_A_plus_B():
+    """n = 0 (ep^0 = 1, also at ep = 0): uniaxial stress A + B after yield to 1e-10."""
+    jc = JohnsonCook(E, NU, A=SY, B=100.0, n=0.0)
+    strains = np.linspace(0.0, 0.03, 31)[1:]
+    tau, ep, _, _ = uniaxial_path(jc, strains, 0.0, PL)
+    after = strains > (SY + 100.0) / E
+    assert np.abs(tau[after, 0, 0] - (SY + 100.0)).max() < 1e-10 * SY
+    assert np.all(ep[~after] == 0.0) and np.all(ep[after] > 0.0)
+
+
 def test_johnson_cook_n1_matches_j2():
     """n = 1 (Newton) equals J2 with hardening B (closed form) to 1e-10 on a random 3D path."""
     jc = JohnsonCook(E, NU, A=SY, B=H, n=1.0)
@@ -417,6 +427,7 @@ def test_unsupported_effects_are_refused():
     (lambda: LinearElastic(1.0, 0.5), "nu"),
     (lambda: LinearElastic(1.0, -1.0), "nu"),
     (lambda: LinearElastic(np.inf, 0.3), "E"),
+    (lambda: LinearElastic(np.array(-2.0), 0.3), "E"),
     (lambda: J2Plasticity(E, NU, 0.0, H), "yield_stress"),
     (lambda: J2Plasticity(E, NU, SY, -1.0), "hardening"),
     (lambda: J2Plasticity(E, 0.6, SY, H), "nu"),
