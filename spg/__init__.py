@@ -7,7 +7,7 @@ from .boundary import Dirichlet, Traction
 from .errors import (InputError, InputTypeError, MeshError, ShapeFunctionError, SingularSystemError,
                      SolverError, SPGError)
 from .integration import IntegrationRule, build_rule
-from .materials import LinearElastic
+from .materials import EFFECTS, J2Plasticity, JohnsonCook, LinearElastic, von_mises
 from .options import Options
 from .discretization import Discretization, IntegrationPoints
 from .model import LinearModel, Solution
@@ -18,7 +18,7 @@ from .shape import ShapeFunctions, evaluate
 __version__ = "0.1.0"
 
 __all__ = [
-    "BoundaryFacets", "Dirichlet", "Discretization", "IntegrationPoints", "Options", "IntegrationRule", "LinearElastic", "LinearModel", "ParticleCloud",
+    "BoundaryFacets", "EFFECTS", "J2Plasticity", "JohnsonCook", "von_mises", "Dirichlet", "Discretization", "IntegrationPoints", "Options", "IntegrationRule", "LinearElastic", "LinearModel", "ParticleCloud",
     "ShapeFunctionError", "ShapeFunctions", "Solution", "Traction", "build_rule", "evaluate",
     "find_neighbors", "support_sizes", "SPGError", "InputError", "InputTypeError", "MeshError",
     "SingularSystemError", "SolverError",

@@ -90,7 +90,7 @@ class Options:
     approximation: str = "gmf"
     dilation: object = 1.5
     support: str = "box"
-    integration: str = "spg"
+    integration: str = "scni"
     stress_points: str = "corner"
     beta: float = 1.0
     stabilization: str = "deviatoric"
