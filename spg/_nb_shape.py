@@ -287,6 +287,16 @@ def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, gra
             mm = np.sqrt(mm)
             for k in range(d):
                 m[k] /= mm
+            # evaluate at the point's projection onto the facet plane: a point within HULL_TOL of
+            # the face (round-off, or a user's point a hair inside) gets the face's values, which
+            # differ from the interior ones by O(distance), so the field stays continuous
+            for j in range(n):
+                if active[j]:
+                    c = 0.0
+                    for k in range(d):
+                        c += r[j, k] * m[k]
+                    for k in range(d):
+                        r[j, k] -= c * m[k]
     nact = 0
     for j in range(n):
         if active[j]:

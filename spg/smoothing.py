@@ -259,7 +259,10 @@ def smoothing_geometry(cloud):
     xv = Xc.reshape(E * nv, d)
     pts, slot = expand(sub_rec.reshape(-1), rec_ptr)
     sc = slot // nface
-    contrib = np.einsum("pd,pd->p", xq[pts] - xv[sc], nda[pts]) * sub_sign.reshape(-1)[slot]
+    rel = xq[pts] - xv[sc]
+    if cloud.period is not None:  # a shared face may have been built from the other image of the torus
+        rel -= cloud.period * np.round(rel / cloud.period)
+    contrib = np.einsum("pd,pd->p", rel, nda[pts]) * sub_sign.reshape(-1)[slot]
     vol = np.bincount(sc, weights=contrib, minlength=E * nv) / d
     if np.any(vol <= 0):
         bad = int(np.flatnonzero(vol <= 0)[0])

@@ -21,13 +21,16 @@ KMAX = 9
 # --------------------------------------------------------------------------------- 1. torus
 @pytest.mark.parametrize("dilation", [1.5, 2.0])
 @pytest.mark.parametrize("dim,n", [(2, 8), (3, 6)])
-@pytest.mark.parametrize("integration,stabilization", [("dni", "full"), ("spg", "full"), ("spg", "deviatoric")])
+@pytest.mark.parametrize("integration,stabilization", [("dni", "full"), ("spg", "full"), ("spg", "deviatoric"),
+                                                       ("scni", "deviatoric"), ("scni", "full")])
 def test_torus_zero_count(dim, n, integration, stabilization, dilation):
     # METHOD.md 9.1: DNI on a periodic lattice has 2 translations + 6 spurious zeros in 2D; in 3D the
     # same parity argument (2^3 parity classes x 3 components) gives 24. MNSP leaves the d translations
     # (with the full or the deviatoric C in the stabilization: neither vanishes on a non-zero strain
     # gradient of a parity pattern).
-    expected = {("dni", 2): 8, ("dni", 3): 24, ("spg", 2): 2, ("spg", 3): 3}[(integration, dim)]
+    # SCNI's sub-cell stabilization samples smoothed strains away from the node as well: d zeros.
+    expected = {("dni", 2): 8, ("dni", 3): 24, ("spg", 2): 2, ("spg", 3): 3, ("scni", 2): 2,
+                ("scni", 3): 3}[(integration, dim)]
     r = modes.torus_zero_count(dim, n, integration, dilation, stabilization=stabilization)
     assert r["zeros"] == expected
     # the count must not hinge on the 1e-10 threshold: the next eigenvalue is far above it
