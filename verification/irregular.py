@@ -14,7 +14,7 @@ same mesh and nodes, scikit-fem):
   quad mesh graded radially so that the outer cells are 5x the inner ones, nr x 2 nr cells,
   nr = 4 .. 32; FE Q1.
 * ``slab-tet``: the 3D plane-strain slab (the cantilever extruded to W = 3 with u_z = 0 on both
-  z faces) on ``ParticleCloud.grid(..., cell="tet", jitter=0.3)`` particles, h = 1.5 .. 0.5; FE P1
+  z faces) on ``ParticleCloud.grid(..., cell="tet", jitter=0.3)`` particles, h = 1.5, 1.0, 0.75, 0.6; FE P1
   tetrahedra on the same mesh.
 
 Methods: ``scni`` (the library default), ``spg`` (multiple nodal stress points, the previous
@@ -40,10 +40,12 @@ LEVELS = {
     "delaunay": (16, 32, 64, 128),
     "jitter0.3": (16, 32, 64, 128),
     "cylinder": (4, 8, 16, 32),
-    "slab-tet": (1.5, 1.0, 0.75, 0.5),
+    "slab-tet": (1.5, 1.0, 0.75, 0.6),
 }
 LEVELS_QUICK = {"delaunay": (8, 16, 32, 64), "jitter0.3": (8, 16, 32, 64), "cylinder": (2, 4, 8, 16),
                 "slab-tet": (3.0, 1.5, 1.0, 0.75)}
+#: background rule of the 3D slab errors (uniform cells of h_min / refine, order^3 Gauss points each)
+SLAB_QUAD = {"h_min": 1.0, "refine": 2, "order": 3}
 CASES = ("delaunay-s0", "delaunay-s1", "delaunay-s2", "jitter0.3", "cylinder-nu0.3", "cylinder-nu0.4999",
          "slab-tet")
 METHODS = {"scni": {"integration": "scni"}, "spg": {"integration": "spg"},
@@ -107,7 +109,7 @@ def problem(case: str, level):
     from .cantilever import quadrature
 
     return SimpleNamespace(cloud=cloud, exact=s, E=s.beam.E, nu=s.beam.nu, plane=None,
-                           quad=quadrature({"h_min": 0.5, "refine": 2, "order": 3}, "slab"), kind="slab")
+                           quad=quadrature(SLAB_QUAD, "slab"), kind="slab")
 
 
 def _spg_conditions(pb):

@@ -35,7 +35,7 @@ import pandas as pd
 from .common import cached, markdown_table, new_figure, study_dir, write_csv, write_markdown
 
 STUDY = "patch"
-SCHEMES = ("dni", "spg", "dni+vci", "spg+vci")
+SCHEMES = ("scni", "dni", "spg", "dni+vci", "spg+vci")
 GRID_SETS = ("uniform", "jitter0.2", "jitter0.45", "graded")
 CURVED_SETS = ("disk", "annulus", "ball", "ball2")
 CELLS = {2: ("quad", "tri"), 3: ("hex", "tet")}
@@ -212,9 +212,9 @@ def hull_pins(cloud, u):
 
 
 def constraint_defect(model, equations=None) -> float:
-    """First-order integration-constraint defect of the *uncorrected* nodal rule.
+    """First-order integration-constraint defect of the *uncorrected* rule (trial gradients).
 
-    ``max_J |sum_I V_I grad Psi_J(x_I0) - int_Gamma Psi_J n| / mean(V)^((d-1)/d)`` over the
+    ``max_J |sum_c w_c grad Psi_J(x_c) - int_Gamma Psi_J n| / mean(V)^((d-1)/d)`` over the
     particles ``J`` in ``equations`` (default all): the test functions whose equations are solved.
     Zero (to round-off) iff nodal integration passes the linear patch test for every affine
     field. The stabilisation term of SPG vanishes on affine fields, so the same number applies
@@ -226,14 +226,11 @@ def constraint_defect(model, equations=None) -> float:
     equations : (m,) int array or None
         Particles whose test functions enter the solved equations.
     """
-    N, d = model.cloud.n, model.cloud.dim
-    sf = model.shape_functions
-    rows = np.repeat(np.arange(N), np.diff(sf.indptr[: N + 1]))
-    w = model.rule.nodal_weights[rows]
-    cols = sf.indices[: sf.indptr[N]]
-    psi_sum = np.bincount(cols, weights=w * sf.values[: sf.indptr[N]], minlength=N)
-    # vci_correction = (boundary - grad_sum) / psi_sum, i.e. the defect divided by psi_sum
-    defect = model.vci_correction * psi_sum[:, None]
+    from spg.diagnostics import constraint_residual
+
+    d = model.cloud.dim
+    # the uncorrected rule: trial gradients (VCI corrects only the test gradients)
+    defect, _ = constraint_residual(model.discretization, "trial")
     if equations is not None:
         defect = defect[equations]
     scale = model.cloud.volume.mean() ** ((d - 1) / d)
@@ -253,7 +250,7 @@ def run_case(dim: int, version: str, particle_set: str, cell: str, scheme: str, 
     version : {"dirichlet", "traction"}
     particle_set, cell, n, seed
         See :func:`make_cloud`.
-    scheme : {"dni", "spg", "dni+vci", "spg+vci"}
+    scheme : {"scni", "dni", "spg", "dni+vci", "spg+vci"}
     n_points : int
         Random interior evaluation points.
     dilation : float
