@@ -110,13 +110,13 @@ def _offsets(cloud: ParticleCloud, layout: str) -> np.ndarray:
 def _inside_scale(cloud: ParticleCloud, x0: np.ndarray, offsets: np.ndarray, layout: str) -> np.ndarray:
     """Scale factors for the offsets so that stress points stay inside nearby facet planes.
 
-    Every boundary facet whose centroid lies within reach of a particle's stress points (the
-    facets incident to boundary particles, and those near interior particles whose nodal point
-    is the particle itself) limits the outward offset to 90 % of the nodal point's distance to
-    the facet plane. Facets whose plane the nodal point does not lie inside of (concave corners)
+    Every boundary facet whose bounding box meets the bounding box of a particle's stress
+    points (found by the local query of :mod:`spg.facets`: O(N) memory, no padding by the
+    largest facet of the mesh), and every facet incident to a boundary particle, limits the
+    outward offset to 90 % of the nodal point's distance to the facet plane. Facets whose plane the nodal point does not lie inside of (concave corners)
     are ignored.
     """
-    from scipy.spatial import cKDTree
+    from .facets import facets_near
 
     N, s, d = offsets.shape
     ngroups = s // 2 if layout == "axis" else 1
@@ -124,12 +124,13 @@ def _inside_scale(cloud: ParticleCloud, x0: np.ndarray, offsets: np.ndarray, lay
     F = cloud.facets
     if F.count == 0:
         return scale
-    reach = np.linalg.norm(offsets, axis=2).max(axis=1)  # (N,)
-    frad = np.linalg.norm(cloud.X[F.nodes] - F.centroid[:, None, :], axis=2).max()
-    cand = cKDTree(F.centroid).query_ball_point(x0, reach + frad)
-    counts = np.fromiter((len(c) for c in cand), dtype=np.int64, count=N)
-    par = np.repeat(np.arange(N), counts)
-    fac = np.fromiter((f for c in cand for f in c), dtype=np.int64, count=int(counts.sum()))
+    # candidate facets: those whose bounding box meets the box of the particle's stress points
+    # (local: each facet reaches only as far as its own extent, see spg.facets)
+    below = np.maximum(-offsets.min(axis=1), 0.0)  # (N, d)
+    above = np.maximum(offsets.max(axis=1), 0.0)
+    tol = 1e-9 * float(np.linalg.norm(cloud.X.max(axis=0) - cloud.X.min(axis=0)))
+    indptr, fac = facets_near(cloud, x0, below, above, pad=tol)
+    par = np.repeat(np.arange(N), np.diff(indptr))
     inc_fac = np.repeat(np.arange(F.count), F.nodes.shape[1])
     inc_par = F.nodes.reshape(-1)
     par = np.concatenate([par, inc_par])

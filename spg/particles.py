@@ -34,6 +34,8 @@ from typing import Sequence
 import numpy as np
 
 from . import _dualcell as _dc
+from . import validate as _val
+from .errors import InputError, InputTypeError, MeshError
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,7 +197,7 @@ class ParticleCloud:
         import meshio
 
         if self.periodic:
-            raise ValueError("to_meshio: a periodic cloud has wrapped connectivity and no plain mesh")
+            raise InputError("to_meshio: a periodic cloud has wrapped connectivity and no plain mesh")
         return meshio.Mesh(self.X, [(_MESHIO_NAME[self.cell_type], self.cells)],
                            point_data={"volume": self.volume})
 
@@ -211,7 +213,7 @@ class ParticleCloud:
         import skfem
 
         if self.periodic:
-            raise ValueError("to_skfem: a periodic cloud has wrapped connectivity and no plain mesh")
+            raise InputError("to_skfem: a periodic cloud has wrapped connectivity and no plain mesh")
         cls = {"tri": skfem.MeshTri1, "quad": skfem.MeshQuad1, "tet": skfem.MeshTet1,
                "hex": skfem.MeshHex1}[self.cell_type]
         t = self.cells
@@ -281,14 +283,14 @@ class ParticleCloud:
         """
         points = np.asarray(points, dtype=float)
         if points.ndim != 2 or points.shape[1] not in (2, 3):
-            raise ValueError(f"points must have shape (N, 2) or (N, 3), got {points.shape}")
+            raise InputError(f"points must have shape (N, 2) or (N, 3), got {points.shape}")
         if cell_type not in _dc.CELL_DIM:
-            raise ValueError(f"unknown cell type {cell_type!r}; expected one of 'tri', 'quad', 'tet', 'hex'")
+            raise InputError(f"unknown cell type {cell_type!r}; expected one of 'tri', 'quad', 'tet', 'hex'")
         d = _dc.CELL_DIM[cell_type]
         if points.shape[1] != d:
-            raise ValueError(f"cell type {cell_type!r} needs {d}D points, got points of shape {points.shape}")
+            raise InputError(f"cell type {cell_type!r} needs {d}D points, got points of shape {points.shape}")
         if orientation not in ("consistent", "any"):
-            raise ValueError(f"orientation must be 'consistent' or 'any', got {orientation!r}")
+            raise InputError(f"orientation must be 'consistent' or 'any', got {orientation!r}")
         cells = _check_cells(cells, cell_type, points.shape[0])
         return _build(points, cells, cell_type, orient_each=orientation == "any")
 
@@ -320,23 +322,31 @@ class ParticleCloud:
         """
         lower = _vector(lower, "lower")
         upper = _vector(upper, "upper")
-        shape_arr = np.asarray(shape)
+        if isinstance(shape, (str, bytes)) or (isinstance(shape, np.ndarray) and shape.dtype.kind in "USO"):
+            raise InputTypeError(f"shape must be 2 or 3 integers (cells per axis), got {shape!r} (strings are "
+                                 "not accepted)")
+        try:
+            shape_arr = np.asarray(shape)
+        except (TypeError, ValueError):
+            raise InputError(f"shape must be 2 or 3 integers (cells per axis), got {shape!r}") from None
         if shape_arr.ndim != 1 or shape_arr.size not in (2, 3):
-            raise ValueError(f"shape must have 2 or 3 entries, got {shape!r}")
+            raise InputError(f"shape must have 2 or 3 entries, got {shape!r}")
         if lower.size != shape_arr.size or upper.size != shape_arr.size:
-            raise ValueError(f"lower ({lower.size} entries), upper ({upper.size}) and shape ({shape_arr.size}) "
+            raise InputError(f"lower ({lower.size} entries), upper ({upper.size}) and shape ({shape_arr.size}) "
                              "must have the same length (the dimension)")
+        if shape_arr.dtype == bool or shape_arr.dtype.kind not in "iuf":
+            raise InputTypeError(f"shape must be integers (cells per axis), got {shape!r}")
         if not np.issubdtype(shape_arr.dtype, np.integer):
             if not np.all(np.isfinite(shape_arr.astype(float))) or np.any(shape_arr != np.round(shape_arr)):
-                raise ValueError(f"shape must be integers, got {shape!r}")
+                raise InputError(f"shape must be integers, got {shape!r}")
             shape_arr = shape_arr.astype(np.int64)
         bad = np.flatnonzero(shape_arr <= 0)
         if bad.size:
-            raise ValueError(f"shape must be positive (cells per axis), got shape[{bad[0]}] = {shape_arr[bad[0]]}")
+            raise MeshError(f"shape must be positive (cells per axis), got shape[{bad[0]}] = {shape_arr[bad[0]]}")
         bad = np.flatnonzero(~(upper > lower))
         if bad.size:
             k = int(bad[0])
-            raise ValueError(f"upper must exceed lower on every axis, got lower[{k}] = {lower[k]}, "
+            raise InputError(f"upper must exceed lower on every axis, got lower[{k}] = {lower[k]}, "
                              f"upper[{k}] = {upper[k]}")
         axes = [np.linspace(lower[k], upper[k], int(shape_arr[k]) + 1) for k in range(shape_arr.size)]
         return cls.from_axes(axes, jitter=jitter, seed=seed, periodic=periodic, cell=cell)
@@ -393,14 +403,23 @@ _REDRAW_ROUNDS = 20
 _SHRINK = 0.8
 _COINCIDENT_REL = 1e-12
 _DEGENERATE_REL = 1e-12
+_WINDING_PAIRS = 2e7  # facet-pair budget of the overlap check (see _check_conforming)
 
 
 def _vector(v, name: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
+    if v is None or isinstance(v, (str, bytes)):
+        raise InputTypeError(f"{name} must be a vector of 2 or 3 coordinates, got {v!r}")
+    try:
+        a = np.asarray(v)
+        if a.dtype == bool or a.dtype.kind not in "iuf":
+            raise TypeError
+        a = a.astype(float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a vector of 2 or 3 real coordinates, got {v!r}") from None
     if a.ndim != 1 or a.size not in (2, 3):
-        raise ValueError(f"{name} must be a vector of 2 or 3 coordinates, got {v!r}")
+        raise InputError(f"{name} must be a vector of 2 or 3 coordinates, got {v!r}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {v!r}")
+        raise InputError(f"{name} must be finite, got {v!r}")
     return a
 
 
@@ -415,22 +434,22 @@ def _parse_mesh(mesh):
                             ("MeshTri2", "MeshQuad2", "MeshTet2", "MeshHex2", "MeshTri1DG", "MeshQuad1DG",
                              "MeshHex1DG", "MeshLine1DG") if hasattr(skfem, n))
         if isinstance(mesh, unsupported):
-            raise ValueError(f"unsupported scikit-fem mesh type {type(mesh).__name__}: only the linear meshes "
+            raise InputError(f"unsupported scikit-fem mesh type {type(mesh).__name__}: only the linear meshes "
                              "MeshTri1, MeshQuad1, MeshTet1, MeshHex1 are supported")
         for klass, ct in ((skfem.MeshTri1, "tri"), (skfem.MeshQuad1, "quad"), (skfem.MeshTet1, "tet"),
                           (skfem.MeshHex1, "hex")):
             if isinstance(mesh, klass):
                 break
         else:
-            raise ValueError(f"unsupported scikit-fem mesh type {type(mesh).__name__}: only MeshTri1, "
+            raise InputError(f"unsupported scikit-fem mesh type {type(mesh).__name__}: only MeshTri1, "
                              "MeshQuad1, MeshTet1, MeshHex1 are supported")
         p = np.asarray(mesh.p, dtype=float)
         t = np.asarray(mesh.t)
         d, nv = _dc.CELL_DIM[ct], _dc.CELL_NV[ct]
         if p.ndim != 2 or p.shape[0] != d:
-            raise ValueError(f"{type(mesh).__name__}.p must have shape ({d}, N), got {p.shape}")
+            raise InputError(f"{type(mesh).__name__}.p must have shape ({d}, N), got {p.shape}")
         if t.ndim != 2 or t.shape[0] != nv:
-            raise ValueError(f"{type(mesh).__name__}.t must have shape ({nv}, E), got {t.shape}")
+            raise InputError(f"{type(mesh).__name__}.t must have shape ({nv}, E), got {t.shape}")
         cells = t.T
         if ct == "hex":
             cells = cells[:, _SKFEM_TO_VTK_HEX]
@@ -441,7 +460,7 @@ def _parse_mesh(mesh):
 
         if isinstance(mesh, meshio.Mesh):
             return _parse_meshio(mesh)
-    raise ValueError(f"unsupported mesh type {type(mesh).__module__}.{type(mesh).__name__}: pass a scikit-fem "
+    raise InputError(f"unsupported mesh type {type(mesh).__module__}.{type(mesh).__name__}: pass a scikit-fem "
                      "MeshTri/MeshQuad/MeshTet/MeshHex or a meshio.Mesh (or use ParticleCloud.from_arrays)")
 
 
@@ -455,31 +474,31 @@ def _parse_meshio(mesh):
     vol2 = [(t, c) for t, c in blocks if t.startswith(_VOLUME_PREFIX_2D)]
     chosen = vol3 if vol3 else vol2
     if not chosen:
-        raise ValueError(f"meshio mesh has no supported cells (found blocks {[t for t, _ in blocks]}); "
+        raise InputError(f"meshio mesh has no supported cells (found blocks {[t for t, _ in blocks]}); "
                          "expected 'triangle', 'quad', 'tetra' or 'hexahedron'")
     types = sorted({t for t, _ in chosen})
     if len(types) > 1:
-        raise ValueError(f"meshio mesh mixes cell types {types}: only one of 'triangle', 'quad', 'tetra', "
+        raise InputError(f"meshio mesh mixes cell types {types}: only one of 'triangle', 'quad', 'tetra', "
                          "'hexahedron' per mesh is supported")
     mtype = types[0]
     if mtype not in _FROM_MESHIO:
-        raise ValueError(f"unsupported meshio cell type {mtype!r}: expected 'triangle', 'quad', 'tetra' or "
+        raise InputError(f"unsupported meshio cell type {mtype!r}: expected 'triangle', 'quad', 'tetra' or "
                          "'hexahedron' (linear cells)")
     ct = _FROM_MESHIO[mtype]
     cells = np.concatenate([c for _, c in chosen], axis=0)
     pts = np.asarray(mesh.points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] not in (2, 3):
-        raise ValueError(f"meshio points must have shape (N, 2) or (N, 3), got {pts.shape}")
+        raise InputError(f"meshio points must have shape (N, 2) or (N, 3), got {pts.shape}")
     d = _dc.CELL_DIM[ct]
     if d == 2 and pts.shape[1] == 3:
         z = pts[:, 2]
         nz = np.flatnonzero(z != 0)
         if nz.size:
-            raise ValueError(f"2D cells ({mtype!r}) with non-zero z coordinates (first: point {nz[0]}, "
+            raise InputError(f"2D cells ({mtype!r}) with non-zero z coordinates (first: point {nz[0]}, "
                              f"z = {z[nz[0]]}): surface meshes in 3D are not supported")
         pts = pts[:, :2]
     if pts.shape[1] != d:
-        raise ValueError(f"{mtype!r} cells need {d}D points, got points of shape {pts.shape}")
+        raise InputError(f"{mtype!r} cells need {d}D points, got points of shape {pts.shape}")
     return pts, cells, ct, "consistent"
 
 
@@ -487,17 +506,17 @@ def _check_cells(cells, cell_type: str, n_points: int) -> np.ndarray:
     c = np.asarray(cells)
     nv = _dc.CELL_NV[cell_type]
     if c.ndim != 2 or c.shape[1] != nv:
-        raise ValueError(f"{cell_type!r} cells must have shape (E, {nv}), got {c.shape}")
+        raise MeshError(f"{cell_type!r} cells must have shape (E, {nv}), got {c.shape}")
     if c.shape[0] == 0:
-        raise ValueError("the mesh has no cells")
+        raise MeshError("the mesh has no cells")
     if not np.issubdtype(c.dtype, np.integer):
         cf = np.asarray(c, dtype=float)
         if not np.all(np.isfinite(cf)) or np.any(cf != np.round(cf)):
-            raise ValueError("cell connectivity must be integers")
+            raise MeshError("cell connectivity must be integers")
     c = c.astype(np.int64)
     bad = np.flatnonzero((c < 0).any(axis=1) | (c >= n_points).any(axis=1))
     if bad.size:
-        raise ValueError(f"cell {bad[0]} references a node outside 0..{n_points - 1}: {c[bad[0]].tolist()}")
+        raise MeshError(f"cell {bad[0]} references a node outside 0..{n_points - 1}: {c[bad[0]].tolist()}")
     return c
 
 
@@ -508,7 +527,7 @@ def _check_points(X: np.ndarray, period: np.ndarray | None, origin: np.ndarray |
 
     bad = np.flatnonzero(~np.isfinite(X).all(axis=1))
     if bad.size:
-        raise ValueError(f"non-finite coordinates at particle {bad[0]}: {X[bad[0]]}")
+        raise InputError(f"non-finite coordinates at particle {bad[0]}: {X[bad[0]]}")
     if X.shape[0] < 2 or distinct:
         return
     if period is None:
@@ -525,7 +544,7 @@ def _check_points(X: np.ndarray, period: np.ndarray | None, origin: np.ndarray |
         pairs = np.sort(pairs, axis=1)
         k = np.lexsort((pairs[:, 1], pairs[:, 0]))[0]
         i, j = int(pairs[k, 0]), int(pairs[k, 1])
-        raise ValueError(f"coincident particles {i} and {j} (distance {np.linalg.norm(X[i] - X[j]):.3g} below "
+        raise MeshError(f"coincident particles {i} and {j} (distance {np.linalg.norm(X[i] - X[j]):.3g} below "
                          f"{r:.3g} = {_COINCIDENT_REL:g} x bounding-box size) at {X[i]}")
 
 
@@ -560,9 +579,9 @@ def _orient(cells: np.ndarray, cell_type: str, jac_min: np.ndarray, jac_max: np.
     if bad.size:
         e = int(bad[0])
         if _dc.SIMPLEX[cell_type] or max(abs(jac_min[e]), abs(jac_max[e])) <= tol:
-            raise ValueError(f"zero-volume (degenerate) {cell_type} cell {e} (nodes {cells[e].tolist()}): "
+            raise MeshError(f"zero-volume (degenerate) {cell_type} cell {e} (nodes {cells[e].tolist()}): "
                              f"{what} {jac_min[e]:.3g}")
-        raise ValueError(f"inverted or degenerate {cell_type} cell {e} (nodes {cells[e].tolist()}): the {what} "
+        raise MeshError(f"inverted or degenerate {cell_type} cell {e} (nodes {cells[e].tolist()}): the {what} "
                          f"vanishes or changes sign inside the cell (min {jac_min[e]:.3g}, max {jac_max[e]:.3g}); "
                          "check the node order and that the cell is convex")
     if not each:
@@ -571,7 +590,7 @@ def _orient(cells: np.ndarray, cell_type: str, jac_min: np.ndarray, jac_max: np.
         minority = np.flatnonzero(neg if sign_ref_positive else pos)
         if minority.size:
             e = int(minority[0])
-            raise ValueError(f"inverted {cell_type} cell {e} (nodes {cells[e].tolist()}): its {what} "
+            raise MeshError(f"inverted {cell_type} cell {e} (nodes {cells[e].tolist()}): its {what} "
                              f"({jac_min[e]:.3g}) has the opposite sign of the other cells")
     cells = np.array(cells, dtype=np.int64, copy=True)
     if np.any(neg):
@@ -616,14 +635,14 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
         used = np.bincount(cells_u.ravel(), minlength=n_out)
         unused = np.flatnonzero(used == 0)
         if unused.size:
-            raise ValueError(f"particle {unused[0]} (at {X[unused[0]]}) is not referenced by any cell "
+            raise MeshError(f"particle {unused[0]} (at {X[unused[0]]}) is not referenced by any cell "
                              f"({unused.size} such nodes); remove orphaned nodes (meshio: "
                              "mesh.remove_orphaned_nodes())")
     else:
         X = X_out
         bad = np.flatnonzero(~np.isfinite(Xu).all(axis=1))
         if bad.size:
-            raise ValueError(f"non-finite coordinates at node {bad[0]}: {Xu[bad[0]]}")
+            raise InputError(f"non-finite coordinates at node {bad[0]}: {Xu[bad[0]]}")
         _check_points(X, period, origin, prevalidated)
 
     if not prevalidated:  # validate (and orient) before integrating
@@ -636,6 +655,7 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
         else:
             jmin, jmax = _dc.hex_jacobian_extremes(Xu, cells_u)
         cells_u, _ = _orient(cells_u, cell_type, jmin, jmax, orient_each)
+        _check_duplicate_cells(cells_u, cell_type)
     index = cells_u if fold is None else fold[cells_u]
     V, S1, S2, _, _ = _dc.dual_moments(Xu, cells_u, cell_type, index=index, n_out=n_out)
 
@@ -648,17 +668,21 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
     if fold is None:
         faces, _, bad, interior = _dc.boundary_faces(cells_u, cell_type, n_out)
         if bad is not None:
-            raise ValueError(f"non-manifold mesh: a face of cell {bad} is shared by more than two cells")
-        if orient_each and interior.size:
-            # without a meaningful node order an inverted cell shows as a fold-over
+            raise MeshError(f"non-manifold mesh: a face of cell {bad} is shared by more than two cells")
+        if not prevalidated and interior.size:
+            # without a meaningful node order an inverted cell shows as a fold-over; with a
+            # consistent order, two cells on the same side of a shared face overlap
             folded = np.flatnonzero(_dc.folded_faces(X, cells_u, cell_type, interior))
             if folded.size:
                 nf = _dc.LOCAL_FACES[cell_type].shape[0]
                 pair = interior[folded] // nf
                 p = int(np.argmin(pair.min(axis=1)))
                 e1, e2 = sorted(pair[p].tolist())
-                raise ValueError(f"inverted {cell_type} cell: cells {e1} and {e2} lie on the same side of their "
-                                 "shared face (the mesh folds over there)")
+                if orient_each:
+                    raise MeshError(f"inverted {cell_type} cell: cells {e1} and {e2} lie on the same side of their "
+                                    "shared face (the mesh folds over there)")
+                raise MeshError(f"overlapping {cell_type} cells {e1} and {e2}: they lie on the same side of their "
+                                "shared face, so the mesh covers that region twice; remove the overlapping cells")
         area, normal, cen, pts, w, pn = _dc.facet_geometry(X, faces)
         facets = BoundaryFacets(nodes=faces, area=area, normal=normal, centroid=cen, points=pts, weights=w,
                                 point_normals=pn)
@@ -668,11 +692,63 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
         q = {2: 3, 3: 6, 4: 9}[k]
         facets = BoundaryFacets.empty(d, k, q)
         cells_out = np.ascontiguousarray(index)
-    return ParticleCloud(X=np.ascontiguousarray(X), volume=V, centroid=centroid, second_moment=M,
-                         spacing=spacing, facets=facets,
-                         period=None if period is None else np.asarray(period, float).copy(),
-                         cells=cells_out.astype(np.int64), cell_type=cell_type,
-                         origin=None if origin is None else np.asarray(origin, float).copy())
+    cloud = ParticleCloud(X=np.ascontiguousarray(X), volume=V, centroid=centroid, second_moment=M,
+                          spacing=spacing, facets=facets,
+                          period=None if period is None else np.asarray(period, float).copy(),
+                          cells=cells_out.astype(np.int64), cell_type=cell_type,
+                          origin=None if origin is None else np.asarray(origin, float).copy())
+    if fold is None and not prevalidated:
+        _check_conforming(cloud)
+    return cloud
+
+
+def _check_duplicate_cells(cells: np.ndarray, cell_type: str) -> None:
+    """Refuse cells that repeat another cell's node set (in any order)."""
+    key = np.sort(cells, axis=1)
+    _, first, inverse, counts = np.unique(key, axis=0, return_index=True, return_inverse=True,
+                                          return_counts=True)
+    inverse = inverse.reshape(-1)
+    dup = np.flatnonzero(counts[inverse] > 1)
+    if dup.size:
+        e2 = int(dup[first[inverse[dup]] != dup][0])
+        e1 = int(first[inverse[e2]])
+        raise MeshError(f"duplicate {cell_type} cells {e1} and {e2} (same nodes {sorted(cells[e1].tolist())}): "
+                        "every region must be covered by exactly one cell; remove the duplicates")
+
+
+def _check_conforming(cloud: ParticleCloud) -> None:
+    """Refuse hanging nodes / non-conforming contact and overlapping (e.g. nested) cells.
+
+    * A boundary particle that lies on a boundary facet it is not a vertex of is a hanging
+      node (its facets and the facet it lies on are inner edges that became boundary).
+    * Overlap: the generalised winding number of the boundary surface just inside each
+      boundary facet must be 1 (it counts the cells covering the point). It is evaluated at
+      every facet while (facets)^2 <= _WINDING_PAIRS, else at an evenly spaced subset of them.
+    """
+    from . import facets as _fc
+
+    F = cloud.facets
+    if F.count == 0:
+        return
+    part, fac = _fc.hanging_nodes(cloud)
+    if part.size:
+        i, f = int(part[0]), int(fac[0])
+        raise MeshError(f"hanging node: particle {i} at {cloud.X[i]} lies on the boundary facet {f} (nodes "
+                        f"{F.nodes[f].tolist()}) without being one of its vertices ({part.size} such nodes); "
+                        "the mesh is not conforming there (split the neighbouring cell or merge the nodes)")
+    stride = max(1, int(np.ceil(F.count * F.count / _WINDING_PAIRS)))
+    sel = np.arange(0, F.count, stride)
+    size = F.area[sel] ** (1.0 / (cloud.dim - 1))
+    centre = cloud.X[F.nodes[sel]].mean(axis=1)  # on the facet (also on a bilinear quadrilateral)
+    probe = centre - 1e-4 * size[:, None] * F.normal[sel]
+    w = _fc.winding_numbers(cloud, probe)
+    bad = np.flatnonzero(np.abs(w - 1.0) > 0.5)
+    if bad.size:
+        j = int(bad[0])
+        f = int(sel[j])
+        raise MeshError(f"overlapping cells: the point {probe[j]} just inside boundary facet {f} (nodes "
+                        f"{F.nodes[f].tolist()}) is covered {w[j]:.0f} times instead of once (a part nested in "
+                        "or overlapping another); every region must be covered by exactly one cell")
 
 
 # --------------------------------------------------------------------------------------
@@ -748,31 +824,40 @@ def _cell_quality(x: np.ndarray, cells: np.ndarray, cell_type: str) -> np.ndarra
 
 
 def _grid_cloud(axes, jitter, seed, periodic, cell) -> ParticleCloud:
+    if isinstance(axes, (str, bytes)) or not hasattr(axes, "__len__"):
+        raise InputTypeError(f"axes must be a sequence of 2 or 3 1D coordinate arrays, got {axes!r}")
     try:
-        axes = [np.asarray(a, dtype=float) for a in axes]
+        raw = [np.asarray(a) for a in axes]
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"axes must be a sequence of 1D coordinate arrays: {exc}") from None
+        raise InputError(f"axes must be a sequence of 1D coordinate arrays: {exc}") from None
+    for k, a in enumerate(raw):
+        if a.dtype == bool or a.dtype.kind not in "iuf":
+            raise InputTypeError(f"axes[{k}] must hold real coordinates, got dtype {a.dtype}")
+    axes = [a.astype(float) for a in raw]
     d = len(axes)
     if d not in (2, 3):
-        raise ValueError(f"axes must hold 2 or 3 coordinate arrays (the dimension), got {d}")
+        raise InputError(f"axes must hold 2 or 3 coordinate arrays (the dimension), got {d}")
+    if not isinstance(cell, str):
+        raise InputTypeError(f"cell must be a string: 'quad' or 'tri' (2D), 'hex' or 'tet' (3D); got {cell!r}")
     if cell not in ("quad", "tri", "hex", "tet"):
-        raise ValueError(f"unknown cell {cell!r}; expected 'quad' or 'tri' (2D), 'hex' or 'tet' (3D)")
+        raise InputError(f"unknown cell {cell!r}; expected 'quad' or 'tri' (2D), 'hex' or 'tet' (3D)")
     if cell not in _GRID_CELLS[d]:
-        raise ValueError(f"cell {cell!r} does not match the dimension {d}: use {' or '.join(map(repr, _GRID_CELLS[d]))}")
-    try:
-        jitter = float(jitter)
-    except (TypeError, ValueError):
-        raise ValueError(f"jitter must be a number in [0, 0.5), got {jitter!r}") from None
+        raise InputError(f"cell {cell!r} does not match the dimension {d}: use {' or '.join(map(repr, _GRID_CELLS[d]))}")
+    if isinstance(jitter, (bool, np.bool_)) or not isinstance(jitter, (int, float, np.integer, np.floating)):
+        raise InputTypeError(f"jitter must be a real number in [0, 0.5), got {jitter!r} ({type(jitter).__name__})")
+    jitter = float(jitter)
+    seed = _val.seed_value("seed", seed)
+    periodic = _val.bool_value("periodic", periodic)
     if not (0.0 <= jitter < 0.5):
-        raise ValueError(f"jitter must be in [0, 0.5) (fraction of the local spacing), got {jitter}")
+        raise InputError(f"jitter must be in [0, 0.5) (fraction of the local spacing), got {jitter}")
     for k, a in enumerate(axes):
         if a.ndim != 1 or a.size < 2:
-            raise ValueError(f"axes[{k}] must be a 1D array of at least 2 coordinates, got shape {a.shape}")
+            raise MeshError(f"axes[{k}] must be a 1D array of at least 2 coordinates, got shape {a.shape}")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"axes[{k}] has non-finite coordinates (first at {np.flatnonzero(~np.isfinite(a))[0]})")
+            raise MeshError(f"axes[{k}] has non-finite coordinates (first at {np.flatnonzero(~np.isfinite(a))[0]})")
         bad = np.flatnonzero(np.diff(a) <= 0)
         if bad.size:
-            raise ValueError(f"axes[{k}] must be strictly increasing; it is not at index {bad[0] + 1}")
+            raise InputError(f"axes[{k}] must be strictly increasing; it is not at index {bad[0] + 1}")
 
     n_u = [a.size for a in axes]  # unwrapped nodes per axis
     grids = np.meshgrid(*axes, indexing="ij")
@@ -826,7 +911,7 @@ def _grid_cloud(axes, jitter, seed, periodic, cell) -> ParticleCloud:
             nodes = nodes[movable[nodes]]
             if rounds == _RESAMPLE_ROUNDS or nodes.size == 0:
                 e = int(bad[0])
-                raise ValueError(f"jitter={jitter} keeps producing inverted or flat {cell} cells (e.g. cell {e}, "
+                raise MeshError(f"jitter={jitter} keeps producing inverted or flat {cell} cells (e.g. cell {e}, "
                                  f"quality {q[e] / q0[e]:.3g}); use a smaller jitter")
             if rounds >= _REDRAW_ROUNDS:  # redrawing alone does not converge: shrink locally
                 amplitude[nodes] *= _SHRINK
