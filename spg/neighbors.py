@@ -5,29 +5,56 @@ The support of particle I along axis k is ``a_Ik = D_k * h_Ik``: the normalised 
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _nb_neighbors
 from ._nb_kernel import BOX, SPHERE
+from .errors import InputError, InputTypeError
 
 SUPPORT_SHAPES = {"box": BOX, "sphere": SPHERE}
+
+
+# Largest accepted normalised dilation, and the one above which the cost is warned about. A
+# point has about (2 D)^d neighbours and a particle stencil (4 D)^d, so the assembly cost grows
+# like D^(2d): measured 21 s at D = 10 on a 30 x 30 grid, minutes at D = 50.
+MAX_DILATION = 8.0
+WARN_DILATION = 3.0
 
 
 def dilation_vector(dilation, dim: int) -> np.ndarray:
     """Normalised dilation as a (dim,) array; a scalar applies to every axis.
 
-    Raises ``ValueError`` for a dilation below 1.0 (too small a support for a linear
-    approximation) or of the wrong length.
+    Raises ``InputError`` (a ``ValueError``) for a dilation below 1.0 (too small a support
+    for a linear approximation) or above :data:`MAX_DILATION` (a cost growing like D^(2d)
+    with no accuracy to gain), or of the wrong length; ``InputTypeError`` for a boolean,
+    string or None. Warns (``UserWarning``) above :data:`WARN_DILATION`.
     """
-    dil = np.asarray(dilation, dtype=float)
+    if dilation is None or isinstance(dilation, (str, bytes, bool, np.bool_)):
+        raise InputTypeError(f"dilation must be a float or {dim} floats (one per axis), got {dilation!r}")
+    try:
+        raw = np.asarray(dilation)
+        if raw.dtype == bool or raw.dtype.kind not in "iuf":
+            raise TypeError
+        dil = raw.astype(float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"dilation must be a float or {dim} floats (one per axis), got {dilation!r}") from None
     if dil.ndim == 0:
         dil = np.full(dim, float(dil))
     if dil.shape != (dim,):
-        raise ValueError(f"dilation must be a float or {dim} values (one per axis), got shape {dil.shape}")
+        raise InputError(f"dilation must be a float or {dim} values (one per axis), got shape {dil.shape}")
     if not np.all(np.isfinite(dil)) or np.any(dil < 1.0):
-        raise ValueError(f"normalised dilation must be >= 1.0 on every axis (1.4-1.8 recommended), got {dil}")
+        raise InputError(f"normalised dilation must be >= 1.0 on every axis (1.4-1.8 recommended), got {dil}")
+    if np.any(dil > MAX_DILATION):
+        raise InputError(f"normalised dilation must be <= {MAX_DILATION:g} on every axis (1.4-1.8 recommended), got "
+                         f"{dil}: each integration point would see about {np.prod(2 * dil):.0f} particles and the "
+                         f"assembly cost grows like D^{2 * dim}")
+    if np.any(dil > WARN_DILATION):
+        warnings.warn(f"dilation {dil} is large (1.4-1.8 recommended): about {np.prod(2 * dil):.0f} neighbours per "
+                      f"point and {np.prod(4 * dil):.0f} particles per stencil; assembly will be slow",
+                      UserWarning, stacklevel=3)
     return dil
 
 
@@ -72,14 +99,14 @@ def find_neighbors(points, centers, support, shape: str = "box", period=None) ->
     centers = np.ascontiguousarray(centers, dtype=float)
     support = np.ascontiguousarray(support, dtype=float)
     if points.ndim != 2 or centers.ndim != 2 or points.shape[1] != centers.shape[1]:
-        raise ValueError(f"points {points.shape} and centers {centers.shape} must be (P, d) and (N, d)")
+        raise InputError(f"points {points.shape} and centers {centers.shape} must be (P, d) and (N, d)")
     if support.shape != centers.shape:
-        raise ValueError(f"support must have the shape of centers {centers.shape}, got {support.shape}")
+        raise InputError(f"support must have the shape of centers {centers.shape}, got {support.shape}")
     if shape not in SUPPORT_SHAPES:
-        raise ValueError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
+        raise InputError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
     if support.size and not (np.all(np.isfinite(support)) and np.all(support > 0)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(support) & (support > 0), axis=1))[0])
-        raise ValueError(f"support sizes must be positive and finite; particle {bad} has {support[bad]}")
+        raise InputError(f"support sizes must be positive and finite; particle {bad} has {support[bad]}")
     d = centers.shape[1]
     cell = support.max(axis=0)
     if period is None:
@@ -90,9 +117,9 @@ def find_neighbors(points, centers, support, shape: str = "box", period=None) ->
     else:
         per = np.asarray(period, dtype=float)
         if per.shape != (d,) or not np.all(per > 0):
-            raise ValueError(f"period must be {d} positive box lengths, got {period!r}")
+            raise InputError(f"period must be {d} positive box lengths, got {period!r}")
         if np.any(2.0 * cell >= per):
-            raise ValueError(f"supports {cell} must be smaller than half the period {per} (minimum image)")
+            raise InputError(f"supports {cell} must be smaller than half the period {per} (minimum image)")
         lower = centers.min(axis=0)
         ncell = np.maximum(1, np.floor(per / cell).astype(np.int64))
         cell = per / ncell

@@ -1,13 +1,48 @@
-"""Linear solvers for the assembled systems: sparse direct and AMG-preconditioned Krylov."""
+"""Linear solvers for the assembled systems: sparse direct and AMG-preconditioned Krylov.
+
+Both solve the scaled system ``(A / s) y = b / beta`` with ``s = max |A_ij|`` and
+``beta = max |b_i|`` and return ``x = (beta / s) y``: the answer is unchanged, but the factor
+and the Krylov iteration see numbers of order one, so a Young's modulus of 1e-200 or 1e+200
+(or loads of such size) neither underflows nor overflows inside SuperLU / pyamg. Every
+solve's relative residual ``|A x - b| / |b|`` is checked: a direct solve that leaves a residual
+above :data:`DIRECT_RESIDUAL` (a singular or numerically singular matrix, e.g. a part of the
+body held by nothing) raises :class:`spg.SolverError` instead of returning garbage.
+"""
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import validate as _val
+from .errors import InputError, InputTypeError, SingularSystemError, SolverError
+
 SOLVERS = ("auto", "direct", "amg")
 # Largest system solved directly by "auto" (a sparse LU of a 3D meshfree stiffness fills in fast).
 DIRECT_LIMIT = {2: 60_000, 3: 20_000}
+# Largest relative residual accepted from the sparse direct solve (backward-stable LU of a
+# well-posed stiffness leaves about 1e-13; a singular one leaves O(1)).
+DIRECT_RESIDUAL = 1e-8
+
+
+def _check_system(A, b):
+    if not sp.issparse(A):
+        raise InputTypeError(f"A must be a scipy.sparse matrix, got {type(A).__name__}")
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise InputError(f"A must be square, got shape {A.shape}")
+    b = np.asarray(b)
+    if b.shape != (A.shape[0],):
+        raise InputError(f"the right-hand side must have shape ({A.shape[0]},), got {b.shape}")
+    b = b.astype(float)
+    bad = np.flatnonzero(~np.isfinite(b))
+    if bad.size:
+        raise InputError(f"the load vector (right-hand side) has {bad.size} non-finite entries (first: DOF "
+                         f"{bad[0]} = {b[bad[0]]}); check body_force, the traction values and the Dirichlet "
+                         "values for NaN or inf")
+    data = A.data if A.nnz else np.zeros(1)
+    if not np.all(np.isfinite(data)):
+        raise InputError("the system matrix has non-finite entries (check the material parameters)")
+    return b
 
 
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: float = 1e-10,
@@ -17,29 +52,71 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: flo
     ``solver="amg"`` uses pyamg smoothed aggregation (near-null space = ``near_null``, the
     rigid-body modes restricted to the free DOFs) as a preconditioner for CG (symmetric) or
     GMRES (non-symmetric, e.g. with VCI).
+
+    Parameters
+    ----------
+    tol : relative residual of the iterative solver, ``0 < tol < 1`` (checked for every solver).
+
+    Raises
+    ------
+    InputError / InputTypeError
+        Bad ``solver`` or ``tol``, non-finite loads (NaN or inf body force) or matrix entries.
+    SingularSystemError
+        The sparse LU finds the matrix exactly singular, or a zero matrix.
+    SolverError
+        The direct solve leaves a relative residual above :data:`DIRECT_RESIDUAL`, or AMG does
+        not converge.
     """
-    if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    solver = _val.choice("solver", solver, SOLVERS)
+    tol = _val.positive_float("tol", tol)
+    if not tol < 1.0:
+        raise InputError(f"tol must be in (0, 1) (a relative residual), got {tol!r}")
+    b = _check_system(A, b)
+    n = A.shape[0]
     if solver == "auto":
-        solver = "direct" if A.shape[0] <= DIRECT_LIMIT.get(dim, 60_000) else "amg"
-    bnorm = float(np.linalg.norm(b)) or 1.0
+        solver = "direct" if n <= DIRECT_LIMIT.get(dim, 60_000) else "amg"
+    if n == 0:
+        return np.zeros(0), {"method": solver, "iterations": 0, "residual": 0.0}
+    s = float(np.abs(A.data).max()) if A.nnz else 0.0
+    if s == 0.0:
+        raise SingularSystemError("the system matrix is zero (no stiffness: check the material and the model)")
+    beta = float(np.abs(b).max())
+    if beta == 0.0:
+        return np.zeros(n), {"method": solver, "iterations": 0, "residual": 0.0}
+    As = (A * (1.0 / s)).tocsr()
+    bs = b / beta
+
+    def residual(y):
+        return float(np.linalg.norm(As @ y - bs) / np.linalg.norm(bs))
+
     if solver == "direct":
         # minimum degree on A^T + A: far less fill than the default COLAMD for these
         # symmetric-pattern stiffness matrices (measured 17 s vs 124 s at 2e5 DOFs in 2D)
-        x = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(b)
-        res = float(np.linalg.norm(A @ x - b)) / bnorm
-        if not np.all(np.isfinite(x)):
-            raise np.linalg.LinAlgError("sparse direct solve returned non-finite values (singular system?)")
+        try:
+            y = spla.splu(As.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(bs)
+        except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
+            raise SingularSystemError(f"the stiffness matrix is singular (sparse LU: {exc}); a part of the body "
+                                      "or a rigid-body mode is not held by the Dirichlet data") from None
+        if not np.all(np.isfinite(y)):
+            raise SingularSystemError("the sparse direct solve returned non-finite values: the stiffness matrix is "
+                                      "singular (a part of the body or a rigid-body mode is not held)")
+        res = residual(y)
+        if not res <= DIRECT_RESIDUAL:
+            raise SolverError(f"the sparse direct solve left a relative residual of {res:.3g} (allowed "
+                              f"{DIRECT_RESIDUAL:g}): the stiffness matrix is singular or numerically singular "
+                              "(a disconnected part of the body held by nothing, or a free rigid-body mode)")
+        x = y * (beta / s)
         return x, {"method": "direct", "iterations": 1, "residual": res}
     import pyamg
 
     B = None if near_null is None else np.ascontiguousarray(near_null)
-    ml = pyamg.smoothed_aggregation_solver(A, B=B, symmetry="symmetric" if symmetric else "nonsymmetric",
+    ml = pyamg.smoothed_aggregation_solver(As, B=B, symmetry="symmetric" if symmetric else "nonsymmetric",
                                            max_coarse=500)
     resid: list[float] = []
-    x = ml.solve(b, tol=tol, accel="cg" if symmetric else "gmres", maxiter=2000, residuals=resid)
-    res = float(np.linalg.norm(A @ x - b)) / bnorm
+    y = ml.solve(bs, tol=tol, accel="cg" if symmetric else "gmres", maxiter=2000, residuals=resid)
+    res = residual(y) if np.all(np.isfinite(y)) else np.inf
     if not res < max(100 * tol, 1e-8):
-        raise np.linalg.LinAlgError(f"AMG-preconditioned solve did not converge: relative residual {res:.2e} "
-                                    f"after {len(resid)} iterations")
+        raise SolverError(f"AMG-preconditioned solve did not converge: relative residual {res:.2e} "
+                          f"after {len(resid)} iterations (tol={tol:g})")
+    x = y * (beta / s)
     return x, {"method": "amg-" + ("cg" if symmetric else "gmres"), "iterations": len(resid), "residual": res}
