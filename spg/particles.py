@@ -281,7 +281,18 @@ class ParticleCloud:
         ParticleCloud
             Cells are stored positively oriented (see :attr:`cells`).
         """
-        points = np.asarray(points, dtype=float)
+        if points is None or isinstance(points, (str, bytes)):
+            raise InputTypeError(f"points must be an (N, 2) or (N, 3) array of coordinates, got {points!r}")
+        try:
+            raw = np.asarray(points)
+            if raw.dtype == bool or raw.dtype.kind not in "iuf":
+                raise TypeError
+            points = raw.astype(float)
+        except (TypeError, ValueError):
+            raise InputTypeError("points must be an (N, 2) or (N, 3) array of real coordinates, got "
+                                 f"{_val._show(points)}") from None
+        if not isinstance(cell_type, str):
+            raise InputTypeError(f"cell_type must be one of 'tri', 'quad', 'tet', 'hex', got {cell_type!r}")
         if points.ndim != 2 or points.shape[1] not in (2, 3):
             raise InputError(f"points must have shape (N, 2) or (N, 3), got {points.shape}")
         if cell_type not in _dc.CELL_DIM:
@@ -503,7 +514,14 @@ def _parse_meshio(mesh):
 
 
 def _check_cells(cells, cell_type: str, n_points: int) -> np.ndarray:
-    c = np.asarray(cells)
+    if cells is None or isinstance(cells, (str, bytes)):
+        raise InputTypeError(f"cells must be an (E, nv) array of node indices, got {cells!r}")
+    try:
+        c = np.asarray(cells)
+    except (TypeError, ValueError):
+        raise InputError(f"cells must be a rectangular (E, nv) array of node indices, got {_val._show(cells)}") from None
+    if c.dtype == bool or c.dtype.kind not in "iuf":
+        raise InputTypeError(f"cells must hold integer node indices, got dtype {c.dtype}")
     nv = _dc.CELL_NV[cell_type]
     if c.ndim != 2 or c.shape[1] != nv:
         raise MeshError(f"{cell_type!r} cells must have shape (E, {nv}), got {c.shape}")

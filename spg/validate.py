@@ -175,5 +175,14 @@ def points_array(name: str, value, dim: int) -> np.ndarray:
     return finite_array(name, a)
 
 
-__all__ = ["real_float", "positive_float", "int_value", "bool_value", "seed_value", "choice", "finite_array",
+def instance_of(name: str, value, cls, hint: str = ""):
+    """``value`` if it is an instance of ``cls`` (a class or tuple of classes), else InputTypeError."""
+    if not isinstance(value, cls):
+        names = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple) else (cls,)))
+        raise InputTypeError(f"{name} must be a {names}, got {_show(value)} ({type(value).__name__})"
+                             + (f"; {hint}" if hint else ""))
+    return value
+
+
+__all__ = ["instance_of", "real_float", "positive_float", "int_value", "bool_value", "seed_value", "choice", "finite_array",
            "int_array", "points_array"]
