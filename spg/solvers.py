@@ -21,8 +21,13 @@ SOLVERS = ("auto", "direct", "amg")
 # Largest system solved directly by "auto" (a sparse LU of a 3D meshfree stiffness fills in fast).
 DIRECT_LIMIT = {2: 60_000, 3: 20_000}
 # Largest relative residual accepted from the sparse direct solve (backward-stable LU of a
-# well-posed stiffness leaves about 1e-13; a singular one leaves O(1)).
-DIRECT_RESIDUAL = 1e-8
+# well-posed stiffness leaves about 1e-15; a singular one leaves O(1): 0.8 .. 10 measured for a
+# free part of the body).
+# The residual of an ill-conditioned but regular system (a bar of aspect ratio 1e4: 1.6e-10)
+# stays orders of magnitude below this; one step of iterative refinement is taken above
+# REFINE_ABOVE.
+DIRECT_RESIDUAL = 1e-6
+REFINE_ABOVE = 1e-12
 
 
 def _check_system(A, b):
@@ -93,14 +98,20 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: flo
         # minimum degree on A^T + A: far less fill than the default COLAMD for these
         # symmetric-pattern stiffness matrices (measured 17 s vs 124 s at 2e5 DOFs in 2D)
         try:
-            y = spla.splu(As.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(bs)
+            lu = spla.splu(As.tocsc(), permc_spec="MMD_AT_PLUS_A")
         except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
             raise SingularSystemError(f"the stiffness matrix is singular (sparse LU: {exc}); a part of the body "
                                       "or a rigid-body mode is not held by the Dirichlet data") from None
+        y = lu.solve(bs)
         if not np.all(np.isfinite(y)):
             raise SingularSystemError("the sparse direct solve returned non-finite values: the stiffness matrix is "
                                       "singular (a part of the body or a rigid-body mode is not held)")
         res = residual(y)
+        if res > REFINE_ABOVE:  # one step of iterative refinement for ill-conditioned (long, thin) bodies
+            y2 = y + lu.solve(bs - As @ y)
+            res2 = residual(y2) if np.all(np.isfinite(y2)) else np.inf
+            if res2 < res:
+                y, res = y2, res2
         if not res <= DIRECT_RESIDUAL:
             raise SolverError(f"the sparse direct solve left a relative residual of {res:.3g} (allowed "
                               f"{DIRECT_RESIDUAL:g}): the stiffness matrix is singular or numerically singular "
