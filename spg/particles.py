@@ -336,6 +336,9 @@ class ParticleCloud:
         if isinstance(shape, (str, bytes)) or (isinstance(shape, np.ndarray) and shape.dtype.kind in "USO"):
             raise InputTypeError(f"shape must be 2 or 3 integers (cells per axis), got {shape!r} (strings are "
                                  "not accepted)")
+        if isinstance(shape, (list, tuple)) and any(isinstance(v, (bool, np.bool_)) for v in shape):
+            raise InputTypeError(f"shape must be 2 or 3 integers (cells per axis), got {shape!r} (booleans are not "
+                                 "accepted)")
         try:
             shape_arr = np.asarray(shape)
         except (TypeError, ValueError):

@@ -28,6 +28,11 @@ DIRECT_LIMIT = {2: 60_000, 3: 20_000}
 # REFINE_ABOVE.
 DIRECT_RESIDUAL = 1e-6
 REFINE_ABOVE = 1e-12
+# Smallest accepted ratio of the smallest to the largest LU pivot. A free part of the body
+# gives round-off level (2e-16 measured, also when its load is zero and the residual is
+# small); regular systems measured: 2e-2 (cantilever 96 x 24), 1e-4 (nu = 0.4999), 7e-13 (a
+# bar of aspect ratio 1e4, the most ill-conditioned case met).
+PIVOT_RATIO_MIN = 1e-14
 
 
 def _check_system(A, b):
@@ -67,7 +72,8 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: flo
     InputError / InputTypeError
         Bad ``solver`` or ``tol``, non-finite loads (NaN or inf body force) or matrix entries.
     SingularSystemError
-        The sparse LU finds the matrix exactly singular, or a zero matrix.
+        The sparse LU finds the matrix exactly singular, a pivot below :data:`PIVOT_RATIO_MIN`
+        times the largest (numerically singular), or a zero matrix.
     SolverError
         The direct solve leaves a relative residual above :data:`DIRECT_RESIDUAL`, or AMG does
         not converge.
@@ -102,6 +108,14 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: flo
         except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
             raise SingularSystemError(f"the stiffness matrix is singular (sparse LU: {exc}); a part of the body "
                                       "or a rigid-body mode is not held by the Dirichlet data") from None
+        piv = np.abs(lu.U.diagonal())
+        ratio = float(piv.min() / piv.max()) if piv.size else 1.0
+        if not ratio >= PIVOT_RATIO_MIN:
+            j = int(lu.perm_c[int(np.argmin(piv))])
+            raise SingularSystemError(f"the stiffness matrix is numerically singular: the smallest LU pivot is "
+                                      f"{ratio:.2g} of the largest (allowed {PIVOT_RATIO_MIN:g}), at unknown {j} of "
+                                      "the system; a part of the body or a rigid-body mode is not held by the "
+                                      "Dirichlet data")
         y = lu.solve(bs)
         if not np.all(np.isfinite(y)):
             raise SingularSystemError("the sparse direct solve returned non-finite values: the stiffness matrix is "
