@@ -112,6 +112,8 @@ def _numeric_array(name: str, value) -> np.ndarray:
         raise InputTypeError(f"{name} must hold real numbers, got a boolean array")
     if a.dtype.kind == "c":
         raise InputTypeError(f"{name} must hold real numbers, got complex values")
+    if a.dtype.kind in "USV" or (a.dtype.kind == "O" and any(isinstance(v, (str, bytes)) for v in a.reshape(-1))):
+        raise InputTypeError(f"{name} must hold real numbers, got strings ({_show(value)})")
     if a.dtype.kind not in "iuf":
         try:
             a = a.astype(float)
