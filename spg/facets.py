@@ -146,17 +146,19 @@ def _winding_kernel(points, verts, tri):
         return out
     flat = verts.reshape(-1, 3)
     for p in range(P):
+        px, py, pz = points[p, 0], points[p, 1], points[p, 2]
         s = 0.0
         for t in range(tri.shape[0]):
-            a = flat[tri[t, 0]] - points[p]
-            b = flat[tri[t, 1]] - points[p]
-            c = flat[tri[t, 2]] - points[p]
-            la = np.sqrt(a @ a)
-            lb = np.sqrt(b @ b)
-            lc = np.sqrt(c @ c)
-            num = (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-                   + a[2] * (b[0] * c[1] - b[1] * c[0]))
-            den = la * lb * lc + (a @ b) * lc + (a @ c) * lb + (b @ c) * la
+            i, j, k = tri[t, 0], tri[t, 1], tri[t, 2]
+            ax, ay, az = flat[i, 0] - px, flat[i, 1] - py, flat[i, 2] - pz
+            bx, by, bz = flat[j, 0] - px, flat[j, 1] - py, flat[j, 2] - pz
+            cx, cy, cz = flat[k, 0] - px, flat[k, 1] - py, flat[k, 2] - pz
+            la = np.sqrt(ax * ax + ay * ay + az * az)
+            lb = np.sqrt(bx * bx + by * by + bz * bz)
+            lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+            num = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+            den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (ax * cx + ay * cy + az * cz) * lb
+                   + (bx * cx + by * cy + bz * cz) * la)
             s += 2.0 * np.arctan2(num, den)  # Van Oosterom & Strackee (1983)
         out[p] = s / (4.0 * np.pi)
     return out

@@ -744,7 +744,9 @@ def _check_conforming(cloud: ParticleCloud) -> None:
       node (its facets and the facet it lies on are inner edges that became boundary).
     * Overlap: the generalised winding number of the boundary surface just inside each
       boundary facet must be 1 (it counts the cells covering the point). It is evaluated at
-      every facet while (facets)^2 <= _WINDING_PAIRS, else at an evenly spaced subset of them.
+      every facet while facets x surface triangles <= _WINDING_PAIRS (2e7, about 0.4 s), else
+      at an evenly spaced subset of the facets (a nested part is then still found unless all
+      of its facets are skipped).
     """
     from . import facets as _fc
 
@@ -757,7 +759,8 @@ def _check_conforming(cloud: ParticleCloud) -> None:
         raise MeshError(f"hanging node: particle {i} at {cloud.X[i]} lies on the boundary facet {f} (nodes "
                         f"{F.nodes[f].tolist()}) without being one of its vertices ({part.size} such nodes); "
                         "the mesh is not conforming there (split the neighbouring cell or merge the nodes)")
-    stride = max(1, int(np.ceil(F.count * F.count / _WINDING_PAIRS)))
+    pieces = F.count * (4 if F.nodes.shape[1] == 4 else 1)  # quadrilaterals: 4 triangles each
+    stride = max(1, int(np.ceil(F.count * pieces / _WINDING_PAIRS)))
     sel = np.arange(0, F.count, stride)
     size = F.area[sel] ** (1.0 / (cloud.dim - 1))
     centre = cloud.X[F.nodes[sel]].mean(axis=1)  # on the facet (also on a bilinear quadrilateral)
