@@ -764,7 +764,8 @@ def _check_conforming(cloud: ParticleCloud) -> None:
     sel = np.arange(0, F.count, stride)
     size = F.area[sel] ** (1.0 / (cloud.dim - 1))
     centre = cloud.X[F.nodes[sel]].mean(axis=1)  # on the facet (also on a bilinear quadrilateral)
-    probe = centre - 1e-4 * size[:, None] * F.normal[sel]
+    # a tiny depth, so that the probe stays inside even next to a thin notch or slit
+    probe = centre - 1e-7 * size[:, None] * F.normal[sel]
     w = _fc.winding_numbers(cloud, probe)
     bad = np.flatnonzero(np.abs(w - 1.0) > 0.5)
     if bad.size:
