@@ -113,8 +113,8 @@ def _inside_scale(cloud: ParticleCloud, x0: np.ndarray, offsets: np.ndarray, lay
     Every boundary facet whose bounding box meets the bounding box of a particle's stress
     points (found by the local query of :mod:`spg.facets`: O(N) memory, no padding by the
     largest facet of the mesh), and every facet incident to a boundary particle, limits the
-    outward offset to 90 % of the nodal point's distance to the facet plane. Facets whose plane the nodal point does not lie inside of (concave corners)
-    are ignored.
+    outward offset to 90 % of the nodal point's distance to the facet plane. Facets whose
+    plane the nodal point does not lie inside of (concave corners) are ignored.
     """
     from .facets import facets_near
 

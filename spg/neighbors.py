@@ -17,20 +17,35 @@ from .errors import InputError, InputTypeError
 SUPPORT_SHAPES = {"box": BOX, "sphere": SPHERE}
 
 
-# Largest accepted normalised dilation, and the one above which the cost is warned about. A
-# point has about (2 D)^d neighbours and a particle stencil (4 D)^d, so the assembly cost grows
-# like D^(2d): measured 21 s at D = 10 on a 30 x 30 grid, minutes at D = 50.
-MAX_DILATION = 8.0
-WARN_DILATION = 3.0
+# Cost bound on the dilation. The stencil of a particle (the particles whose supports cover
+# one of its integration points) holds about prod_k (2 D_k + 1) particles, and its stiffness
+# block d^2 stencil^2 COO triplets: the assembly cost grows like D^(2d). Measured on a 30 x 30
+# grid (2D, 2 shared cores): D = 3: 4.5 s, D = 5: 15 s, D = 8: 46 s (D = 1.5: under 1 s).
+# Refused above MAX_STENCIL_TRIPLETS per particle (isotropic 2D: D > 7.77, 3D: D > 2.34),
+# warned above WARN_STENCIL_TRIPLETS (2D: D > 4.79, 3D: D > 1.60).
+MAX_STENCIL_TRIPLETS = 3e5
+WARN_STENCIL_TRIPLETS = 5e4
+
+
+def stencil_triplets(dilation: np.ndarray) -> float:
+    """Estimated stiffness triplets per particle, ``(d prod_k (2 D_k + 1))^2``."""
+    dil = np.asarray(dilation, dtype=float)
+    return float((dil.size * np.prod(2.0 * dil + 1.0)) ** 2)
+
+
+def max_dilation(dim: int, limit: float = MAX_STENCIL_TRIPLETS) -> float:
+    """Largest isotropic dilation whose :func:`stencil_triplets` stays within ``limit``."""
+    return float(((np.sqrt(limit) / dim) ** (1.0 / dim) - 1.0) / 2.0)
 
 
 def dilation_vector(dilation, dim: int) -> np.ndarray:
     """Normalised dilation as a (dim,) array; a scalar applies to every axis.
 
     Raises ``InputError`` (a ``ValueError``) for a dilation below 1.0 (too small a support
-    for a linear approximation) or above :data:`MAX_DILATION` (a cost growing like D^(2d)
-    with no accuracy to gain), or of the wrong length; ``InputTypeError`` for a boolean,
-    string or None. Warns (``UserWarning``) above :data:`WARN_DILATION`.
+    for a linear approximation), for one whose estimated assembly cost exceeds
+    :data:`MAX_STENCIL_TRIPLETS` per particle (isotropic: D > 7.77 in 2D, D > 2.34 in 3D), or of
+    the wrong length; ``InputTypeError`` for a boolean, string or None. Warns
+    (``UserWarning``) above :data:`WARN_STENCIL_TRIPLETS`.
     """
     if dilation is None or isinstance(dilation, (str, bytes, bool, np.bool_)):
         raise InputTypeError(f"dilation must be a float or {dim} floats (one per axis), got {dilation!r}")
@@ -47,14 +62,16 @@ def dilation_vector(dilation, dim: int) -> np.ndarray:
         raise InputError(f"dilation must be a float or {dim} values (one per axis), got shape {dil.shape}")
     if not np.all(np.isfinite(dil)) or np.any(dil < 1.0):
         raise InputError(f"normalised dilation must be >= 1.0 on every axis (1.4-1.8 recommended), got {dil}")
-    if np.any(dil > MAX_DILATION):
-        raise InputError(f"normalised dilation must be <= {MAX_DILATION:g} on every axis (1.4-1.8 recommended), got "
-                         f"{dil}: each integration point would see about {np.prod(2 * dil):.0f} particles and the "
-                         f"assembly cost grows like D^{2 * dim}")
-    if np.any(dil > WARN_DILATION):
-        warnings.warn(f"dilation {dil} is large (1.4-1.8 recommended): about {np.prod(2 * dil):.0f} neighbours per "
-                      f"point and {np.prod(4 * dil):.0f} particles per stencil; assembly will be slow",
-                      UserWarning, stacklevel=3)
+    cost = stencil_triplets(dil)
+    stencil = float(np.prod(2.0 * dil + 1.0))
+    if cost > MAX_STENCIL_TRIPLETS:
+        raise InputError(f"dilation {dil} is too large (1.4-1.8 recommended; at most {max_dilation(dim):.3g} on every "
+                         f"axis in {dim}D): each particle's stiffness block would couple about {stencil:.0f} "
+                         f"particles ({cost:.2g} triplets, limit {MAX_STENCIL_TRIPLETS:g}) and the assembly cost "
+                         f"grows like D^{2 * dim}")
+    if cost > WARN_STENCIL_TRIPLETS:
+        warnings.warn(f"dilation {dil} is large (1.4-1.8 recommended): each particle couples about {stencil:.0f} "
+                      f"particles ({cost:.2g} stiffness triplets); assembly will be slow", UserWarning, stacklevel=3)
     return dil
 
 

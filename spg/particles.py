@@ -356,7 +356,7 @@ class ParticleCloud:
             shape_arr = shape_arr.astype(np.int64)
         bad = np.flatnonzero(shape_arr <= 0)
         if bad.size:
-            raise MeshError(f"shape must be positive (cells per axis), got shape[{bad[0]}] = {shape_arr[bad[0]]}")
+            raise InputError(f"shape must be positive (cells per axis), got shape[{bad[0]}] = {shape_arr[bad[0]]}")
         bad = np.flatnonzero(~(upper > lower))
         if bad.size:
             k = int(bad[0])
@@ -936,7 +936,7 @@ def _grid_cloud(axes, jitter, seed, periodic, cell) -> ParticleCloud:
             nodes = nodes[movable[nodes]]
             if rounds == _RESAMPLE_ROUNDS or nodes.size == 0:
                 e = int(bad[0])
-                raise MeshError(f"jitter={jitter} keeps producing inverted or flat {cell} cells (e.g. cell {e}, "
+                raise InputError(f"jitter={jitter} keeps producing inverted or flat {cell} cells (e.g. cell {e}, "
                                  f"quality {q[e] / q0[e]:.3g}); use a smaller jitter")
             if rounds >= _REDRAW_ROUNDS:  # redrawing alone does not converge: shrink locally
                 amplitude[nodes] *= _SHRINK

@@ -400,17 +400,23 @@ def test_aspect_ratio_1e4_facet_search_is_local():
     assert elapsed < 30.0
 
 
-@pytest.mark.parametrize("dilation", [50, 8.5, (1.5, 20.0)])
+@pytest.mark.parametrize("dilation", [50, 10, 8.0, (1.5, 60.0)])
 def test_huge_dilation_is_refused_before_any_work(dilation):
     t0 = time.perf_counter()
-    with pytest.raises(InputError, match="dilation must be <= 8"):
+    with pytest.raises(InputError, match=r"dilation .* is too large .*at most 7.77 on every axis in 2D"):
         spg.LinearModel(spg.ParticleCloud.grid((0, 0), (1, 1), (30, 30)), strain_material(), dilation=dilation)
     assert time.perf_counter() - t0 < 5.0
 
 
+def test_dilation_bound_in_3d():
+    cloud = spg.ParticleCloud.grid((0, 0, 0), (1, 1, 1), (2, 2, 2), cell="hex")
+    with pytest.raises(InputError, match=r"at most 2.34 on every axis in 3D"):
+        spg.LinearModel(cloud, spg.LinearElastic(1.0, 0.3), dilation=3.0)
+
+
 def test_large_dilation_warns_about_the_cost():
     with pytest.warns(UserWarning, match="dilation .* is large"):
-        spg.LinearModel(unit_grid(3), strain_material(), dilation=4.0)
+        spg.LinearModel(unit_grid(3), strain_material(), dilation=5.0)
 
 
 @pytest.mark.parametrize("bad", ["1.5", None, True, [1.5, 1.5, 1.5]])

@@ -361,7 +361,7 @@ def test_dilation_sweep():
     mat = spg.LinearElastic(1.0, 0.3, plane="strain")
     for case in range(CASES // 2):
         k = rng.integers(5)
-        dil = [float(rng.uniform(-5, 0.999)), float(rng.uniform(8.01, 1e4)), non_finite(rng),
+        dil = [float(rng.uniform(-5, 0.999)), float(rng.uniform(7.8, 1e4)), non_finite(rng),
                list(rng.uniform(1.2, 2, int(rng.choice([1, 3, 4])))), junk(rng)][k]
         check(lambda: spg.LinearModel(CLOUD, mat, dilation=dil), f"case {case}: dilation={dil!r}", failures)
     report(failures)
