@@ -5,12 +5,18 @@ slit, couples displacements that the body does not couple. The visibility criter
 Fleming, Terry & Belytschko 1996, Comput. Mech. 18:225-235; Belytschko, Krongauz, Fleming,
 Organ & Liu 1996, J. Comput. Appl. Math. 74:111-126) treats the boundary as opaque: particle
 J does not contribute at point x if the segment from x to X_J crosses a boundary facet. A
-segment that only ends on a facet (a boundary particle, a point on the boundary) or runs
-along it is not blocked.
+segment that ends on a facet (a boundary particle, a point on the boundary) or runs along it
+is not blocked by that facet, unless it leaves the body there (points outward of the facet:
+e.g. from a point on one face of a gap straight across it).
 
 :func:`visible` filters a neighbour list accordingly. Cost: O(nnz + candidate pairs), the
 candidates being the boundary facets whose bounding box meets the segment's (found by the
 local bucket query of :mod:`spg.facets`), so only pairs near the boundary do any work.
+
+A segment through a boundary vertex (2D) is blocked only if it leaves the body there, judged
+by the vertex's tangent cone (a re-entrant corner sees its 270 degrees). In 3D a segment
+through a facet edge or vertex is blocked (conservative: this also drops the measure-zero
+set of segments grazing a re-entrant edge from inside).
 
 Not wired into the shape functions: the filtered supports are no longer convex sets, so a
 point may lose too many neighbours near a slit tip, where the criterion is known to give
@@ -26,7 +32,9 @@ from .neighbors import Neighbors
 
 
 @njit(cache=True)
-def _blocked_2d(a, b, sptr, sfac, X, nodes, tol):
+def _blocked_2d(a, b, sptr, sfac, X, nodes, tol, vptr, vfac, normal, centroid):
+    """Segments a -> b crossing the interior of a boundary edge, or passing through a boundary
+    vertex where they leave the body (outside the vertex's tangent cone on either side)."""
     m = a.shape[0]
     out = np.zeros(m, np.bool_)
     for i in range(m):
@@ -43,7 +51,14 @@ def _blocked_2d(a, b, sptr, sfac, X, nodes, tol):
             wx, wy = px - ax, py - ay
             s = (wx * qy - wy * qx) / den  # along the segment
             t = (wx * ry - wy * rx) / den  # along the facet
-            if s > tol and s < 1.0 - tol and t >= -tol and t <= 1.0 + tol:
+            if not (s > tol and s < 1.0 - tol) or t < -tol or t > 1.0 + tol:
+                continue
+            if t > tol and t < 1.0 - tol:
+                out[i] = True
+                break
+            v = nodes[f, 0] if t <= tol else nodes[f, 1]  # through a vertex of the boundary
+            if (_leaves(v, rx, ry, 0.0, vptr, vfac, normal, centroid, X, nodes, tol)
+                    or _leaves(v, -rx, -ry, 0.0, vptr, vfac, normal, centroid, X, nodes, tol)):
                 out[i] = True
                 break
     return out
@@ -94,8 +109,74 @@ def _blocked_3d(a, b, sptr, sfac, X, nodes, tol):
     return out
 
 
+@njit(cache=True)
+def _leaves(e, rx, ry, rz, ptr, fac, normal, centroid, X, nodes, tol):
+    """Does the segment leave the body at its endpoint ``e`` (direction r into the segment)?
+
+    ``ptr/fac``: facets containing each endpoint. On one facet: it leaves if r points outward
+    (r . n > 0). On an edge or vertex (several facets): if the incident facets form a convex
+    fan, it leaves when r points outward of any of them; otherwise (a re-entrant corner or
+    saddle) only when it points outward of all of them.
+    """
+    a, b = ptr[e], ptr[e + 1]
+    if a == b:
+        return False
+    d = normal.shape[1]
+    lr = np.sqrt(rx * rx + ry * ry + rz * rz)
+    if lr == 0.0:
+        return False
+    n_out = 0
+    for j in range(a, b):
+        f = fac[j]
+        dot = rx * normal[f, 0] + ry * normal[f, 1] + (rz * normal[f, 2] if d == 3 else 0.0)
+        if dot > tol * lr:
+            n_out += 1
+    if n_out == 0:
+        return False
+    if b - a == 1 or n_out == b - a:
+        return True
+    # several facets, r outward of some only: convex fan?
+    k = nodes.shape[1]
+    for j in range(a, b):
+        f = fac[j]
+        for i in range(a, b):
+            g = fac[i]
+            if g == f:
+                continue
+            for m in range(k):
+                v = nodes[g, m]
+                h = 0.0
+                for c in range(d):
+                    h += normal[f, c] * (X[v, c] - centroid[f, c])
+                scale = 0.0
+                for c in range(d):
+                    scale += (X[v, c] - centroid[f, c]) ** 2
+                if h > 1e-9 * np.sqrt(scale):  # a vertex of g outside f's plane: not convex
+                    return False
+    return True
+
+
+@njit(cache=True)
+def _exits(a, b, prow, pcol, blocked, pptr, pfac, cptr, cfac, normal, centroid, X, nodes, tol):
+    m = a.shape[0]
+    d = a.shape[1]
+    for i in range(m):
+        if blocked[i]:
+            continue
+        rx, ry = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
+        rz = b[i, 2] - a[i, 2] if d == 3 else 0.0
+        if _leaves(prow[i], rx, ry, rz, pptr, pfac, normal, centroid, X, nodes, tol):
+            blocked[i] = True
+        elif _leaves(pcol[i], -rx, -ry, -rz, cptr, cfac, normal, centroid, X, nodes, tol):
+            blocked[i] = True
+    return blocked
+
+
 def blocked_pairs(neighbors: Neighbors, points, centers, cloud, tol: float = 1e-9) -> np.ndarray:
-    """Boolean (nnz,): the segment from the point to the particle crosses a boundary facet."""
+    """Boolean (nnz,): the segment from the point to the particle crosses a boundary facet, or
+    leaves the body where it starts or ends on the boundary (e.g. straight into a gap)."""
+    from .facets import point_facets
+
     nnz = neighbors.indices.shape[0]
     F = cloud.facets
     if F.count == 0 or nnz == 0:
@@ -103,17 +184,27 @@ def blocked_pairs(neighbors: Neighbors, points, centers, cloud, tol: float = 1e-
     pts = np.ascontiguousarray(points, dtype=float)
     ctr = np.ascontiguousarray(centers, dtype=float)
     rows = np.repeat(np.arange(pts.shape[0]), np.diff(neighbors.indptr))
+    cols = np.ascontiguousarray(neighbors.indices, dtype=np.int64)
     a = np.ascontiguousarray(pts[rows])
-    b = np.ascontiguousarray(ctr[neighbors.indices])
+    b = np.ascontiguousarray(ctr[cols])
     size = float(np.linalg.norm(cloud.X.max(axis=0) - cloud.X.min(axis=0)))
     pad = tol * size
     flo, fhi = facet_boxes(cloud)
     sptr, sfac = box_pairs(np.minimum(a, b), np.maximum(a, b), flo - pad, fhi + pad)
     X = np.ascontiguousarray(cloud.X)
     nodes = np.ascontiguousarray(F.nodes, dtype=np.int64)
+    normal = np.ascontiguousarray(F.normal)
+    centroid = np.ascontiguousarray(F.centroid)
     if cloud.dim == 2:
-        return _blocked_2d(a, b, sptr, sfac, X, nodes, tol)
-    return _blocked_3d(a, b, sptr, sfac, X, nodes, tol)
+        vptr, vfac = point_facets(cloud, X, pad)  # facets at each particle (vertex)
+        blocked = _blocked_2d(a, b, sptr, sfac, X, nodes, tol, vptr, vfac, normal, centroid)
+    else:
+        blocked = _blocked_3d(a, b, sptr, sfac, X, nodes, tol)
+    # segments that start or end on the boundary and run outside from there
+    pptr, pfac = point_facets(cloud, pts, pad)
+    cptr, cfac = point_facets(cloud, ctr, pad)
+    return _exits(a, b, rows.astype(np.int64), cols, blocked, pptr, pfac, cptr, cfac, normal, centroid, X, nodes,
+                  tol)
 
 
 def visible(neighbors: Neighbors, points, centers, cloud, tol: float = 1e-9) -> Neighbors:

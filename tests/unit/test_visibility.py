@@ -37,6 +37,9 @@ def test_two_bodies_a_gap_apart_do_not_see_each_other(d):
     hi[0] = 2.0 + gap
     pts = rng.uniform(lo, hi, (400, d))
     pts = pts[np.abs(pts[:, 0] - 1.0 - gap / 2) > gap]  # inside one of the bodies
+    # and points on the boundary: facet Gauss points and the particles themselves (a segment
+    # from a face straight across the gap crosses no facet, but leaves the body where it starts)
+    pts = np.concatenate([pts, both.facets.points.reshape(-1, d), both.X])
     nb = find_neighbors(pts, both.X, support_sizes(both.spacing, 1.5))
     p, j = pairs(nb)
     side_p = pts[p, 0] > 1.0 + gap / 2
@@ -98,3 +101,70 @@ def test_thin_slit_blocks_exactly_the_segments_through_the_notch():
     # and visible() drops exactly those pairs
     out = visible(nb, pts, cloud.X, cloud)
     assert out.indices.size == nb.indices.size - int(inside.sum())
+
+
+def test_gap_model_with_visibility_solves_like_one_square(monkeypatch):
+    """Wiring sketch: filter every neighbour list of LinearModel; two squares 1e-3 apart then
+    decouple exactly (each solves like the single square), which they do not without it."""
+    import spg.model as model_mod
+
+    if not (hasattr(model_mod, "find_neighbors") and hasattr(model_mod, "evaluate")):
+        pytest.skip("spg.model no longer imports find_neighbors / evaluate")
+    gap = 1e-3
+    a = spg.ParticleCloud.grid((0, 0), (1, 1), (4, 4))
+    both = spg.ParticleCloud.from_arrays(np.concatenate([a.X, a.X + [1 + gap, 0]]),
+                                         np.concatenate([a.cells, a.cells + a.n]), "quad")
+    mat = spg.LinearElastic(1.0, 0.3, plane="strain")
+    xb = 1 + gap
+    kw = dict(dirichlet=[spg.Dirichlet(lambda X: (X[:, 0] == 0) | (X[:, 0] == xb), 0.0)],
+              traction=[spg.Traction(lambda x: np.isclose(x[:, 0], 1) | np.isclose(x[:, 0], xb + 1), (1.0, 0.3))])
+    ref = spg.LinearModel(a, mat).solve(dirichlet=[spg.Dirichlet(lambda X: X[:, 0] == 0, 0.0)],
+                                        traction=[spg.Traction(lambda x: np.isclose(x[:, 0], 1), (1.0, 0.3))])
+    ref = ref.coefficients
+    coupled = spg.LinearModel(both, mat).solve(**kw).coefficients
+    assert np.abs(coupled[a.n:] - ref).max() > 0.1 * np.abs(ref).max()  # the kernel couples the squares
+
+    find, evaluate = model_mod.find_neighbors, model_mod.evaluate
+
+    def find_visible(points, centers, support, shape="box", period=None):
+        return visible(find(points, centers, support, shape, period), points, centers, both)
+
+    def evaluate_visible(points, centers, support, approximation="gmf", shape="box", period=None, normals=None,
+                         gradients=True, neighbors=None):
+        if neighbors is None:
+            neighbors = find_visible(points, centers, support, shape, period)
+        return evaluate(points, centers, support, approximation, shape, period, normals=normals,
+                        gradients=gradients, neighbors=neighbors)
+
+    monkeypatch.setattr(model_mod, "find_neighbors", find_visible)
+    monkeypatch.setattr(model_mod, "evaluate", evaluate_visible)
+    sol = spg.LinearModel(both, mat).solve(**kw).coefficients
+    np.testing.assert_allclose(sol[: a.n], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(sol[a.n:], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_l_shape_re_entrant_corner():
+    """L-shaped body [0,2]^2 minus (1,2]^2: exactly the segments through the missing square are
+    dropped, including those from boundary points and from the re-entrant corner particle."""
+    full = spg.ParticleCloud.grid((0, 0), (2, 2), (4, 4), cell="tri")
+    keep = ~np.all(full.X[full.cells].mean(axis=1) > 1.0, axis=1)
+    used = np.unique(full.cells[keep])
+    remap = np.full(full.n, -1)
+    remap[used] = np.arange(used.size)
+    cloud = spg.ParticleCloud.from_arrays(full.X[used], remap[full.cells[keep]], "tri")
+    assert cloud.total_volume == pytest.approx(3.0, rel=1e-14)
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(0, 2, (500, 2))
+    pts = pts[~np.all(pts > 1.0, axis=1)]
+    pts = np.concatenate([pts, cloud.facets.points.reshape(-1, 2), cloud.X])
+    nb = find_neighbors(pts, cloud.X, support_sizes(cloud.spacing, 2.5))
+    blocked = blocked_pairs(nb, pts, cloud.X, cloud)
+    e = 1e-9
+    hole = Path([(1 + e, 1 + e), (2 + e, 1 + e), (2 + e, 2 + e), (1 + e, 2 + e)])  # the open missing square
+    p, j = pairs(nb)
+    a, b = pts[p], cloud.X[j]
+    through = np.array([Path([u, v]).intersects_path(hole, filled=True) for u, v in zip(a, b)])
+    corner = int(np.flatnonzero(np.all(cloud.X == 1.0, axis=1))[0])
+    assert through.sum() > 50 and np.sum(through & (j == corner)) == 0  # nothing to the corner passes the hole
+    assert np.sum(~through & (j == corner)) > 10  # the corner sees its (270 degree) neighbourhood
+    assert np.array_equal(blocked, through)
