@@ -62,7 +62,8 @@ def _canonical_components(components):
             out.append(_AXES[c])
         elif isinstance(c, (bool, np.bool_)):
             raise InputTypeError(f"{name}[{j}] must be a component index (0, 1, 2) or an axis name, got the "
-                                 f"boolean {c!r} (a mask such as [True, False] is not accepted: list the indices, e.g. [0])")
+                                 f"boolean {c!r} (a mask such as [True, False] is not accepted: list the "
+                                 "indices, e.g. [0])")
         elif isinstance(c, (int, np.integer)):
             out.append(int(c))
         else:

@@ -522,7 +522,8 @@ def _check_cells(cells, cell_type: str, n_points: int) -> np.ndarray:
     try:
         c = np.asarray(cells)
     except (TypeError, ValueError):
-        raise InputError(f"cells must be a rectangular (E, nv) array of node indices, got {_val._show(cells)}") from None
+        raise InputError(f"cells must be a rectangular (E, nv) array of node indices, got "
+                         f"{_val._show(cells)}") from None
     if c.dtype == bool or c.dtype.kind not in "iuf":
         raise InputTypeError(f"cells must hold integer node indices, got dtype {c.dtype}")
     nv = _dc.CELL_NV[cell_type]

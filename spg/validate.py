@@ -186,5 +186,6 @@ def instance_of(name: str, value, cls, hint: str = ""):
     return value
 
 
-__all__ = ["instance_of", "real_float", "positive_float", "int_value", "bool_value", "seed_value", "choice", "finite_array",
+__all__ = ["instance_of", "real_float", "positive_float", "int_value", "bool_value", "seed_value", "choice",
+           "finite_array",
            "int_array", "points_array"]
