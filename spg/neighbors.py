@@ -70,8 +70,10 @@ def dilation_vector(dilation, dim: int) -> np.ndarray:
                          f"particles ({cost:.2g} triplets, limit {MAX_STENCIL_TRIPLETS:g}) and the assembly cost "
                          f"grows like D^{2 * dim}")
     if cost > WARN_STENCIL_TRIPLETS:
+        ratio = cost / stencil_triplets(np.full(dim, 1.5))
         warnings.warn(f"dilation {dil} is large (1.4-1.8 recommended): each particle couples about {stencil:.0f} "
-                      f"particles ({cost:.2g} stiffness triplets); assembly will be slow", UserWarning, stacklevel=3)
+                      f"particles, {ratio:.1f}x the assembly work of dilation 1.5 ({cost:.2g} stiffness triplets per "
+                      "particle)", UserWarning, stacklevel=3)
     return dil
 
 
