@@ -38,14 +38,14 @@ def max_dilation(dim: int, limit: float = MAX_STENCIL_TRIPLETS) -> float:
     return float(((np.sqrt(limit) / dim) ** (1.0 / dim) - 1.0) / 2.0)
 
 
-def dilation_vector(dilation, dim: int) -> np.ndarray:
+def dilation_vector(dilation, dim: int, warn: bool = True) -> np.ndarray:
     """Normalised dilation as a (dim,) array; a scalar applies to every axis.
 
     Raises ``InputError`` (a ``ValueError``) for a dilation below 1.0 (too small a support
     for a linear approximation), for one whose estimated assembly cost exceeds
     :data:`MAX_STENCIL_TRIPLETS` per particle (isotropic: D > 7.77 in 2D, D > 2.34 in 3D), or of
     the wrong length; ``InputTypeError`` for a boolean, string or None. Warns
-    (``UserWarning``) above :data:`WARN_STENCIL_TRIPLETS`.
+    (``UserWarning``, unless ``warn=False``) above :data:`WARN_STENCIL_TRIPLETS`.
     """
     if dilation is None or isinstance(dilation, (str, bytes, bool, np.bool_)):
         raise InputTypeError(f"dilation must be a float or {dim} floats (one per axis), got {dilation!r}")
@@ -69,7 +69,7 @@ def dilation_vector(dilation, dim: int) -> np.ndarray:
                          f"axis in {dim}D): each particle's stiffness block would couple about {stencil:.0f} "
                          f"particles ({cost:.2g} triplets, limit {MAX_STENCIL_TRIPLETS:g}) and the assembly cost "
                          f"grows like D^{2 * dim}")
-    if cost > WARN_STENCIL_TRIPLETS:
+    if warn and cost > WARN_STENCIL_TRIPLETS:
         ratio = cost / stencil_triplets(np.full(dim, 1.5))
         warnings.warn(f"dilation {dil} is large (1.4-1.8 recommended): each particle couples about {stencil:.0f} "
                       f"particles, {ratio:.1f}x the assembly work of dilation 1.5 ({cost:.2g} stiffness triplets per "
@@ -80,7 +80,7 @@ def dilation_vector(dilation, dim: int) -> np.ndarray:
 def support_sizes(spacing: np.ndarray, dilation) -> np.ndarray:
     """Support half-widths ``a`` (N, d) = dilation (d,) * nodal spacing (N, d)."""
     spacing = np.asarray(spacing, dtype=float)
-    return spacing * dilation_vector(dilation, spacing.shape[1])[None, :]
+    return spacing * dilation_vector(dilation, spacing.shape[1], warn=False)[None, :]
 
 
 @dataclass(frozen=True, eq=False)
