@@ -5,36 +5,82 @@ The support of particle I along axis k is ``a_Ik = D_k * h_Ik``: the normalised 
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _nb_neighbors
 from ._nb_kernel import BOX, SPHERE
+from .errors import InputError, InputTypeError
 
 SUPPORT_SHAPES = {"box": BOX, "sphere": SPHERE}
 
 
-def dilation_vector(dilation, dim: int) -> np.ndarray:
+# Cost bound on the dilation. The stencil of a particle (the particles whose supports cover
+# one of its integration points) holds about prod_k (2 D_k + 1) particles, and its stiffness
+# block d^2 stencil^2 COO triplets: the assembly cost grows like D^(2d). Measured on a 30 x 30
+# grid (2D, 2 shared cores): D = 3: 4.5 s, D = 5: 15 s, D = 8: 46 s (D = 1.5: under 1 s).
+# Refused above MAX_STENCIL_TRIPLETS per particle (isotropic 2D: D > 7.77, 3D: D > 2.34),
+# warned above WARN_STENCIL_TRIPLETS (2D: D > 4.79, 3D: D > 1.60).
+MAX_STENCIL_TRIPLETS = 3e5
+WARN_STENCIL_TRIPLETS = 5e4
+
+
+def stencil_triplets(dilation: np.ndarray) -> float:
+    """Estimated stiffness triplets per particle, ``(d prod_k (2 D_k + 1))^2``."""
+    dil = np.asarray(dilation, dtype=float)
+    return float((dil.size * np.prod(2.0 * dil + 1.0)) ** 2)
+
+
+def max_dilation(dim: int, limit: float = MAX_STENCIL_TRIPLETS) -> float:
+    """Largest isotropic dilation whose :func:`stencil_triplets` stays within ``limit``."""
+    return float(((np.sqrt(limit) / dim) ** (1.0 / dim) - 1.0) / 2.0)
+
+
+def dilation_vector(dilation, dim: int, warn: bool = True) -> np.ndarray:
     """Normalised dilation as a (dim,) array; a scalar applies to every axis.
 
-    Raises ``ValueError`` for a dilation below 1.0 (too small a support for a linear
-    approximation) or of the wrong length.
+    Raises ``InputError`` (a ``ValueError``) for a dilation below 1.0 (too small a support
+    for a linear approximation), for one whose estimated assembly cost exceeds
+    :data:`MAX_STENCIL_TRIPLETS` per particle (isotropic: D > 7.77 in 2D, D > 2.34 in 3D), or of
+    the wrong length; ``InputTypeError`` for a boolean, string or None. Warns
+    (``UserWarning``, unless ``warn=False``) above :data:`WARN_STENCIL_TRIPLETS`.
     """
-    dil = np.asarray(dilation, dtype=float)
+    if dilation is None or isinstance(dilation, (str, bytes, bool, np.bool_)):
+        raise InputTypeError(f"dilation must be a float or {dim} floats (one per axis), got {dilation!r}")
+    try:
+        raw = np.asarray(dilation)
+        if raw.dtype == bool or raw.dtype.kind not in "iuf":
+            raise TypeError
+        dil = raw.astype(float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"dilation must be a float or {dim} floats (one per axis), got {dilation!r}") from None
     if dil.ndim == 0:
         dil = np.full(dim, float(dil))
     if dil.shape != (dim,):
-        raise ValueError(f"dilation must be a float or {dim} values (one per axis), got shape {dil.shape}")
+        raise InputError(f"dilation must be a float or {dim} values (one per axis), got shape {dil.shape}")
     if not np.all(np.isfinite(dil)) or np.any(dil < 1.0):
-        raise ValueError(f"normalised dilation must be >= 1.0 on every axis (1.4-1.8 recommended), got {dil}")
+        raise InputError(f"normalised dilation must be >= 1.0 on every axis (1.4-1.8 recommended), got {dil}")
+    cost = stencil_triplets(dil)
+    stencil = float(np.prod(2.0 * dil + 1.0))
+    if cost > MAX_STENCIL_TRIPLETS:
+        raise InputError(f"dilation {dil} is too large (1.4-1.8 recommended; at most {max_dilation(dim):.3g} on every "
+                         f"axis in {dim}D): each particle's stiffness block would couple about {stencil:.0f} "
+                         f"particles ({cost:.2g} triplets, limit {MAX_STENCIL_TRIPLETS:g}) and the assembly cost "
+                         f"grows like D^{2 * dim}")
+    if warn and cost > WARN_STENCIL_TRIPLETS:
+        ratio = cost / stencil_triplets(np.full(dim, 1.5))
+        warnings.warn(f"dilation {dil} is large (1.4-1.8 recommended): each particle couples about {stencil:.0f} "
+                      f"particles, {ratio:.1f}x the assembly work of dilation 1.5 ({cost:.2g} stiffness triplets per "
+                      "particle)", UserWarning, stacklevel=3)
     return dil
 
 
 def support_sizes(spacing: np.ndarray, dilation) -> np.ndarray:
     """Support half-widths ``a`` (N, d) = dilation (d,) * nodal spacing (N, d)."""
     spacing = np.asarray(spacing, dtype=float)
-    return spacing * dilation_vector(dilation, spacing.shape[1])[None, :]
+    return spacing * dilation_vector(dilation, spacing.shape[1], warn=False)[None, :]
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,14 +118,14 @@ def find_neighbors(points, centers, support, shape: str = "box", period=None) ->
     centers = np.ascontiguousarray(centers, dtype=float)
     support = np.ascontiguousarray(support, dtype=float)
     if points.ndim != 2 or centers.ndim != 2 or points.shape[1] != centers.shape[1]:
-        raise ValueError(f"points {points.shape} and centers {centers.shape} must be (P, d) and (N, d)")
+        raise InputError(f"points {points.shape} and centers {centers.shape} must be (P, d) and (N, d)")
     if support.shape != centers.shape:
-        raise ValueError(f"support must have the shape of centers {centers.shape}, got {support.shape}")
+        raise InputError(f"support must have the shape of centers {centers.shape}, got {support.shape}")
     if shape not in SUPPORT_SHAPES:
-        raise ValueError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
+        raise InputError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
     if support.size and not (np.all(np.isfinite(support)) and np.all(support > 0)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(support) & (support > 0), axis=1))[0])
-        raise ValueError(f"support sizes must be positive and finite; particle {bad} has {support[bad]}")
+        raise InputError(f"support sizes must be positive and finite; particle {bad} has {support[bad]}")
     d = centers.shape[1]
     cell = support.max(axis=0)
     if period is None:
@@ -90,9 +136,9 @@ def find_neighbors(points, centers, support, shape: str = "box", period=None) ->
     else:
         per = np.asarray(period, dtype=float)
         if per.shape != (d,) or not np.all(per > 0):
-            raise ValueError(f"period must be {d} positive box lengths, got {period!r}")
+            raise InputError(f"period must be {d} positive box lengths, got {period!r}")
         if np.any(2.0 * cell >= per):
-            raise ValueError(f"supports {cell} must be smaller than half the period {per} (minimum image)")
+            raise InputError(f"supports {cell} must be smaller than half the period {per} (minimum image)")
         lower = centers.min(axis=0)
         ncell = np.maximum(1, np.floor(per / cell).astype(np.int64))
         cell = per / ncell
