@@ -19,7 +19,7 @@ Sign check: with ``P > 0`` the free end moves in ``+y``; the top fibre
 (``y > 0``) is in compression near the support (``sigma_xx < 0``) and the
 end resultant ``int sigma_xy dy`` equals ``+P``.  The strains obtained by
 differentiating ``u`` equal ``C^-1 sigma`` (checked in
-``tests/test_references_cantilever.py``), so these signs are mutually
+``tests/references/test_cantilever.py``), so these signs are mutually
 consistent.
 
 Units are whatever consistent set the inputs use (the standard data set is

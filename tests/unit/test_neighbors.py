@@ -12,24 +12,15 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import shape_reference as ref  # noqa: E402
-
-from spg._nb_kernel import BOX, SPHERE, cubic, cubic_dz, window  # noqa: E402
-from spg.neighbors import Neighbors, dilation_vector, find_neighbors, support_sizes  # noqa: E402
+from tests.unit import shape_reference as ref
+from spg._nb_kernel import BOX, SPHERE, cubic, cubic_dz, window
+from spg.neighbors import Neighbors, dilation_vector, find_neighbors, support_sizes
 
 SHAPES = {"box": BOX, "sphere": SPHERE}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _single_numba_thread():
-    """The point sets here are tiny, so numba's parallel scheduling overhead dominates (badly so
-    on a loaded machine): run on one thread, restore afterwards. The determinism tests compare
-    one thread against all threads explicitly."""
-    old = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(old)
+# tiny point sets: numba's parallel launch overhead would dominate (see tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("single_thread")
 
 
 # ============================================================================ kernel
@@ -333,11 +324,10 @@ print("ok")
 
 
 def test_periodic_neighbors_1d():
-    # run in a subprocess: the bug writes out of bounds
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
-    env["NUMBA_NUM_THREADS"] = "1"
+    # run in a subprocess: the bug writes out of bounds. `python -c` run from the repository
+    # root imports the checkout's spg.
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    root = str(Path(__file__).resolve().parents[2])
     res = subprocess.run([sys.executable, "-c", _ONE_D_SCRIPT], capture_output=True, text=True, env=env,
                          cwd=root, timeout=120)
     assert res.returncode == 0 and "ok" in res.stdout, res.stderr[-2000:]

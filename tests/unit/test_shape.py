@@ -1,25 +1,21 @@
 """Tests of the RK and GMF shape functions (spg.shape, METHOD.md section 2).
 
 Consistency (partition of unity, linear reproduction, gradient reproduction), central finite
-differences, agreement with the pure-numpy reference of ``tests/shape_reference.py``, the
+differences, agreement with the pure-numpy reference of ``tests/unit/shape_reference.py``, the
 GMF-specific properties (non-negativity, weak Kronecker property on flat and curved convex
 boundaries, hull points), RK failure modes and determinism.
 """
 from __future__ import annotations
 
 import functools
-import sys
-from pathlib import Path
 
 import numba
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import shape_reference as ref  # noqa: E402
-
-from spg.neighbors import find_neighbors  # noqa: E402
-from spg.shape import ShapeFunctionError, ShapeFunctions, evaluate  # noqa: E402
+from tests.unit import shape_reference as ref
+from spg.neighbors import find_neighbors
+from spg.shape import ShapeFunctionError, ShapeFunctions, evaluate
 
 APPROX = ["rk", "gmf"]
 SHAPES = ["box", "sphere"]
@@ -33,15 +29,8 @@ TOL_FD = 1e-6
 TOL_REF = 1e-10
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _single_numba_thread():
-    """The point sets here are tiny, so numba's parallel scheduling overhead dominates (badly so
-    on a loaded machine): run on one thread, restore afterwards. The determinism tests compare
-    one thread against all threads explicitly."""
-    old = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(old)
+# tiny point sets: numba's parallel launch overhead would dominate (see tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("single_thread")
 
 
 # ============================================================================ set-up

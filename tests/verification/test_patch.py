@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import pytest
 
-from verification.patch import CELLS, GRID_SETS, SEEDS, numba_threads, run_case
+from verification.patch import CELLS, GRID_SETS, SEEDS, run_case
 
-pytestmark = pytest.mark.verification
+# tiny models: numba's parallel launch overhead would dominate (see tests/conftest.py)
+pytestmark = [pytest.mark.verification, pytest.mark.usefixtures("single_thread")]
 
 DISP_TOL = 1e-10  # relative to max|u| (BENCHMARKS.md s. 2: pass ~1e-12 relative)
 GRAD_TOL = 1e-9  # relative to max|B|
@@ -30,11 +31,6 @@ FAIL_MIN = 1e-6  # an uncorrected failure is many orders above round-off
 SMALL = {2: 6, 3: 3}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _single_thread():
-    # tiny models: avoid the per-launch cost of parallel numba kernels (results do not depend on it)
-    with numba_threads(1):
-        yield
 
 
 def _run(dim, version, pset, cell, scheme, seed=0):

@@ -1,0 +1,41 @@
+"""Shared fixtures of the test suite.
+
+Layout: ``tests/unit`` (the library ``spg`` against numpy formulas and brute-force oracles),
+``tests/references`` (the independent references in ``references/`` against closed forms and
+published values), ``tests/verification`` (the facts the studies in ``verification/`` report).
+``references`` and ``verification`` are imported from the checkout: pyproject's
+``[tool.pytest.ini_options] pythonpath = ["."]`` puts the repository root on the path.
+"""
+from __future__ import annotations
+
+import numba
+import pytest
+
+
+@pytest.fixture(scope="session")
+def single_thread():
+    """Run numba kernels (and BLAS, where ``threadpoolctl`` is installed) on one thread.
+
+    Request it with ``pytestmark = pytest.mark.usefixtures("single_thread")`` in a module whose
+    models are tiny (numba's parallel launch overhead then dominates, ~0.1 s per kernel launch on
+    a loaded 2-core machine against ~1e-4 s on one thread) or whose assertions compare against a
+    single-thread run. Results do not depend on the thread count: the determinism tests compare
+    one thread with all threads explicitly and set one thread again afterwards.
+
+    Session scope: once a module has requested it, the rest of the session runs single-threaded;
+    the previous counts are restored when the session ends.
+    """
+    old = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # not a dependency: BLAS keeps its own thread count
+        blas = None
+    else:
+        blas = threadpool_limits(limits=1)
+    try:
+        yield 1
+    finally:
+        if blas is not None:
+            blas.restore_original_limits()
+        numba.set_num_threads(old)
