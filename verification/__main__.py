@@ -1,7 +1,12 @@
-"""Generate every verification report: ``python -m verification [--quick] [--study NAME ...] [--fresh]``.
+"""Generate the verification reports: ``python -m verification [--quick] [--study NAME ...] [--fresh]``.
 
-Studies (each writes ``reports/<name>/``): patch, cantilever, modes, ablation, cost, benchmark.
-Cases are cached under ``reports/.cache`` so an interrupted run resumes; ``--fresh`` clears it.
+Studies: patch, cantilever, modes, ablation, cost, benchmark. A full run (all studies at the
+full levels; about 30 minutes on 2 cores) writes ``reports/<study>/`` and ``reports/index.md``,
+the committed reports. ``--quick`` runs small levels in a few minutes and writes the same files
+under ``reports/quick/`` (git-ignored), never over the committed reports. The first line of
+every page states the command, mode, levels and git commit that produced it.
+Cases are cached under ``reports/.cache`` (shared by both modes) so an interrupted run resumes;
+``--fresh`` clears the cache.
 """
 from __future__ import annotations
 
@@ -10,7 +15,7 @@ import importlib
 import shutil
 import sys
 
-from .common import CACHE, Progress, write_index
+from .common import CACHE, Progress, command_line, report_root, set_command, write_index
 
 # Order matters: "cost" reads the cantilever cases; it reuses the cache when run after it.
 STUDIES = ["patch", "cantilever", "modes", "ablation", "cost", "benchmark"]
@@ -19,10 +24,13 @@ STUDIES = ["patch", "cantilever", "modes", "ablation", "cost", "benchmark"]
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m verification", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true", help="small levels only (minutes instead of an hour)")
+    p.add_argument("--quick", action="store_true",
+                   help="small levels only (minutes instead of about 30); writes reports/quick/")
     p.add_argument("--study", action="append", choices=STUDIES, help="run only this study (repeatable)")
     p.add_argument("--fresh", action="store_true", help="discard cached cases first")
-    a = p.parse_args(argv)
+    args = sys.argv[1:] if argv is None else list(argv)
+    a = p.parse_args(args)
+    set_command(command_line(args))
     progress = Progress()
     if a.fresh and CACHE.exists():
         shutil.rmtree(CACHE)
@@ -37,8 +45,8 @@ def main(argv=None) -> int:
 
             traceback.print_exc()
             failed.append(f"{name}: {exc}")
-    write_index()
-    progress("wrote reports/index.md")
+    index = write_index(quick=a.quick)
+    progress(f"wrote {index.relative_to(report_root(False).parent)}")
     if failed:
         print("studies that failed:\n  " + "\n  ".join(failed), file=sys.stderr)
         return 1

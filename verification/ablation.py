@@ -62,7 +62,7 @@ from references.fem import solve_cantilever_fe, solve_elasticity_fe
 from references.modal import cut_between, fe_free_spectrum, intruder_count
 from references.rayleigh import q1_matrices
 
-from .common import (cached, markdown_table, new_figure, pairwise_rates, save_figure, write_csv,
+from .common import (begin_study, cached, log_axis, markdown_table, new_figure, pairwise_rates, save_figure, write_csv,
                      write_markdown)
 
 STUDY = "ablation"
@@ -727,6 +727,8 @@ def _plot_cantilever_convergence(df: pd.DataFrame, hs) -> str | None:
             ax.loglog(hs, e, marker="o", ms=4, ls="-" if r["group"] != "FE" else ":",
                       label=f"{r['label']} (rate {rate:.2f})")
         slope_triangle(ax, hs[-1] * 1.05, min(ax.get_ylim()[0] * 1.3, 0.02), 1.0, width=0.2)
+        log_axis(ax, "x", hs, at_values=True)
+        log_axis(ax, "y", [r[_cant_key(h, jitter, "energy")] for _, r in show.iterrows() for h in hs])
         ax.set_xlabel("h")
         ax.set_ylabel("relative energy error")
         ax.set_title(f"cantilever, {'30 % jitter' if jitter else 'regular'} particles", fontsize=9)
@@ -738,6 +740,15 @@ def _plot_cantilever_convergence(df: pd.DataFrame, hs) -> str | None:
 def _params(quick: bool) -> dict:
     return dict(hs=(1.5,) if quick else CANTILEVER_H, variants=variants(quick),
                 refine=CYL_REFINE[:1] if quick else CYL_REFINE)
+
+
+def level_summary(quick: bool = False) -> str:
+    """The case sizes of a run, for the provenance line of the report."""
+    P = _params(quick)
+    return (f"{len(P['variants'])} variants ({'one factor at a time only' if quick else 'one factor at a time, grids'}); "
+            f"cantilever h = {', '.join(f'{h:g}' for h in P['hs'])}; cylinder meshes "
+            f"{', '.join(f'{nr}x{nt}' for nr, nt in P['refine'])}; free square {SQUARE_POINTS} particles per side, "
+            f"FE P2 reference n = {FE_REF_N}")
 
 
 def refinement_table(meshes=CYL_REFINE, grading: float = 4.0, progress=print, use_cache: bool = True) -> pd.DataFrame:
@@ -810,6 +821,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     pandas.DataFrame
         One row per variant (and the Q1 FE row) with every metric.
     """
+    begin_study(STUDY, quick, level_summary(quick))
     P = _params(quick)
     hs = P["hs"]
     df = build_table(quick, progress, use_cache)

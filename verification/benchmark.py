@@ -6,7 +6,8 @@ neighbour search, shape functions (all integration points), stiffness assembly, 
 cantilever-like problem: x = 0 fixed, shear traction on x = L), and for the same node count
 scikit-fem's P1 ``linear_elasticity`` assembly. Throughput = assembled nonzeros per second.
 
-Run:  python -m verification.benchmark [--quick]     (writes reports/benchmark/)
+Run:  python -m verification.benchmark [--quick]     (writes reports/benchmark/, with --quick
+reports/quick/benchmark/)
 """
 from __future__ import annotations
 
@@ -21,7 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-REPORT = Path(__file__).resolve().parent.parent / "reports" / "benchmark"
+from .common import (begin_study, command_line, log_axis, new_figure, provenance, save_figure, set_command,
+                     study_dir, write_index)
+
+STUDY = "benchmark"
 
 # (name, dim, cells per axis): node counts ~1e4 and ~1e5 (and 1e6 in 2D for the scaling slope)
 CASES = [
@@ -110,11 +114,18 @@ def _subprocess(kind: str, dim: int, n: int, timeout: float = 3000.0) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+def level_summary(quick: bool = False) -> str:
+    """The cases of a run, for the provenance line of the report."""
+    cases = ", ".join(name for name, _, _ in (QUICK if quick else CASES + SCALING))
+    return f"cases {cases}"
+
+
 def run(quick: bool = False, progress=print):
-    """Run every case (each in a subprocess) and write CSV, markdown and a plot (study interface)."""
+    """Run every case (each in a subprocess) and write CSV, markdown and a plot (study interface)
+    to ``reports/benchmark/`` (``reports/quick/benchmark/`` if ``quick``)."""
     import pandas as pd
 
-    REPORT.mkdir(parents=True, exist_ok=True)
+    begin_study(STUDY, quick, level_summary(quick))
     progress("benchmark: warming the numba cache")
     _subprocess("spg", 2, 10)
     _subprocess("spg", 3, 4)
@@ -142,14 +153,11 @@ def run(quick: bool = False, progress=print):
 
 
 def write_report(table, scale) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    table.to_csv(REPORT / "benchmark.csv")
-    lines = ["# Benchmark: SPG pipeline vs scikit-fem P1 assembly", "",
-             "Wall times in seconds on this machine (see reports/index.md for CPU, threads and versions); "
+    out = study_dir(STUDY)
+    table.to_csv(out / "benchmark.csv")
+    lines = [provenance(STUDY), "", "# Benchmark: SPG pipeline vs scikit-fem P1 assembly", "",
+             "Wall times in seconds on this machine (see [../index.md](../index.md) for CPU, threads and "
+             "versions); "
              "warm numba cache; each case in its own process (peak RSS in MB). Throughput = assembled "
              "stiffness nonzeros per second of assembly wall time (SPG: triplet kernel + COO->CSR, after a "
              "warm-up run of every stage on a tiny model in the same process; "
@@ -164,22 +172,22 @@ def write_report(table, scale) -> None:
         N = s["particles"].to_numpy(float)
         t = s["t_nb_shape"].to_numpy(float)
         slope = float(np.polyfit(np.log(N), np.log(t), 1)[0])
-        s.to_csv(REPORT / "scaling.csv")
+        s.to_csv(out / "scaling.csv")
         lines += ["", "## Scaling of neighbour search + shape functions (2D, SPG rule: 5 points per particle)",
                   "", s[["particles", "points", "t_neighbors", "t_shape", "t_nb_shape"]].to_markdown(floatfmt=".3g"),
                   "", f"Fitted log-log slope of (neighbours + shape functions) time against N: **{slope:.3f}** "
                   "(target <= 1.1).", ""]
-        fig, ax = plt.subplots(figsize=(5, 4))
+        fig, axes = new_figure(1, 5.0, 4.0)
+        ax = axes[0]
         ax.loglog(N, t, "o-", label=f"neighbours + shape functions (slope {slope:.2f})")
         ax.loglog(N, t[0] * N / N[0], "k--", lw=0.8, label="slope 1")
+        log_axis(ax, "x", N)
+        log_axis(ax, "y", np.concatenate([t, t[0] * N / N[0]]))
         ax.set_xlabel("particles N")
         ax.set_ylabel("wall time [s]")
         ax.legend()
-        fig.tight_layout()
-        fig.savefig(REPORT / "scaling.png", dpi=120)
-        plt.close(fig)
-        lines.append("![scaling](scaling.png)")
-    (REPORT / "benchmark.md").write_text("\n".join(lines) + "\n")
+        lines.append(f"![scaling]({save_figure(fig, STUDY, 'scaling.png', dpi=120)})")
+    (out / "benchmark.md").write_text("\n".join(lines) + "\n")
 
 
 def main(argv=None) -> None:
@@ -198,7 +206,9 @@ def main(argv=None) -> None:
         print(json.dumps(r, default=float))
         return
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    set_command(command_line(argv, module="verification.benchmark"))
     table, _ = run(quick=a.quick)
+    write_index(quick=a.quick)
     print(table.to_string())
 
 

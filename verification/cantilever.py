@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .common import (ROOT, cached, environment, fitted_rate, markdown_table, new_figure,
+from .common import (ROOT, begin_study, cached, environment, fitted_rate, log_axis, markdown_table, new_figure,
                      pairwise_rates, save_figure, slope_triangle, write_csv, write_markdown)
 
 STUDY = "cantilever"
@@ -496,11 +496,14 @@ def plot_convergence(df: pd.DataFrame, rates: pd.DataFrame, particles: str, name
             ax.loglog(g["h"], g[key], ls, color=c, marker=m, ms=5, label=f"{method} (rate {r:.2f})")
         hmin, hmax = sub["h"].min(), sub["h"].max()
         ymin = sub[key][sub[key] > 0].min()
-        slope_triangle(ax, hmin * 1.3, ymin * 1.6, slope, width=0.3)
+        # a triangle about a fifth of the h range wide (at most 0.3 decades)
+        slope_triangle(ax, hmin * 1.3, ymin * 1.6, slope, width=min(0.3, 0.2 * np.log10(hmax / hmin)))
         ax.set_xlabel("h")
         ax.set_ylabel("relative L2 error" if key == "l2" else "relative energy error")
         ax.set_title(f"{title}: {'L2' if key == 'l2' else 'energy'}", fontsize=10)
         ax.set_xlim(hmin / 1.5, hmax * 1.5)
+        log_axis(ax, "x", sub["h"], at_values=True)
+        log_axis(ax, "y", sub[key])
         ax.grid(True, which="both", lw=0.3, alpha=0.5)
         ax.legend(fontsize=7, title="fitted over 3 finest", title_fontsize=7)
     return save_figure(fig, STUDY, name)
@@ -555,8 +558,17 @@ def _quadrature_check(df: pd.DataFrame, levels, quad: dict, progress) -> list[st
             markdown_table(pd.DataFrame(rows), index=False, floatfmt=".4g")]
 
 
+def level_summary(quick: bool = False) -> str:
+    """The levels of a run (2D and slab h, background rules), for the provenance line."""
+    lv, q = (LEVELS_QUICK, QUAD_QUICK) if quick else (LEVELS_FULL, QUAD_FULL)
+    sl, sq = (SLAB_LEVELS_QUICK, SLAB_QUAD_QUICK) if quick else (SLAB_LEVELS_FULL, SLAB_QUAD_FULL)
+    return (f"cantilever 2D h = {', '.join(f'{h:g}' for h in lv)} (background cells {q['h_min'] / q['refine']:g}); "
+            f"slab 3D h = {', '.join(f'{h:g}' for h in sl)} (background cells {sq['h_min'] / sq['refine']:g})")
+
+
 def run(quick: bool = False, progress=print) -> pd.DataFrame:
-    """Run the cantilever and slab convergence studies and write ``reports/cantilever/``.
+    """Run the cantilever and slab convergence studies and write ``reports/cantilever/``
+    (``reports/quick/cantilever/`` if ``quick``).
 
     Parameters
     ----------
@@ -574,6 +586,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     quad = QUAD_QUICK if quick else QUAD_FULL
     slab_levels = SLAB_LEVELS_QUICK if quick else SLAB_LEVELS_FULL
     slab_quad = SLAB_QUAD_QUICK if quick else SLAB_QUAD_FULL
+    out = begin_study(STUDY, quick, level_summary(quick))
     state = code_state()
     warm_up(progress)
     df = cantilever_table(levels, quad, progress=progress)
@@ -653,5 +666,5 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     ]
     body += _quadrature_check(df, levels, quad, progress)
     write_markdown(STUDY, "Cantilever convergence (2D) and plane-strain slab (3D)", body)
-    progress(f"{STUDY}: wrote reports/{STUDY}/")
+    progress(f"{STUDY}: wrote {out}")
     return df

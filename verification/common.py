@@ -1,10 +1,14 @@
 """Shared machinery of the verification studies: case cache, progress, rates, plots, reports.
 
-Every study module exposes ``run(quick: bool = False, progress=print) -> pandas.DataFrame``
-and writes its files under ``reports/<study>/`` (``<study>.md``, CSVs, PNGs). Individual
-cases are cached as JSON under ``reports/.cache/<study>/`` (not committed), keyed by the
-case parameters and :data:`CACHE_VERSION`, so an interrupted run resumes where it stopped;
-``python -m verification --fresh`` clears the cache.
+Every study module exposes ``run(quick: bool = False, progress=print) -> pandas.DataFrame``.
+It first calls :func:`begin_study` with its mode and levels, then writes its files under
+``reports/<study>/`` (full levels: the committed reports) or ``reports/quick/<study>/`` (quick
+levels; git-ignored), with the same structure: ``<study>.md``, CSVs, PNGs. The first line of
+every generated page is :func:`provenance`: the exact command, the mode, the levels and the git
+commit that produced it. Individual cases are cached as JSON under ``reports/.cache/<study>/``
+(not committed, shared by both modes), keyed by the case parameters, the source hash and
+:data:`CACHE_VERSION`, so an interrupted run resumes where it stopped; ``python -m verification
+--fresh`` clears the cache.
 """
 from __future__ import annotations
 
@@ -12,15 +16,22 @@ import hashlib
 import json
 import os
 import platform
+import shlex
+import subprocess
 import sys
 import time
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+#: full-level reports (committed)
 REPORTS = ROOT / "reports"
+#: quick-level reports: same structure, git-ignored, never mixed with the committed ones
+QUICK_REPORTS = REPORTS / "quick"
 CACHE = REPORTS / ".cache"
 # Bump when the numerics change so that cached cases are recomputed.
 CACHE_VERSION = 1
@@ -37,10 +48,93 @@ class Progress:
         print(f"[{time.perf_counter() - self.t0:8.1f} s] {msg}", file=self.stream, flush=True)
 
 
+# -- where a run writes and how it says what it was -----------------------------------------
+
+def report_root(quick: bool) -> Path:
+    """``reports/`` for the full levels, ``reports/quick/`` for the quick ones."""
+    return QUICK_REPORTS if quick else REPORTS
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    """Mode and levels of the study being written (registered by :func:`begin_study`)."""
+
+    study: str
+    quick: bool
+    levels: str
+    started: float
+
+
+_COMMAND: str | None = None
+_RUNS: dict[str, StudyRun] = {}
+
+
+def set_command(command: str) -> None:
+    """Record the command line of this process for the provenance lines (``python -m ...``)."""
+    global _COMMAND
+    _COMMAND = command
+
+
+def command_line(argv=None, module: str = "verification") -> str:
+    """``python -m <module> <argv...>``, shell-quoted (``argv`` defaults to ``sys.argv[1:]``)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    return " ".join(["python", "-m", module, *([shlex.join(args)] if args else [])])
+
+
+def begin_study(study: str, quick: bool, levels: str) -> Path:
+    """Register the mode and levels of ``study`` for this process; return its output folder.
+
+    Every study's ``run`` calls this before it writes anything: :func:`study_dir` refuses a study
+    that is not registered, so no file can be written without its provenance being known.
+    """
+    _RUNS[study] = StudyRun(study, bool(quick), levels, time.perf_counter())
+    return study_dir(study)
+
+
+def study_run(study: str) -> StudyRun:
+    try:
+        return _RUNS[study]
+    except KeyError:
+        raise RuntimeError(f"study {study!r} writes before begin_study(): its mode and levels are unknown") from None
+
+
 def study_dir(study: str) -> Path:
-    d = REPORTS / study
+    """``reports/<study>/`` or ``reports/quick/<study>/`` (created) of the registered run."""
+    d = report_root(study_run(study).quick) / study
     d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+@lru_cache(maxsize=None)
+def git_commit() -> str:
+    """Short HEAD commit of the checkout, with a note if the sources differ from it.
+
+    Taken once per process (the first time a page is written)."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True, timeout=20,
+                              check=True).stdout
+
+    try:
+        head = git("rev-parse", "--short", "HEAD").strip()
+        dirty = [line for line in git("status", "--porcelain", "--", "spg", "references", "verification")
+                 .splitlines() if line.strip()]
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (git unavailable)"
+    if not dirty:
+        return head
+    folders = sorted({line[3:].split("/")[0] + "/" for line in dirty})
+    return f"{head} with uncommitted changes in {', '.join(folders)}"
+
+
+def provenance(study: str) -> str:
+    """The first line of a study page: command, mode, levels, commit, date and wall time."""
+    r = study_run(study)
+    command = _COMMAND or f"verification.{study}.run(quick={r.quick}) from {shlex.join(sys.argv)}"
+    mode = "quick (small levels; not the committed report)" if r.quick else "full"
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    minutes = (time.perf_counter() - r.started) / 60.0
+    return (f"_Produced by `{command}`; mode: {mode}; levels: {r.levels}; commit: {git_commit()}; "
+            f"{stamp}; this study took {minutes:.1f} min._")
 
 
 _SOURCE_HASH: str | None = None
@@ -129,7 +223,58 @@ def slope_triangle(ax, x0: float, y0: float, slope: float, width: float = 0.5, l
     y1 = y0 * 10 ** (width * slope)
     ax.plot([x0, x1, x1, x0], [y0, y0, y1, y0], color="0.35", lw=0.9)
     if label:
-        ax.text(x1 * 1.05, np.sqrt(y0 * y1), f"{slope:g}", fontsize=8, color="0.25", va="center")
+        ax.text(x1 * 1.05, np.sqrt(y0 * y1), f"{slope:.2g}", fontsize=8, color="0.25", va="center")
+
+
+def _tick_label(v: float) -> str:
+    return f"{v:.3g}"
+
+
+def log_axis(ax, axis: str, values, at_values: bool = False, max_ticks: int = 8) -> None:
+    """Put ``axis`` ("x" or "y") of ``ax`` on a log scale with a few readable tick labels.
+
+    matplotlib labels the minor ticks of a log axis that spans less than about a decade
+    (``2x10^-1 3x10^-1 ...``), which run into one another; here only major ticks carry labels:
+
+    * ``at_values``: the major ticks are the distinct plotted ``values`` themselves (e.g. the
+      refinement levels h), thinned to at most ``max_ticks``, labelled like ``0.375``;
+    * otherwise, for data spanning two decades or more, the powers of ten (``10^-3``); for a
+      narrower span, the numbers 1, 2, 5 x 10^k inside the axis limits (1..9 x 10^k if that
+      gives fewer than three), labelled like ``0.02``.
+
+    Call it after plotting and after setting the limits.
+    """
+    from matplotlib import ticker
+
+    v = np.asarray(values, float).ravel()
+    v = np.unique(v[np.isfinite(v) & (v > 0)])
+    ax.set_xscale("log") if axis == "x" else ax.set_yscale("log")
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_minor_formatter(ticker.NullFormatter())
+    if v.size == 0:
+        return
+    if at_values:
+        step = int(np.ceil(v.size / max_ticks))
+        ticks = v[::-1][::step][::-1]  # keep the largest value, thin from there
+    else:
+        if v[-1] / v[0] >= 100.0:
+            target.set_major_locator(ticker.LogLocator(base=10.0, numticks=max_ticks + 4))
+            target.set_major_formatter(ticker.LogFormatterSciNotation(labelOnlyBase=True))
+            return
+        lim = ax.get_xlim() if axis == "x" else ax.get_ylim()
+        lo, hi = min(v[0], *lim), max(v[-1], *lim)
+        lo = v[0] / 1.5 if lo <= 0 else lo
+        k0, k1 = int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi)))
+        ticks = np.array([])
+        for mantissas in ((1.0, 2.0, 5.0), tuple(range(1, 10))):
+            cand = np.array([m * 10.0 ** k for k in range(k0, k1 + 1) for m in mantissas])
+            ticks = cand[(cand >= lo * (1 - 1e-9)) & (cand <= hi * (1 + 1e-9))]
+            if ticks.size >= 3:
+                break
+        if ticks.size > max_ticks:
+            ticks = ticks[::int(np.ceil(ticks.size / max_ticks))]
+    target.set_major_locator(ticker.FixedLocator(ticks))
+    target.set_major_formatter(ticker.FixedFormatter([_tick_label(t) for t in ticks]))
 
 
 def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.0):
@@ -142,12 +287,21 @@ def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.0):
     return fig, axes[0]
 
 
-def save_figure(fig, study: str, name: str) -> str:
+def save_figure(fig, study: str, name: str, tight_layout: bool = True, **savefig_kwargs) -> str:
+    """Save ``fig`` as ``name`` in :func:`study_dir` and close it; return ``name``.
+
+    A figure of a quick run carries a "quick levels" mark in its lower right corner, so that it
+    cannot be mistaken for a committed full-level plot.
+    """
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    if tight_layout:
+        fig.tight_layout()
+    if study_run(study).quick:
+        fig.text(0.998, 0.002, "quick levels (python -m verification --quick)", ha="right", va="bottom",
+                 fontsize=7, color="C3")
     path = study_dir(study) / name
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, **{"dpi": 110, **savefig_kwargs})
     plt.close(fig)
     return name
 
@@ -164,9 +318,8 @@ def write_csv(df, study: str, name: str, index: bool = True) -> str:
 
 
 def write_markdown(study: str, title: str, body: list[str]) -> Path:
-    """Write ``reports/<study>/<study>.md`` with a title, a generation stamp and the body blocks."""
-    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    text = f"# {title}\n\n_Generated {stamp} by `python -m verification --study {study}`._\n\n" + "\n\n".join(body) + "\n"
+    """Write ``<study>.md`` in :func:`study_dir`: the :func:`provenance` line, the title, the body."""
+    text = f"{provenance(study)}\n\n# {title}\n\n" + "\n\n".join(body) + "\n"
     path = study_dir(study) / f"{study}.md"
     path.write_text(text)
     return path
@@ -210,24 +363,44 @@ def environment() -> dict:
     return info
 
 
-def write_index() -> Path:
-    """``reports/index.md``: the environment and a link to every report, table and plot."""
+def _page_origin(page: Path) -> str:
+    """The provenance line of a generated page (pages written before it existed carry a
+    ``_Generated ..._`` line under the title instead)."""
+    for line in page.read_text().splitlines()[:5]:
+        if line.startswith(("_Produced by", "_Generated")):
+            return line.strip().strip("_")
+    return "origin not stated"
+
+
+def write_index(quick: bool = False) -> Path:
+    """``index.md`` of :func:`report_root`: this run's provenance and environment, and for every
+    study its page (with the page's own provenance), tables and plots."""
+    root = report_root(quick)
+    root.mkdir(parents=True, exist_ok=True)
     env = environment()
-    lines = ["# spg verification and benchmark reports", "",
-             "Generated by `python -m verification`. Each study's page states what is compared, against "
-             "which reference, and the measured numbers.", "", "## Environment", "",
+    command = _COMMAND or shlex.join(sys.argv)
+    mode = "quick (small levels; not the committed reports)" if quick else "full"
+    lines = [f"_Index written by `{command}`; mode: {mode}; commit: {git_commit()}; {env['date']}. "
+             "Each study page states on its first line the command, mode and levels that produced it._", "",
+             "# spg verification and benchmark reports" + (" (quick levels)" if quick else ""), "",
+             "Each study's page states what is compared, against which reference, and the measured numbers. "
+             + ("These are quick-level results, written to `reports/quick/` (not committed); the committed "
+                "full-level reports are in [../index.md](../index.md)." if quick else
+                "Quick-level runs (`--quick`) write to `reports/quick/` instead (not committed)."),
+             "", "## Environment of the run that wrote this index", "",
              "| item | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in env.items()]
     lines += ["", "## Studies", ""]
-    for d in sorted(p for p in REPORTS.iterdir() if p.is_dir() and not p.name.startswith(".")):
+    for d in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")
+                    and not (p == QUICK_REPORTS and not quick)):
         files = sorted(f for f in d.iterdir() if f.is_file())
         if not files:
             continue
-        md_files = [f for f in files if f.suffix == ".md"]
         lines.append(f"### {d.name}")
         lines.append("")
-        for f in md_files:
-            lines.append(f"- report: [{d.name}/{f.name}]({d.name}/{f.name})")
+        for f in files:
+            if f.suffix == ".md":
+                lines.append(f"- report: [{d.name}/{f.name}]({d.name}/{f.name}) ({_page_origin(f)})")
         for f in files:
             if f.suffix == ".csv":
                 lines.append(f"- table: [{d.name}/{f.name}]({d.name}/{f.name})")
@@ -235,6 +408,6 @@ def write_index() -> Path:
             if f.suffix == ".png":
                 lines.append(f"- plot: [{d.name}/{f.name}]({d.name}/{f.name})")
         lines.append("")
-    path = REPORTS / "index.md"
+    path = root / "index.md"
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import cantilever as cant
-from .common import (environment, fitted_rate, markdown_table, new_figure, save_figure, slope_triangle,
+from .common import (begin_study, environment, fitted_rate, log_axis, markdown_table, new_figure, save_figure, slope_triangle,
                      write_csv, write_markdown)
 
 STUDY = "cost"
@@ -110,6 +110,8 @@ def plot_work_precision(df: pd.DataFrame, problem: str, particles: str, name: st
         ax.set_xlabel("wall time, set-up + assembly + solve [s]")
         ax.set_ylabel(f"relative {'energy' if key == 'energy' else 'L2'} error")
         ax.set_title(f"{title}: {'energy' if key == 'energy' else 'L2'}", fontsize=10)
+        log_axis(ax, "x", sub["t_total"])
+        log_axis(ax, "y", sub[key])
         ax.grid(True, which="both", lw=0.3, alpha=0.5)
         ax.legend(fontsize=7, title="slope over 3 finest levels", title_fontsize=7)
     return save_figure(fig, STUDY, name)
@@ -130,7 +132,9 @@ def cost_table(quick: bool = False, progress=print) -> pd.DataFrame:
 
 
 def run(quick: bool = False, progress=print) -> pd.DataFrame:
-    """Write ``reports/cost/`` (cost.md, cost.csv, work-precision PNGs) and return the case table."""
+    """Write ``reports/cost/`` (``reports/quick/cost/`` if ``quick``: cost.md, cost.csv, work-precision
+    PNGs) and return the case table."""
+    out = begin_study(STUDY, quick, cant.level_summary(quick) + " (the cantilever study's cases)")
     cant.warm_up(progress)
     df_all = cost_table(quick, progress)
     cols = ["problem", "particles", "method", "h", "dofs", "l2", "energy", "t_setup", "t_assembly", "t_solve",
@@ -174,5 +178,5 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     body += [f"![work precision]({f})" for f in figs]
     body += ["## Cases", markdown_table(df.drop(columns=["computed"]), index=False, floatfmt=".4g")]
     write_markdown(STUDY, "Cost of accuracy (work-precision)", body)
-    progress(f"{STUDY}: wrote reports/{STUDY}/")
+    progress(f"{STUDY}: wrote {out}")
     return df

@@ -44,7 +44,7 @@ import spg
 from references.modal import cut_between, fe_free_spectrum, intruder_count
 from references.rayleigh import checkerboard, q1_matrices, q1_rayleigh_quotient, sawtooth
 
-from .common import (cached, fitted_rate, markdown_table, new_figure, save_figure,
+from .common import (begin_study, cached, fitted_rate, log_axis, markdown_table, new_figure, save_figure,
                      slope_triangle, write_csv, write_markdown)
 
 STUDY = "modes"
@@ -664,6 +664,17 @@ def _params(quick: bool) -> dict:
         steps=4000)
 
 
+def level_summary(quick: bool = False) -> str:
+    """The case sizes of a run, for the provenance line of the report."""
+    P = _params(quick)
+    torus = ", ".join(sorted({f"{n}^{dim}" for dim, n, *_ in P["torus"]}))
+    ray = ", ".join(f"{cells}^{dim}{' periodic' if periodic else ''}" for dim, cells, periodic in P["rayleigh"])
+    return (f"torus {torus} particles ({len(P['torus'])} cases); FE P2 reference n = "
+            f"{', '.join(map(str, P['fe2']))} (2D), {', '.join(map(str, P['fe3']))} (3D); free square "
+            f"{', '.join(map(str, P['refine']))} particles per side; free cube {', '.join(map(str, P['refine3']))}; "
+            f"Rayleigh grids {ray} cells; dynamics {P['steps']} steps")
+
+
 def _line_style(scheme: str) -> str:
     return "--" if scheme.startswith("dni") else ("-" if scheme == DEFAULT_SPG else "-.")
 
@@ -689,6 +700,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     pandas.DataFrame
         The summary of checks (item, measured, expected, verdict) written at the top of the report.
     """
+    out = begin_study(STUDY, quick, level_summary(quick))
     P = _params(quick)
     body: list[str] = []
     checks: list[dict] = []
@@ -890,6 +902,8 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
                   label=f"{s}{'' if s.startswith('spg') else ' (lowest physical)'} (rate {r:.2f})")
     sub = refine[refine.scheme == METHOD_SPG].sort_values("points")
     slope_triangle(ax, float(sub.h.min()) * 1.1, float(refine["rel err w1"].min()) * 0.5, 2.0, width=0.15)
+    log_axis(ax, "x", refine.h, at_values=True)
+    log_axis(ax, "y", refine["rel err w1"])
     ax.set_xlabel("h = 1 / (particles per side - 1)")
     ax.set_ylabel("|w1 - w1_FE| / w1_FE  (lowest physical mode)")
     ax.set_title("first eigenvalue error, free square")
@@ -1156,7 +1170,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     body = ["## Summary of checks", markdown_table(summary, index=False), _interpretation(
         torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, cuts2, P) + "\n\n" + axes_par] + body
     write_markdown(STUDY, "Zero-energy and spurious modes (METHOD.md section 9)", body)
-    progress(f"{STUDY}: wrote reports/{STUDY}/{STUDY}.md")
+    progress(f"{STUDY}: wrote {out / (STUDY + '.md')}")
     return summary
 
 

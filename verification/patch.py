@@ -32,7 +32,7 @@ from contextlib import contextmanager
 import numpy as np
 import pandas as pd
 
-from .common import cached, markdown_table, new_figure, study_dir, write_csv, write_markdown
+from .common import begin_study, cached, markdown_table, new_figure, save_figure, write_csv, write_markdown
 
 STUDY = "patch"
 SCHEMES = ("dni", "spg", "dni+vci", "spg+vci")
@@ -331,9 +331,21 @@ def numba_threads(count: int = 1):
 
 # -- the study --------------------------------------------------------------------------------
 
+def box_cells(quick: bool = False) -> dict[int, int]:
+    """Cells per axis of the box particle sets, per dimension."""
+    return {2: 6, 3: 3} if quick else {2: 12, 3: 5}
+
+
+def level_summary(quick: bool = False) -> str:
+    """The case sizes of a run, for the provenance line of the report."""
+    n = box_cells(quick)
+    return (f"box sets {n[2]}x{n[2]} (2D) and {n[3]}x{n[3]}x{n[3]} (3D) cells, {len(SEEDS)} seeds per jitter "
+            f"set, fixed curved meshes (disk, annulus, ball, ball2)")
+
+
 def case_list(quick: bool = False) -> list[dict]:
     """All case parameters (dim, version, set, cell, seed, n, scheme)."""
-    sizes = {2: 6, 3: 3} if quick else {2: 12, 3: 5}
+    sizes = box_cells(quick)
     cases = []
     for dim in (2, 3):
         for version in ("dirichlet", "traction"):
@@ -379,6 +391,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     pandas.DataFrame
         One row per case.
     """
+    begin_study(STUDY, quick, level_summary(quick))
     with numba_threads(1):
         rows = _run_cases(case_list(quick), progress)
     df = pd.DataFrame(rows)
@@ -422,11 +435,7 @@ def _plot(df: pd.DataFrame) -> None:
         ax.set_title(f"{dim}D {version}", fontsize=9)
     fig.colorbar(im, cax=fig.add_axes([0.91, 0.2, 0.012, 0.6]), label="log10 max relative error (max over seeds)")
     fig.suptitle("Linear patch test: log10 of max(nodal, point) error relative to max|u|", fontsize=10)
-    import matplotlib.pyplot as plt
-
-    path = study_dir(STUDY) / "patch.png"
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, STUDY, "patch.png", tight_layout=False, bbox_inches="tight")
 
 
 def _fmt(x: float) -> str:
@@ -434,7 +443,8 @@ def _fmt(x: float) -> str:
 
 
 def _report(df: pd.DataFrame, quick: bool) -> None:
-    sizes = "6x6 / 3x3x3" if quick else "12x12 / 5x5x5"
+    n = box_cells(quick)
+    sizes = f"{n[2]}x{n[2]} / {n[3]}x{n[3]}x{n[3]}"
     ok = df[df.status == "ok"]
     tets = df[(df.cell == "tet") & (df.particle_set == "jitter0.45")]
     unbuilt = tets[tets.status.str.startswith("cloud not constructible")]
