@@ -1,6 +1,6 @@
 """Analytic Timoshenko cantilever under end shear (2D) and its 3D slab.
 
-Geometry and loading (see ``/work/shared/BENCHMARKS.md`` section 1)::
+Geometry and loading (Belytschko, Lu & Gu 1994, IJNME 37:229; docs/method.md section 10)::
 
     0 <= x <= L,  -D/2 <= y <= D/2,  unit thickness,  I = D^3 / 12,
 

@@ -8,7 +8,7 @@ Exact plane-strain solution (Timoshenko & Goodier, Theory of Elasticity, s. 28):
     sigma_rr = p a^2 / (b^2 - a^2) (1 - b^2 / r^2),   sigma_tt = p a^2 / (b^2 - a^2) (1 + b^2 / r^2)
 
 It is the curved-boundary, graded-particle and near-incompressibility test problem of the
-verification suite (METHOD.md sections 4-5): as nu -> 0.5 the solution stays finite
+verification suite (docs/method.md sections 4, 6, 10): as nu -> 0.5 the solution stays finite
 (u_r -> 3 p a^2 b^2 / (2 E (b^2 - a^2) r)), so a locking discretization shows up as a
 displacement error that grows with the bulk modulus.
 """

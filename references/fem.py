@@ -15,7 +15,7 @@ inverse isoparametric map, basis functions of the scikit-fem element), so the
 FE error can be measured with the same background quadrature
 (:mod:`references.errors`) as a meshfree solution.
 
-Boundary conditions of the cantilever (BENCHMARKS.md section 1): the exact
+Boundary conditions of the cantilever (Augarde & Deeks 2008; docs/method.md section 10): the exact
 analytic displacement is interpolated at *all* DOF locations of the edge
 ``x = 0`` (vertex and, for P2/Q2, edge-midpoint DOFs), the exact parabolic
 traction is integrated on the facets ``x = L`` with a facet basis, the top and

@@ -2,7 +2,7 @@
 
 This module provides the finite-element reference spectrum against which the SPG
 stiffness/mass pair is judged for spurious (zero-energy or low-energy) modes, see
-METHOD.md section 9, item 2.
+docs/method.md section 10.
 
 The body is an axis-aligned box ``[lower, upper]`` (a rectangle in 2D, a brick in
 3D) without any boundary condition.  The generalized eigenproblem
@@ -14,9 +14,9 @@ then has ``d (d + 1) / 2`` rigid-body eigenvalues ``omega^2 = 0`` (3 in 2D, 6 in
 ``count`` non-rigid eigenvalues ``omega^2`` (units ``1/s^2`` when ``E`` is in Pa,
 ``rho`` in kg/m^3 and lengths in m; in general ``E / (rho L^2)``).
 
-Normalization of the METHOD.md table
-------------------------------------
-The "FE P2 (fine)" row of METHOD.md section 9 (free unit square, plane stress,
+Normalization of the reference spectrum
+---------------------------------------
+The "FE P2 (fine)" row of the table in docs/method.md section 10 (free unit square, plane stress,
 ``nu = 0.3``: 5.92 6.71 6.71 7.59 9.81 13.10 15.23) is reproduced with
 ``E = 1``, ``rho = 1``, ``L = 1``: the numbers are the plain generalized
 eigenvalues ``omega^2`` of ``(K, M)`` for unit modulus, density and side length

@@ -1,6 +1,6 @@
 """Rayleigh quotients of spurious grid patterns on fully integrated Q1/H8 elements.
 
-METHOD.md section 9, item 3: the energy an SPG discretization assigns to the
+docs/method.md section 10 (zero-energy modes): the energy an SPG discretization assigns to the
 checkerboard and saw-tooth displacement patterns is compared with the energy of a
 fully integrated bilinear (Q1, 2x2 Gauss) / trilinear (H8, 2x2x2 Gauss) finite
 element model on the same grid.  Full integration has no zero-energy mode besides

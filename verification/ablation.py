@@ -1,18 +1,18 @@
-"""Ablation of the SPG options and the evidence for the library defaults (METHOD.md sections 4, 5, 9).
+"""Ablation of the SPG options and the evidence for the library defaults (docs/method.md sections 4, 6, 10).
 
 The options of :class:`spg.LinearModel` that the method leaves open are varied one factor at a
 time around the library defaults (read at run time from ``inspect.signature(spg.LinearModel)``),
 plus three interaction grids:
 
-* ``beta`` x ``dilation`` x ``stabilization`` (METHOD.md section 9: at D = 2.0, beta = 1/2 lets a
+* ``beta`` x ``dilation`` x ``stabilization`` (docs/method.md section 10: at D = 2.0, beta = 1/2 lets a
   weakly stabilized pair of modes intrude into the low spectrum);
-* ``vci`` x ``stabilization`` x ``nodal_points`` (METHOD.md section 5: VCI is needed on irregular
+* ``vci`` x ``stabilization`` x ``nodal_points`` (docs/method.md section 6: VCI is needed on irregular
   particles but interacts with near incompressibility);
 * ``stress_points`` x ``beta`` x ``stabilization``.
 
 Metrics of every variant, each against a reference that does not come from spg:
 
-1. **Cantilever** (BENCHMARKS.md section 1, plane stress, exact displacement on the boundary
+1. **Cantilever** (Timoshenko & Goodier; Belytschko, Lu & Gu 1994; docs/method.md section 10; plane stress, exact displacement on the boundary
    particles of x = 0, exact parabolic traction on x = L): relative L2 and energy errors
    (:func:`references.errors.relative_errors` on a 256 x 64 cell, 4 x 4 Gauss background grid) and
    the tip deflection at h = 1.5 and 0.75, regular and 30 %-jittered particles (seed 0); yardstick:
@@ -32,9 +32,9 @@ Metrics of every variant, each against a reference that does not come from spg:
    yardstick: Q1 FE on the same mesh.
 5. **Near incompressibility**: the same cylinder at nu = 0.4999: L2 error and the radial
    displacement error at r = 1.5 judge locking (the energy norm is dominated by the pressure and is
-   reported only); fully integrated Q1 FE locks there (METHOD.md section 4).
+   reported only); fully integrated Q1 FE locks there.
 
-The report ends with a "defaults" section: the requirements of the issue evaluated for the current
+The report ends with a "defaults" section: the library's accuracy requirements evaluated for the current
 library defaults, for the recommended set :data:`RECOMMENDED` and for every variant, with the
 measured numbers; where no variant meets every requirement it says so.
 
@@ -102,10 +102,10 @@ CANTILEVER_SEED = 0
 CANTILEVER_BG = ((0.0, -6.0), (48.0, 6.0), (256, 64), 4)
 
 E_SQ, NU_SQ, RHO_SQ = 1.0, 0.3, 1.0
-SQUARE_POINTS = 12  # particles per side (11 x 11 cells), as in METHOD.md section 9
+SQUARE_POINTS = 12  # particles per side (11 x 11 cells), as in the spectra of docs/method.md section 10
 FE_REF_N = 32       # P2 reference grid (n = 16 and 32 agree to ~1e-4, references/modal tests)
 FE_REF_COUNT = 20
-#: cuts k | k+1 between P2 eigenvalues. The issue asked for 7|8 and 10|11, but the square's symmetry
+#: cuts k | k+1 between P2 eigenvalues. The natural choice 7|8 and 10|11 fails: the square's symmetry
 #: makes FE eigenvalues 7 = 8 and 10 = 11 exact pairs (15.23, 27.13), so no cut exists there; the
 #: nearest well separated cuts are used instead (relative gaps 26 %, 25 %, 25 %).
 CUTS = (4, 8, 9)
@@ -124,7 +124,7 @@ CYL_PROBE_ANGLES = 33
 #: the convex approximation is undefined.
 CYL_REFINE = ((10, 20), (20, 40))
 
-#: no-locking criterion of the issue / tests: L2 displacement error below 5 % at nu = 0.4999
+#: no-locking criterion of the requirements / tests: L2 displacement error below 5 % at nu = 0.4999
 LOCKING_L2 = 0.05
 
 
@@ -848,7 +848,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              + ", ".join(f"`{k}={v!r}`" for k, v in RECOMMENDED.items()) + "). A label lists the options that "
              "differ from the library defaults (`D` dilation, `sp` stress points, `stab` stabilization, `np` "
              "nodal points, `int` integration).",
-             "Problems and references: (1) Timoshenko cantilever, BENCHMARKS.md 1 (L = 48, D = 12, E = 3e7, "
+             "Problems and references: (1) Timoshenko cantilever (Belytschko, Lu & Gu 1994; docs/method.md section 10: L = 48, D = 12, E = 3e7, "
              "nu = 0.3, plane stress; exact displacement on the boundary particles of x = 0, exact traction on "
              f"x = L), h = {', '.join(f'{h:g}' for h in hs)}, regular and 30 % jittered interior particles "
              "(seed 0); errors on a 256 x 64 cell background grid with 4 x 4 Gauss points (cell = h/4 at "
@@ -859,7 +859,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              f"E = 1, `annulus_mesh({CYL_MESH[0]}, {CYL_MESH[1]}, grading)` nodes as particles, "
              "u_y = 0 on y = 0 and u_x = 0 on x = 0 (hull faces), pressure as traction on r = 1, errors with "
              "`exact.quadrature(40, 80, 4)`; yardstick Q1 FE on the same mesh and conditions.",
-             f"Spectrum cuts: the issue asked for cuts between FE eigenvalues 7|8 and 10|11, but on the square "
+             f"Spectrum cuts: cuts between FE eigenvalues 7|8 and 10|11 would be the natural choice, but on the square "
              f"these are exact symmetry pairs (P2: {reference[6]:.4f} = {reference[7]:.4f} and "
              f"{reference[9]:.4f} = {reference[10]:.4f}), so `cut_between` has no cut there; the table uses the "
              f"well separated cuts {', '.join(f'{k}|{k + 1}' for k in CUTS)} (cut = geometric mean of the pair). "
@@ -968,7 +968,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     hmin = min(hs)
     lines = [
         "## Defaults: choice and evidence",
-        f"Requirement check (issue: with its defaults the library must be at least as accurate as Q1 FE on the "
+        f"Requirement check (the library's targets: with its defaults it must be at least as accurate as Q1 FE on the "
         f"same nodes, also on graded and curved-boundary particle sets, and must not lock at nu = 0.4999). "
         f"'<= Q1' means error ratio spg / Q1 <= 1 in every case of the row.",
         markdown_table(req_table(shown)),
@@ -1061,10 +1061,10 @@ def _discussion(var: pd.DataFrame, fe: dict, hs, rec_label: str) -> list[str]:
         f"energy error {f(get({}, _cant_key(hs[0], 0.3, 'energy')))} -> {f(get({}, _cant_key(hmin, 0.3, 'energy')))} "
         f"from h = {hs[0]:g} to {hmin:g} (Q1 {f(fe[_cant_key(hs[0], 0.3, 'energy')])} -> "
         f"{f(fe[_cant_key(hmin, 0.3, 'energy')])}; with VCI {f(get({'vci': True}, _cant_key(hs[0], 0.3, 'energy')))} "
-        f"-> {f(get({'vci': True}, _cant_key(hmin, 0.3, 'energy')))}). The issue's 'must not lock' is taken as the "
+        f"-> {f(get({'vci': True}, _cant_key(hmin, 0.3, 'energy')))}). The requirement 'must not lock' is taken as the "
         f"hard requirement, so the default is vci = off; on irregular particle sets of compressible material "
         f"`vci=True` should be used. **No studied option set is both consistent on irregular particles and free of "
-        f"locking** (METHOD.md section 5 calls this an open design problem).")
+        f"locking** (an open design problem).")
     out.append(
         f"- **nodal_points = {rec['nodal_points']}**: with VCI on jittered particles the tip-deflection error is "
         f"{f(get({'vci': True, 'nodal_points': 'particle'}, _cant_key(hmin, 0.3, 'tip'), lib))} with `particle` and "

@@ -1,6 +1,6 @@
 """Convergence of SPG on the Timoshenko cantilever (2D) and its plane-strain slab (3D).
 
-Problem (BENCHMARKS.md section 1): L = 48, D = 12, E = 3e7, nu = 0.3, P = 1000, plane stress.
+Problem (Timoshenko & Goodier; data set of Belytschko, Lu & Gu 1994; docs/method.md section 10): L = 48, D = 12, E = 3e7, nu = 0.3, P = 1000, plane stress.
 The exact displacement is prescribed on the boundary particles of the whole edge x = 0 (GMF:
 the edge is a face of the convex hull, so the weak Kronecker property makes the boundary
 coefficients the boundary displacement), the exact parabolic traction ``beam.traction(x, n)``
@@ -72,11 +72,11 @@ SLAB_FE = ("Q1", "P1")
 DILATION = 1.5
 BETA = 0.5
 
-#: expected asymptotic rates of a stable, linearly consistent method (BENCHMARKS.md s. 1)
+#: expected asymptotic rates of a stable, linearly consistent method (docs/method.md section 10)
 EXPECTED = {"l2": 2.0, "energy": 1.0}
 #: accepted band below the expected rate (10 %)
 RATE_BAND = 0.1
-TIP_EXACT = 0.0089000  # BENCHMARKS.md s. 1 [C]; re-derived by TimoshenkoBeam.tip_deflection
+TIP_EXACT = 0.0089000  # docs/method.md section 10; re-derived by TimoshenkoBeam.tip_deflection
 
 #: background quadrature specs: cells of size h_min / refine, order^d Gauss points per cell
 QUAD_FULL = {"h_min": 0.1875, "refine": 2, "order": 4}
@@ -449,13 +449,13 @@ def add_rates(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-METHOD_ORDER = list(SPG_SCHEMES) + list(FE_ELEMENTS) + [m for m in SLAB_FE if m not in FE_ELEMENTS]
+SCHEME_ORDER = list(SPG_SCHEMES) + list(FE_ELEMENTS) + [m for m in SLAB_FE if m not in FE_ELEMENTS]
 
 
 def _display(df: pd.DataFrame) -> pd.DataFrame:
     """Rows to show: FE only once (under ``regular``), methods in a fixed order."""
     keep = df[(df["kind"] == "spg") | (df["particles"] == "regular")] if "kind" in df else df
-    order = {m: i for i, m in enumerate(METHOD_ORDER)}
+    order = {m: i for i, m in enumerate(SCHEME_ORDER)}
     keys = [k for k in ("_o", "particles", "h") if k == "_o" or k in keep]
     return keep.assign(_o=keep["method"].map(order)).sort_values(
         keys, ascending=[True, False, False][: len(keys)], kind="stable").drop(columns="_o")
@@ -607,10 +607,11 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     nq = quadrature_size(quad)
     nqs = quadrature_size(slab_quad, "slab")
     body = [
-        "Timoshenko cantilever under end shear (BENCHMARKS.md section 1): L = 48, D = 12, E = 3e7, "
+        "Timoshenko cantilever under end shear (Timoshenko & Goodier; Belytschko, Lu & Gu 1994; "
+        "[docs/method.md](../../docs/method.md) section 10): L = 48, D = 12, E = 3e7, "
         "nu = 0.3, P = 1000, plane stress. Exact displacement on the boundary particles of the whole edge "
         "x = 0 (FE: at every DOF of x = 0), exact parabolic traction on x = L, top and bottom free. "
-        f"Exact tip deflection u_y(48, 0) = {b.tip_deflection:.7f} (BENCHMARKS.md: 0.0089000), energy norm "
+        f"Exact tip deflection u_y(48, 0) = {b.tip_deflection:.7f} (tabulated: 0.0089000), energy norm "
         f"{b.energy_norm:.5f}.",
         f"**Discretisations.** Particle grids nx:ny = 4:1, ParticleCloud.grid((0,-6),(48,6),(48/h,12/h)), "
         f"h = {', '.join(f'{h:g}' for h in levels)}; sets `regular` and `jitter0.3` (interior particles moved "
@@ -654,7 +655,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         f"TimoshenkoSlab, W = {s.W:g}: u_z = 0 on z = 0 and z = W (SPG: Dirichlet components=[2] on the "
         "boundary particles of both z faces, which are hull faces), exact displacement on x = 0, exact "
         "traction on x = L, y faces free; plane-strain tip deflection "
-        f"{s.tip_deflection:.6f} (BENCHMARKS.md: 0.008138). Regular hexahedral particle grids, "
+        f"{s.tip_deflection:.6f} (tabulated: 0.008138). Regular hexahedral particle grids, "
         f"h = {', '.join(f'{h:g}' for h in slab_levels)}; FE Q1 (hexahedra) and P1 (tetrahedra) on the same "
         f"grids. Background rule: {slab_quad['order']}^3 Gauss points on cells of size "
         f"{slab_quad['h_min'] / slab_quad['refine']:g} ({nqs:,} points).",

@@ -1,10 +1,10 @@
-"""Zero-energy and spurious low-energy modes of nodal integration (METHOD.md section 9).
+"""Zero-energy and spurious low-energy modes of nodal integration (docs/method.md sections 4, 10).
 
 Four demonstrations, each against a reference that does not come from spg:
 
 1. **Torus zero counts.** Eigenvalues of the stiffness ``K`` of a periodic uniform lattice below
-   ``1e-10 lambda_max`` (dense ``eigvalsh``). Expected (METHOD.md section 9.1 and the parity
-   argument of section 4): DNI 2 + 6 in 2D, 3 + 21 in 3D (2^d parity classes x d components);
+   ``1e-10 lambda_max`` (dense ``eigvalsh``). Expected (the parity argument of docs/method.md
+   section 4): DNI 2 + 6 in 2D, 3 + 21 in 3D (2^d parity classes x d components);
    MNSP ("spg") only the d translations.
 2. **Free-body spectra.** The generalized eigenvalues ``omega^2`` of ``(K, M)`` (lumped ``M``) of a
    free unit square / cube against the converged scikit-fem P2 spectrum
@@ -49,7 +49,7 @@ from .common import (begin_study, cached, fitted_rate, log_axis, markdown_table,
 
 STUDY = "modes"
 E, NU, RHO = 1.0, 0.3, 1.0
-#: relative threshold of the torus zero count (METHOD.md section 9.1)
+#: relative threshold of the torus zero count (docs/method.md section 10)
 ZERO_TOL = 1e-10
 #: a discrete mode is called spurious when its Q1/H8 Rayleigh quotient exceeds this multiple of
 #: its own eigenvalue; physical modes have 1 + O(h^2) (measured <= 1.5 on 12x12 particles), the
@@ -73,8 +73,9 @@ for _stab in ("full", "deviatoric"):
                 SCHEMES[_spg_label(_b, _D, _layout, _stab)] = dict(integration="spg", beta=_b, dilation=_D,
                                                                    stress_points=_layout, stabilization=_stab)
 DEFAULT_DNI = "dni D=1.5"
-#: the configuration of the METHOD.md 9.2 table and of the study plan: b = 1/2, D = 1.5, axis, full C
-METHOD_SPG = "spg b=0.5 D=1.5 axis full"
+#: the configuration of the paper (Wu et al. 2018) and of the spectra table in docs/method.md
+#: section 10: b = 1/2, D = 1.5, axis, full C
+PAPER_SPG = "spg b=0.5 D=1.5 axis full"
 
 
 def _library_default() -> str:
@@ -91,7 +92,7 @@ def _library_default() -> str:
 #: spg.LinearModel's defaults (b = 0.5, D = 1.5, axis, deviatoric stabilization at the time of writing)
 DEFAULT_SPG = _library_default()
 #: the spg configurations every check is made for
-MAIN_SPG = list(dict.fromkeys([DEFAULT_SPG, METHOD_SPG]))
+MAIN_SPG = list(dict.fromkeys([DEFAULT_SPG, PAPER_SPG]))
 #: the spg schemes once more with grid-aligned principal axes of the nodal second moments (see
 #: :func:`align_principal_axes`): a workaround for round-off in spg's principal-axis choice.
 ALIGNED = {f"{k} aligned": {**v, "aligned_axes": True} for k, v in SCHEMES.items() if k.startswith("spg")}
@@ -222,7 +223,7 @@ def torus_zero_count(dim: int, n: int, integration: str, dilation: float, stress
 
 
 def expected_torus_zeros(dim: int, integration: str) -> int:
-    """Expected torus zero count (METHOD.md section 9.1; 3D from the same parity argument).
+    """Expected torus zero count (docs/method.md section 4; 3D from the same parity argument).
 
     DNI: the nodal derivative operator of a uniform lattice is antisymmetric, so every
     parity pattern ``(-1)^(sum of a subset of the grid indices)`` in any component has zero nodal
@@ -638,7 +639,7 @@ def _params(quick: bool) -> dict:
                   for st in ("full", "deviatoric")]
         return dict(
             torus=torus, fe2=(16, 32), fe3=(6, 8),
-            free2=[DEFAULT_DNI] + MAIN_SPG + [b1, d2], aligned=list(dict.fromkeys([METHOD_SPG, d2, DEFAULT_SPG])),
+            free2=[DEFAULT_DNI] + MAIN_SPG + [b1, d2], aligned=list(dict.fromkeys([PAPER_SPG, d2, DEFAULT_SPG])),
             refine=(8, 12, 16), refine_schemes=[DEFAULT_DNI] + MAIN_SPG,
             free3=[DEFAULT_DNI] + MAIN_SPG, refine3=(6,),
             rayleigh=[(2, 11, False), (2, 23, False), (2, 12, True), (3, 5, False), (3, 6, True)],
@@ -739,7 +740,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     tshow["zeros"] = tshow["zeros"].where(tshow["zeros"] >= 0, other=-1)
     body += ["## 1. Periodic lattice: zero eigenvalues of K",
              "Torus `[0,1)^d`, `n^d` particles (`ParticleCloud.grid(..., periodic=True)`), eigenvalues of the "
-             "stiffness counted below `1e-10 lambda_max` (dense `eigvalsh`). Expected (METHOD.md 9.1): DNI "
+             "stiffness counted below `1e-10 lambda_max` (dense `eigvalsh`). Expected ([docs/method.md](../../docs/method.md) section 4): DNI "
              "`d 2^d` (8 in 2D, 24 in 3D: the `2^d` parity classes `(-1)^(sum of a subset of i, j, k)` in each "
              "of the `d` components have zero nodal strain, the empty subset being the translation); MNSP "
              "(`spg`, b = 0.5, full or deviatoric stabilization) only the `d` translations. `largest_zero` is the largest counted eigenvalue and "
@@ -759,7 +760,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     cuts3 = well_separated_cuts(ref3)
     table_method = [5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23]
     dev = float(np.max(np.abs(np.round(ref2[:7], 2) - table_method)))
-    check("FE P2 reference (2D) vs METHOD.md 9.2 table", _fmt_list(ref2), _fmt_list(table_method), dev <= 0.011)
+    check("FE P2 reference (2D) vs the P2 row of docs/method.md section 10", _fmt_list(ref2), _fmt_list(table_method), dev <= 0.011)
 
     free_rows = []
     recs12 = {}
@@ -841,7 +842,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
             check(f"free square {int(r.points)}x{int(r.points)}, {s}: intruders below cuts k <= 9",
                   str(bad), "all 0", all(v == 0 for v in bad.values()))
     dni_ref = refine[refine.scheme == DEFAULT_DNI].sort_values("points")
-    check(f"{DEFAULT_DNI}: lowest eigenvalue under refinement ('sinks', METHOD.md 9.2)",
+    check(f"{DEFAULT_DNI}: lowest eigenvalue under refinement ('sinks')",
           " -> ".join(f"{w:.3f}" for w in dni_ref.w1), "decreasing",
           bool(np.all(np.diff(dni_ref.w1.to_numpy()) < 0)))
     for sname in MAIN_SPG:
@@ -900,7 +901,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         r = fitted_rate(sub.h, sub["rel err w1"])
         ax.loglog(sub.h, sub["rel err w1"], mk + ("-" if s.startswith("spg") else "--"), mfc="none",
                   label=f"{s}{'' if s.startswith('spg') else ' (lowest physical)'} (rate {r:.2f})")
-    sub = refine[refine.scheme == METHOD_SPG].sort_values("points")
+    sub = refine[refine.scheme == PAPER_SPG].sort_values("points")
     slope_triangle(ax, float(sub.h.min()) * 1.1, float(refine["rel err w1"].min()) * 0.5, 2.0, width=0.15)
     log_axis(ax, "x", refine.h, at_values=True)
     log_axis(ax, "y", refine["rel err w1"])
@@ -937,7 +938,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         index=["FE P2 (fine)", "DNI, D = 1.5", "MNSP b=1/2, D = 1.5", "MNSP b=1, D = 1.5", "MNSP b=1/2, D = 2.0",
                "MNSP b=1, D = 2.0"], columns=[f"w{i}" for i in range(1, 8)])
     method_map = {"DNI, D = 1.5": (DEFAULT_DNI, DEFAULT_DNI),
-                  "MNSP b=1/2, D = 1.5": (METHOD_SPG, METHOD_SPG + " aligned"),
+                  "MNSP b=1/2, D = 1.5": (PAPER_SPG, PAPER_SPG + " aligned"),
                   "MNSP b=1, D = 1.5": ("spg b=1 D=1.5 axis full", "spg b=1 D=1.5 axis full aligned"),
                   "MNSP b=1/2, D = 2.0": ("spg b=0.5 D=2.0 axis full", "spg b=0.5 D=2.0 axis full aligned"),
                   "MNSP b=1, D = 2.0": ("spg b=1 D=2.0 axis full", "spg b=1 D=2.0 axis full aligned")}
@@ -945,12 +946,12 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     for row, (as_is, al) in method_map.items():
         if as_is in recs12 and al in recs12:
             ref_m = method_rows.loc[row].to_numpy()
-            cmp_rows.append({"METHOD.md row": row, "spg scheme": as_is,
+            cmp_rows.append({"table row": row, "spg scheme": as_is,
                              "max |diff| as is": float(np.max(np.abs(np.asarray(recs12[as_is]["eigenvalues"][:7]) - ref_m))),
                              "max |diff| aligned": float(np.max(np.abs(np.asarray(recs12[al]["eigenvalues"][:7]) - ref_m)))})
     cmp_method = pd.DataFrame(cmp_rows)
     if len(cmp_method):
-        check("12x12 square, first 7 eigenvalues vs the METHOD.md 9.2 rows (max |diff| as is / aligned axes)",
+        check("12x12 square, first 7 eigenvalues vs the rows of docs/method.md section 10 (max |diff| as is / aligned axes)",
               f"{cmp_method['max |diff| as is'].max():.3f} / {cmp_method['max |diff| aligned'].max():.3f}",
               "<= 0.005 (rounding of the 2-decimal table)", cmp_method["max |diff| as is"].max() <= 0.005)
     body += ["## 2. Free-body spectra against scikit-fem P2",
@@ -972,7 +973,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              "wide the separation is.",
              markdown_table(show2[wcols + intr_cols], floatfmt=".3g"),
              markdown_table(free2[diag_cols], floatfmt=".3g"),
-             "The METHOD.md 9.2 table for comparison (its author's runs, not a reference):",
+             "The table of docs/method.md section 10 for comparison (earlier runs, not a reference):",
              markdown_table(method_rows, floatfmt=".2f"),
              "### Principal axes of the nodal second moments",
              "spg places the axis (and corner) stress points along the principal axes of the nodal second "
@@ -986,7 +987,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              "1e-12 trace(M_I)), which makes every stress point grid-aligned whatever spg does; all other tables "
              "use spg as it is.",
              markdown_table(aligned2[wcols + intr_cols + [spur_col]], floatfmt=".4g"),
-             "Agreement of the first seven eigenvalues with the METHOD.md 9.2 rows (which are given to two "
+             "Agreement of the first seven eigenvalues with the rows of that table (which are given to two "
              "decimals), as is and with aligned stress points:",
              markdown_table(cmp_method, index=False, floatfmt=".3f") if len(cmp_method) else "",
              "![free square](free_square.png)",
@@ -1163,13 +1164,13 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
          if any(rot.values()) else
          "**Stress-point axes.** All spg stress points of the uniform test grids lie on the grid axes "
          "(axis layout) or diagonals (corner layout). ")
-        + (f"With the round-off removed the 12x12 spectra agree with the METHOD.md 9.2 rows to "
+        + (f"With the round-off removed the 12x12 spectra agree with the table rows of docs/method.md section 10 to "
            f"{cmp_method['max |diff| aligned'].max():.3f} (as is: {cmp_method['max |diff| as is'].max():.3f}); "
            if len(cmp_method) else "")
         + _aligned_difference(free2, aligned2, spur_col))
     body = ["## Summary of checks", markdown_table(summary, index=False), _interpretation(
         torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, cuts2, P) + "\n\n" + axes_par] + body
-    write_markdown(STUDY, "Zero-energy and spurious modes (METHOD.md section 9)", body)
+    write_markdown(STUDY, "Zero-energy and spurious modes", body)
     progress(f"{STUDY}: wrote {out / (STUDY + '.md')}")
     return summary
 
@@ -1292,9 +1293,9 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
     txt = [
         "## Interpretation",
         (f"Two spg configurations are checked throughout: {DEFAULT_SPG} (spg.LinearModel's defaults) and "
-         f"{METHOD_SPG} (the configuration of the METHOD.md 9.2 table and of the study plan)."
+         f"{PAPER_SPG} (the configuration of the paper, Wu et al. 2018)."
          if len(MAIN_SPG) > 1 else f"The spg configuration checked throughout is {DEFAULT_SPG} (spg.LinearModel's "
-         "defaults, also the configuration of the METHOD.md 9.2 table)."),
+         "defaults, also the configuration of the paper, Wu et al. 2018)."),
         f"**Torus.** {'Every' if tor_ok else 'Not every'} case reproduces the expected count: DNI leaves "
         "8 (2D) / 24 (3D) zero eigenvalues, the d translations plus every parity pattern in every component, "
         "independent of the dilation, the approximation (GMF or RK) and n; the multiple nodal stress points "
@@ -1316,7 +1317,7 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
            + (". All D = 2.0 variants are among them" if all(o in other for o in free2.index
                                                               if o.startswith("spg") and "D=2.0" in o)
               else ". Not every D = 2.0 variant is among them")
-           + " (METHOD.md 9.2 shows the weakly stabilized D = 2.0 cases)"
+           + " (the table of docs/method.md section 10 shows the weakly stabilized D = 2.0 cases)"
            + ("" if all("D=2.0" in o for o in other) else
               f"; with D = 1.5 only {', '.join(o for o in other if 'D=1.5' in o)}")
            + ". " if other else ""),
@@ -1326,7 +1327,7 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
         "converges to its own limit spectrum well below the FE one (a checkerboard carrier with a smooth "
         "envelope: in the interior the nodal strain of the carrier vanishes and only the envelope's gradient "
         "and the boundary rows store energy, so the eigenvalue stays O(1) while its Q1 energy grows like "
-        "1/h^2 - the spurious index grows accordingly). METHOD.md 9.2 expects these modes to sink under "
+        "1/h^2 - the spurious index grows accordingly). A common expectation is that these modes sink under "
         "refinement; that is not what is measured here.",
         _cube_paragraph(free3, ref3),
         f"**Rayleigh quotients.** On the torus DNI gives zero (round-off) for every pattern: the patterns are "
@@ -1344,7 +1345,7 @@ def _interpretation(torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, 
         f"{d_tor['final amp / s']:.0f} s at t = {d_tor['T']:.0f}. On the free plate the boundary gives the DNI "
         f"patterns a small stiffness, so the DNI amplitude saturates instead of growing (max "
         f"{d_free['max amp / s']:.1f} s, of which {d_free['max amp first 1% / s']:.1f} s are already reached in "
-        "the first 1 % of the steps). spg stays bounded: " + "; ".join(dyn_txt) + ". METHOD.md 9.4's "
-        "unbounded growth holds for the exact zero-energy modes (torus), not on the free plate.",
+        "the first 1 % of the steps). spg stays bounded: " + "; ".join(dyn_txt) + ". Unbounded "
+        "growth holds for the exact zero-energy modes (torus), not on the free plate.",
     ]
     return "\n\n".join(txt)

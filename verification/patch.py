@@ -1,11 +1,12 @@
-"""Linear patch tests of the SPG statics code (BENCHMARKS.md section 2).
+"""Linear patch tests of the SPG statics code (docs/method.md section 10).
 
 An affine field ``u(X) = a + B X`` with a general, non-symmetric ``B`` (2D: 6 parameters,
 3D: 12) is an exact solution of linear elasticity without body force. A linearly consistent
 Galerkin method reproduces it to round-off if and only if its integration rule satisfies the
 first-order integration constraint ``sum_I V_I grad Psi_J(x_I) = int_Gamma Psi_J n`` (the
 stabilisation term of the multiple-nodal-stress-point scheme vanishes on affine fields, so
-only the nodal A-term matters, METHOD.md section 4). Two versions:
+only the nodal term matters, docs/method.md section 4; the constraint is that of Chen, Wu, Yoon,
+You 2001). Two versions:
 
 * ``dirichlet``: the exact field is prescribed on every boundary particle (GMF weak Kronecker
   property: exact on faces of the convex hull);
@@ -16,7 +17,7 @@ only the nodal A-term matters, METHOD.md section 4). Two versions:
 Particle sets: uniform grids, interior jitter 0.2 h and 0.45 h (three seeds each), geometric
 grading (largest / smallest cell = 4 on every axis), tri/quad (2D) and tet/hex (3D) source
 cells, and curved bodies (disk, graded quarter annulus, tetrahedral ball). Schemes: DNI,
-SPG (MNSP), each with and without VCI (METHOD.md section 5).
+SPG (MNSP), each with and without VCI (Chen, Hillman & Rueter 2013; docs/method.md section 6).
 
 Measured per case: the max nodal-coefficient error and the max error at 200 random interior
 points, both relative to ``max |u|`` over the particles, the max gradient error at the same
@@ -42,7 +43,7 @@ CELLS = {2: ("quad", "tri"), 3: ("hex", "tet")}
 SEEDS = (0, 1, 2)
 GRADING_RATIO = 4.0  # largest / smallest cell on every axis of the "graded" set
 N_POINTS = 200
-# Pass criterion (BENCHMARKS.md s. 2: "~1e-12 relative"); we flag a case as passing at 1e-10.
+# Pass criterion: round-off (~1e-12 relative); we flag a case as passing at 1e-10.
 PASS_TOL = 1e-10
 E, NU = 1.0, 0.3
 DILATION = 1.5
@@ -454,7 +455,7 @@ def _report(df: pd.DataFrame, quick: bool) -> None:
                 f"The tet grid at jitter 0.45 was not constructible for seeds "
                 f"{sorted(set(unbuilt.seed))} (see 'Cases not run').")
     body = [
-        "Linear patch test (BENCHMARKS.md section 2). The affine field u = a + B X (general "
+        "Linear patch test (docs/method.md section 10). The affine field u = a + B X (general "
         "non-symmetric B) is an exact elasticity solution; a linearly consistent Galerkin method "
         "reproduces it to round-off iff its integration satisfies the first-order integration "
         "constraint. *dirichlet*: the exact field on every boundary particle. *traction*: the "

@@ -1,6 +1,6 @@
 """Checks of the analytic Timoshenko cantilever / slab and of the material matrices.
 
-Reference numbers from /work/shared/BENCHMARKS.md section 1 (standard data set
+Reference numbers of docs/method.md section 10 (standard data set of Belytschko, Lu & Gu 1994,
 L = 48, D = 12, E = 3e7, nu = 0.3, P = 1000): tip deflection 0.0089000
 (plane strain 0.008138), strain energy 4.474667, energy norm 2.99154 =
 sqrt(2 U).

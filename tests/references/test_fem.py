@@ -1,6 +1,6 @@
 """Checks of the scikit-fem references and of the shared error integrator.
 
-Reproduced numbers (BENCHMARKS.md section 1, FE baseline with the benchmark BCs,
+Reproduced numbers (docs/method.md section 10, FE baseline with the benchmark BCs,
 nx:ny = 4:1, plane stress): relative L2 and relative energy errors for
 Q1 h = 1.5 / 0.375, P1 h = 1.5 / 0.375, P2 h = 1.5, and the tip deflections.
 Tolerances: 2 % relative on the error norms measured with the default background
@@ -22,7 +22,7 @@ from references.fem import (FESolution, fe_linear_elasticity, solve_cantilever_f
                             solve_elasticity_fe, solve_slab_fe, structured_mesh)
 from references.materials import voigt_elasticity
 
-# element, h, rel. L2, rel. energy, tip u_y  (BENCHMARKS.md section 1 [C])
+# element, h, rel. L2, rel. energy, tip u_y  (docs/method.md section 10, computed with scikit-fem)
 BASELINE = [
     ("Q1", 1.5, 7.214e-3, 8.872e-2, 8.8346e-3),
     ("Q1", 0.375, 4.550e-4, 2.226e-2, 8.8959e-3),

@@ -23,8 +23,8 @@ from references.rayleigh import (
     translation,
 )
 
-# METHOD.md section 9: free unit square, plane stress, nu = 0.3, E = rho = 1
-METHOD_TABLE = np.array([5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23])
+# docs/method.md section 10, FE P2 row: free unit square, plane stress, nu = 0.3, E = rho = 1
+P2_TABLE = np.array([5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23])
 
 
 # ----------------------------------------------------------------------------- modal
@@ -44,7 +44,7 @@ def test_free_square_has_three_rigid_modes_and_matches_method_table():
     assert np.max(np.abs(s.rigid)) < 1e-9 * s.eigenvalues[0]
     assert s.eigenvalues.shape == (10,)
     assert np.all(np.diff(s.eigenvalues) >= 0) and s.eigenvalues[0] > 0
-    np.testing.assert_allclose(s.eigenvalues[:7], METHOD_TABLE, atol=0.005 + 1e-12)
+    np.testing.assert_allclose(s.eigenvalues[:7], P2_TABLE, atol=0.005 + 1e-12)
     assert s.dim == 2 and s.element == "P2" and s.mass == "consistent"
     assert s.ndofs == free_body_matrices(n=16)[0].shape[0]
 

@@ -1,5 +1,5 @@
 """Pure-numpy reference implementations used only by the tests of spg's kernel, neighbour
-search and shape functions (METHOD.md sections 1-2), plus small particle-cloud builders.
+search and shape functions (docs/method.md sections 2-3), plus small particle-cloud builders.
 
 Everything here is written for clarity, not speed: plain loops over the evaluation points,
 dense arrays over all particles and ``np.linalg.solve`` for the small systems. Nothing in
@@ -52,7 +52,7 @@ def jitter(X, h, amount=0.3, seed=0, lower=None, upper=None):
 
 def nodal_spacing(X, n):
     """Per-node, per-axis spacing of a structured grid: largest |Delta X_k| over the grid
-    edges at the node (METHOD.md section 1)."""
+    edges at the node (docs/method.md section 1)."""
     n = tuple(int(m) for m in n)
     d = len(n)
     G = X.reshape(*n, d)
@@ -70,7 +70,7 @@ def nodal_spacing(X, n):
 
 # ----------------------------------------------------------------------------- kernel
 def cubic(z):
-    """Cubic B-spline of z >= 0 (METHOD.md section 1), vectorised; zero for z >= 1."""
+    """Cubic B-spline of z >= 0 (docs/method.md section 2), vectorised; zero for z >= 1."""
     z = np.asarray(z, dtype=float)
     inner = 2.0 / 3.0 - 4.0 * z**2 + 4.0 * z**3
     outer = 4.0 / 3.0 - 4.0 * z + 4.0 * z**2 - 4.0 / 3.0 * z**3
@@ -180,7 +180,7 @@ def gmf_point(dx, a, shape="box", tol=1e-14, maxit=100):
     Returns (psi (n,), grad psi (n, d), lambda (d,) in the scaled variables). Newton on
     lambda for R = sum Psi_J (X_J - x) = 0 from lambda = 0, with a backtracking line search on
     log Z; the Jacobian is J = sum Psi r r^T - R R^T. Gradients by the implicit formula of
-    METHOD.md section 2.
+    docs/method.md section 3.
     """
     dx = np.asarray(dx, dtype=float)
     w, gw = window(dx, a, shape)

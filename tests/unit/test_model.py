@@ -5,7 +5,7 @@ Every expected value is a mathematical fact of the discretization:
   lie in the null space of K and a free body has exactly 3 (2D) / 6 (3D) zero eigenvalues;
 * on a periodic lattice the nodal derivative operator is antisymmetric, so DNI has the
   saw-tooth/checkerboard null space (2^d parity classes x d components) and MNSP removes
-  all but the d translations (METHOD.md sections 4 and 9);
+  all but the d translations (docs/method.md section 4);
 * the linear patch test passes to round-off wherever the nodal integration satisfies the
   linear integration constraint: uniform tensor grids, and any particle set with VCI.
 """
@@ -225,7 +225,7 @@ def test_lumped_mass():
 
 def test_deviatoric_stabilization_does_not_lock():
     """Thick cylinder at nu = 0.4999: the deviatoric stabilisation stays close to the exact radial
-    displacement where the full-C stabilisation stiffens (METHOD.md section 4 reports 1.6 % vs 15 %)."""
+    displacement where the full-C stabilisation stiffens (measured earlier on an 11 x 21 particle cylinder: 1.6 % vs 15 %)."""
     from references.cylinder import ThickCylinder, annulus_mesh
 
     exact = ThickCylinder(nu=0.4999)

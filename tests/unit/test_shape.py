@@ -1,4 +1,4 @@
-"""Tests of the RK and GMF shape functions (spg.shape, METHOD.md section 2).
+"""Tests of the RK and GMF shape functions (spg.shape, docs/method.md section 3).
 
 Consistency (partition of unity, linear reproduction, gradient reproduction), central finite
 differences, agreement with the pure-numpy reference of ``tests/unit/shape_reference.py``, the

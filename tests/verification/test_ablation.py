@@ -2,7 +2,8 @@
 
 Every test uses the options of ``spg.LinearModel`` as they are now (read with
 ``inspect.signature``), so it checks whatever the defaults are. Expected numbers are physical
-facts or come from METHOD.md / the issue, never from spg output; FE yardsticks are scikit-fem.
+facts, published or earlier measured values, or the library's accuracy targets (stated below),
+never spg output of the same run; FE yardsticks are scikit-fem.
 Where the ablation study measured a miss for a specific option set, the test carries an
 ``xfail(strict=True)`` that applies to exactly that option set, with the measured number in the
 reason: the evidence stays visible, and the mark stops applying (the test must then pass or fail
@@ -46,8 +47,8 @@ def incompressible():
 
 @pytest.mark.parametrize("grading", ablation.CYL_GRADINGS)
 def test_defaults_do_not_lock(incompressible, grading):
-    # Issue requirement: the library with its defaults must not lock at nu = 0.4999. Fact used as the
-    # contrast: fully integrated Q1 locks on this problem (METHOD.md s. 4: 72 % on 11 x 21 particles),
+    # Target: the library with its defaults must not lock at nu = 0.4999. Fact used as the
+    # contrast: fully integrated Q1 locks on this problem (about 72 % error measured earlier on 11 x 21 particles),
     # so a discretization with < 5 % L2 error on the same nodes does not lock.
     q1 = incompressible[("Q1", grading)]
     spg_ = incompressible[("defaults", grading)]
@@ -58,8 +59,8 @@ def test_defaults_do_not_lock(incompressible, grading):
 
 @pytest.mark.parametrize("grading", ablation.CYL_GRADINGS)
 def test_deviatoric_stabilization_beats_full_near_incompressibility(incompressible, grading):
-    # METHOD.md s. 4: the full-C stabilization penalizes volumetric strain gradients with the bulk
-    # modulus (measured there 15 % radial error vs 1.6 % with the deviatoric part only, a factor ~9);
+    # docs/method.md section 4: the full-C stabilization penalizes volumetric strain gradients with the bulk
+    # modulus (measured earlier on 11 x 21 particles: 15 % radial error vs 1.6 % with the deviatoric part only, a factor ~9);
     # the test asks for the weaker factor 3 on the L2 error.
     full = incompressible[("full", grading)]
     dev = incompressible[("deviatoric", grading)]
@@ -70,9 +71,9 @@ def test_deviatoric_stabilization_beats_full_near_incompressibility(incompressib
 @pytest.mark.xfail(condition=DEFAULTS == MEASURED_DEVIATORIC, strict=True,
                    reason="measured (ablation, 10x20 cylinder, grading 4, nu=0.3): with "
                           "stabilization='deviatoric' the energy error is 5.03e-2 vs Q1 4.15e-2 (ratio 1.21 > 1.1); "
-                          "target from the issue ('at least as accurate as Q1 FE on the same nodes')")
+                          "target of the library ('at least as accurate as Q1 FE on the same nodes')")
 def test_defaults_energy_error_on_graded_curved_set_not_worse_than_q1():
-    # Issue requirement: at least as accurate as Q1 FE on the same nodes, also on graded and
+    # Target: at least as accurate as Q1 FE on the same nodes, also on graded and
     # curved-boundary particle sets. Same nodes (annulus_mesh(10, 20, grading=4)), same conditions,
     # same polar background quadrature; 1.1 allows 10 % for "as accurate as".
     q1 = ablation.fe_cylinder_case(0.3, 4.0, *ablation.CYL_MESH, use_cache=False)
@@ -116,8 +117,8 @@ def test_defaults_have_no_spurious_modes(square_reference):
 
 
 def test_spurious_mode_count_detects_weak_stabilization(square_reference):
-    # METHOD.md section 9.2: with beta = 1/2 and dilation 2.0 a weakly stabilized pair intrudes into
-    # the low spectrum of the free 12 x 12 square (full-C stabilization, as in METHOD.md). The
+    # docs/method.md section 10 (table of spectra): with beta = 1/2 and dilation 2.0 a weakly stabilized pair intrudes into
+    # the low spectrum of the free 12 x 12 square (axis points, full-C stabilization). The
     # metric used for the defaults above must see it.
     opts = ablation.full_options({"beta": 0.5, "dilation": 2.0, "stabilization": "full", "integration": "spg",
                                   "vci": False, "stress_points": "axis"})

@@ -1,6 +1,6 @@
 """Verification tests of the cantilever convergence study and the cost-of-accuracy helpers.
 
-Targets (BENCHMARKS.md section 1): a stable, linearly consistent method converges at rate 2 in
+Targets (docs/method.md section 10): a stable, linearly consistent method converges at rate 2 in
 the relative L2 error and 1 in the relative energy error; accepted band 10 % below (>= 1.8,
 >= 0.9), rates fitted by least squares over the three finest levels. Tip deflection
 u_y(48, 0) = 0.0089000 (closed form, re-derived by ``TimoshenkoBeam.tip_deflection``), accepted
@@ -24,15 +24,15 @@ QUAD = cant.QUAD_QUICK  # 4x4 Gauss on cells 0.1875 = finest test level / 4
 L2_MIN = (1.0 - cant.RATE_BAND) * cant.EXPECTED["l2"]  # 1.8
 ENERGY_MIN = (1.0 - cant.RATE_BAND) * cant.EXPECTED["energy"]  # 0.9
 TIP_TOL = 0.005
-TIP_EXACT = 0.0089000  # BENCHMARKS.md s. 1
+TIP_EXACT = 0.0089000  # docs/method.md section 10 (Timoshenko & Goodier closed form)
 
 CASES = [("regular", "spg"), ("jitter0.3", "spg+vci")]
-# Measured misses (issue 3 targets kept, not loosened): on 30 %-jittered particles spg+vci's
+# Measured misses (the rate and tip targets above kept, not loosened): on 30 %-jittered particles spg+vci's
 # L2 error does not converge at rate 2 and its tip deflection stays above 0.5 %; first-order
 # VCI restores the linear patch test but leaves an O(1) integration bias for linearly varying
 # stress on irregular particles. Numbers are in reports/cantilever/cantilever.md.
 _JITTER_MISS = pytest.mark.xfail(
-    strict=True, reason="measured miss of the issue-3 target on jittered particles (spg+vci): "
+    strict=True, reason="measured miss of the rate / tip target on jittered particles (spg+vci): "
                         "L2 rate < 1.8 and tip error > 0.5 % at h = 0.75; see reports/cantilever")
 CASES_MISS = [("regular", "spg"), pytest.param("jitter0.3", "spg+vci", marks=_JITTER_MISS)]
 
@@ -51,13 +51,13 @@ def _fitted(cases, key, n=3):
 
 
 def test_exact_tip_deflection_matches_benchmark():
-    # closed form of BENCHMARKS.md s. 1 vs the tabulated value 0.0089000
+    # closed form (Timoshenko & Goodier) vs the tabulated value 0.0089000 (docs/method.md section 10)
     assert cant.beam().tip_deflection == pytest.approx(TIP_EXACT, rel=1e-6)
 
 
 @pytest.mark.verification
 def test_fe_q1_baseline_through_the_study_pipeline():
-    # BENCHMARKS.md s. 1 FE baseline (scikit-fem Q1, h = 1.5): rel. L2 7.214e-3, rel. energy
+    # FE baseline of docs/method.md section 10 (scikit-fem Q1, h = 1.5): rel. L2 7.214e-3, rel. energy
     # 8.872e-2, tip 8.8346e-3. Checks the shared error measurement used for every SPG case.
     r = cant.cantilever_case("Q1", 1.5, "regular", QUAD, use_cache=False)
     assert r["l2"] == pytest.approx(7.214e-3, rel=5e-3)
@@ -105,7 +105,7 @@ def test_report_levels(particles, method):
 @pytest.mark.slow
 def test_slab_spg_rates():
     # 3D plane-strain slab: same expected rates; tip u_y(L, 0, W/2) = 0.008138 (plane strain,
-    # BENCHMARKS.md s. 1), within 0.5 % at the finest level
+    # docs/method.md section 10), within 0.5 % at the finest level
     cases = [cant.slab_case("spg", h, cant.SLAB_QUAD_FULL) for h in cant.SLAB_LEVELS_FULL]
     l2, en = _fitted(cases, "l2"), _fitted(cases, "energy")
     finest = min(cases, key=lambda c: c["h"])

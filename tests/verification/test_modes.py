@@ -1,6 +1,7 @@
-"""Zero-energy-mode verification (METHOD.md section 9), small versions of ``verification/modes.py``.
+"""Zero-energy-mode verification (docs/method.md sections 4 and 10), small versions of
+``verification/modes.py``.
 
-Every expected number below is a mathematical fact or comes from METHOD.md section 9 / the
+Every expected number below is a mathematical fact or comes from docs/method.md section 10 / the
 references (scikit-fem P2, Q1/H8), never from spg output. No case touches the report cache.
 """
 from __future__ import annotations
@@ -23,7 +24,7 @@ KMAX = 9
 @pytest.mark.parametrize("dim,n", [(2, 8), (3, 6)])
 @pytest.mark.parametrize("integration,stabilization", [("dni", "full"), ("spg", "full"), ("spg", "deviatoric")])
 def test_torus_zero_count(dim, n, integration, stabilization, dilation):
-    # METHOD.md 9.1: DNI on a periodic lattice has 2 translations + 6 spurious zeros in 2D; in 3D the
+    # docs/method.md section 4: DNI on a periodic lattice has 2 translations + 6 spurious zeros in 2D; in 3D the
     # same parity argument (2^3 parity classes x 3 components) gives 24. MNSP leaves the d translations
     # (with the full or the deviatoric C in the stabilization: neither vanishes on a non-zero strain
     # gradient of a parity pattern).
@@ -47,15 +48,15 @@ def _cuts(ref):
 
 
 def test_fe_pair_7_8_is_degenerate(fe_square):
-    # The square's symmetry makes FE eigenvalues 7 and 8 an exact pair (15.23, 15.23 in METHOD.md
-    # 9.2), so a cut "between 7 and 8" does not exist; the tests use the cuts 6|7 and 8|9 around it.
+    # The square's symmetry makes FE eigenvalues 7 and 8 an exact pair (15.23, 15.23 in the P2 row of
+    # docs/method.md section 10), so a cut "between 7 and 8" does not exist; the tests use the cuts 6|7 and 8|9 around it.
     with pytest.raises(ValueError):
         cut_between(fe_square, 7)
     assert {6, 8} <= set(_cuts(fe_square))
 
 
-# The spg configurations under test: spg.LinearModel's defaults and the METHOD.md 9.2 configuration
-# (b = 1/2, D = 1.5, axis, full C); the same configuration when the library defaults are those.
+# The spg configurations under test: spg.LinearModel's defaults and the configuration of the paper
+# (Wu et al. 2018: b = 1/2, D = 1.5, axis, full C); the same configuration when the library defaults are those.
 SPG = modes.MAIN_SPG
 
 
@@ -70,7 +71,7 @@ def square16():
 
 
 def test_free_square_12_spurious_modes(square12):
-    # METHOD.md 9.2: DNI shows spurious modes (far below the FE spectrum), MNSP follows the FE spectrum.
+    # docs/method.md section 10: DNI shows spurious modes (far below the FE spectrum), MNSP follows the FE spectrum.
     # A mode is spurious when its energy on the fully integrated Q1 grid of the same nodes exceeds
     # SPURIOUS_RATIO = 5 times its own eigenvalue: smooth modes have 1 + O(h^2), checkerboard-like
     # ones O(1/h^2) (Q1 checkerboard quotient ~ 240 on this grid against omega^2 = O(1)).
@@ -84,7 +85,7 @@ def test_free_square_12_spurious_modes(square12):
 
 
 def test_free_square_12_dni_intruders(square12, fe_square):
-    # METHOD.md 9.2: DNI has spurious eigenvalues far below the FE ones -> intruders below every cut.
+    # docs/method.md section 10: DNI has spurious eigenvalues far below the FE ones -> intruders below every cut.
     w = square12[modes.DEFAULT_DNI]["eigenvalues"]
     for k in _cuts(fe_square):
         assert intruder_count(w, fe_square, cut_between(fe_square, k)) >= 1, k
@@ -103,7 +104,7 @@ def test_free_square_12_spg_no_intruders_around_pair_7_8(square12, fe_square, sc
 
 
 def test_free_square_16_no_intruders(square16, fe_square):
-    # METHOD.md 9.2 ("MNSP follows the FE spectrum ... no intruders"): on the next refinement of the
+    # MNSP follows the FE spectrum with no intruders (docs/method.md section 10): on the next refinement of the
     # study (16x16 particles) the default spg has exactly the FE count below every well-separated cut
     # among the first ten FE eigenvalues, including 6|7 and 8|9 around the 7/8 pair; DNI's spurious
     # branch does not go away (intruders below every cut).
@@ -124,10 +125,10 @@ def torus_rq():
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_rayleigh_torus(torus_rq, dim):
-    # Section 4 of METHOD.md: on a uniform lattice the nodal derivative operator is antisymmetric, so
+    # docs/method.md section 4: on a uniform lattice the nodal derivative operator is antisymmetric, so
     # checkerboard / saw-tooth patterns have zero strain at every node: DNI's quotient is exactly zero
     # (round-off). MNSP samples the strain away from the nodes and must keep an O(1) fraction of the
-    # fully integrated Q1/H8 value for the checkerboard (METHOD.md 9.3); we require at least 10 %.
+    # fully integrated Q1/H8 value for the checkerboard; we require at least 10 %.
     for r in torus_rq[(dim, modes.DEFAULT_DNI)]:
         assert abs(r["ratio"]) < 1e-12, r
     for s in SPG:
@@ -135,7 +136,7 @@ def test_rayleigh_torus(torus_rq, dim):
             if r["pattern"].startswith("checker"):
                 assert r["ratio"] >= 0.1, (s, r)
     # with the full C in the stabilization every pattern keeps >= 10 %
-    for r in torus_rq[(dim, modes.METHOD_SPG)]:
+    for r in torus_rq[(dim, modes.PAPER_SPG)]:
         assert r["ratio"] >= 0.1, r
 
 
@@ -152,7 +153,7 @@ def test_rayleigh_torus_deviatoric_sawtooth(torus_rq, dim):
 
 
 def test_rayleigh_open_grid_2d():
-    # Open grid: the spg quotients stay >= 10 % of Q1 (METHOD.md 9.3). DNI's interior rows give zero
+    # Open grid: the spg quotients stay >= 10 % of Q1 (as on the torus). DNI's interior rows give zero
     # energy (as on the torus), only the boundary layer stores energy: O(n) boundary nodes with energy
     # O(E) each (2D) against the Q1 value O(E n^2), so DNI / Q1 ~ 1/n: going from 11 to 23 cells must
     # multiply it by ~11/23 (we allow 0.7x .. 1.3x of that for the O(1/n^2) corner terms).
@@ -196,7 +197,7 @@ def test_dynamics_energy(dyn):
 def test_dynamics_torus(dyn):
     # On the torus the DNI patterns are exact null vectors of the symmetric K and the lumped mass is
     # uniform, so (q^T M d)'' = -q^T K d = 0: the pattern displacement grows exactly linearly,
-    # a(t) = a(v0) t, without bound (METHOD.md 9.4). spg stiffens the patterns: bounded.
+    # a(t) = a(v0) t, without bound. spg stiffens the patterns: bounded.
     dni = dyn[(True, modes.DEFAULT_DNI)]
     assert modes.linear_growth_error(dni) < 1e-6
     assert dni["amp_final"] / dni["scale"] > 10 * BOUND

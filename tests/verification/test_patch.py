@@ -1,10 +1,10 @@
-"""Verification: linear patch tests (BENCHMARKS.md section 2), via ``verification.patch.run_case``.
+"""Verification: linear patch tests (docs/method.md section 10), via ``verification.patch.run_case``.
 
-Facts asserted (METHOD.md sections 4-5):
+Facts asserted (docs/method.md sections 4 and 6; Chen et al. 2001 and Chen, Hillman & Rueter 2013):
 
 * an affine field ``u = a + B X`` is an exact solution; a linearly consistent Galerkin method
   reproduces it to round-off iff its integration satisfies the first-order integration
-  constraint. Pass criterion: BENCHMARKS.md s. 2 asks for "~1e-12 relative"; we assert 1e-10
+  constraint. Pass criterion: round-off, ~1e-12 relative; we assert 1e-10
   relative to max|u| for displacements (nodal coefficients and random interior points) and
   1e-9 relative to max|B| for gradients (differentiation amplifies round-off by ~1/h);
 * on uniform quad/hex grids the nodal rule satisfies the constraint for interior test
@@ -25,7 +25,7 @@ from verification.patch import CELLS, GRID_SETS, SEEDS, run_case
 # tiny models: numba's parallel launch overhead would dominate (see tests/conftest.py)
 pytestmark = [pytest.mark.verification, pytest.mark.usefixtures("single_thread")]
 
-DISP_TOL = 1e-10  # relative to max|u| (BENCHMARKS.md s. 2: pass ~1e-12 relative)
+DISP_TOL = 1e-10  # relative to max|u| (round-off is ~1e-12 relative)
 GRAD_TOL = 1e-9  # relative to max|B|
 FAIL_MIN = 1e-6  # an uncorrected failure is many orders above round-off
 SMALL = {2: 6, 3: 3}
