@@ -8,6 +8,9 @@ Main entry points
 * :func:`solve_elasticity_fe` - generic Dirichlet / traction linear elasticity
   solve (used by the two above and by the patch tests).
 * :func:`fe_linear_elasticity` - basis and stiffness matrix only.
+* :func:`elasticity_stiffness`, :func:`mass_matrix` - the one stiffness and mass
+  assembler of :mod:`references` (also used by :mod:`references.modal` and
+  :mod:`references.rayleigh`).
 
 Every solve returns an :class:`FESolution`, which evaluates the discrete
 displacement and strain at *arbitrary* points (own element location and
@@ -29,15 +32,16 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 import skfem
-from skfem import (Basis, ElementVector, FacetBasis, LinearForm, asm, condense,
+from skfem import (Basis, BilinearForm, ElementVector, FacetBasis, LinearForm, asm, condense,
                    solve)
 from skfem.helpers import dot
 from skfem.models.elasticity import linear_elasticity
 
-from .materials import lame_parameters, plane_stress_lame, voigt_elasticity
+from .materials import model_lame, voigt_elasticity
 from .errors import relative_errors, strain_to_voigt
 
 __all__ = [
@@ -102,12 +106,45 @@ def structured_mesh(element: str, lower, upper, cells) -> skfem.Mesh:
     return mesh_cls.init_tensor(*axes)
 
 
-def _lame(E: float, nu: float, plane: Optional[str], dim: int) -> tuple[float, float]:
-    if dim == 3 or plane == "strain":
-        return lame_parameters(E, nu)
-    if plane == "stress":
-        return plane_stress_lame(E, nu)
-    raise ValueError(f"plane must be 'stress' or 'strain' in 2D, got {plane!r}")
+def elasticity_stiffness(basis, E: float, nu: float, plane: Optional[str] = None):
+    """Stiffness matrix of isotropic linear elasticity on a vector scikit-fem basis.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector basis (``ElementVector``) of a 2D or 3D mesh; its quadrature is used.
+    E : float
+        Young's modulus [force/length^2].
+    nu : float
+        Poisson's ratio [-].
+    plane : {"stress", "strain"} or None
+        2D assumption (required in 2D); ignored in 3D.
+
+    Returns
+    -------
+    K : scipy.sparse.csr_matrix, shape (basis.N, basis.N)
+        ``int (2 mu eps(u) + lam tr(eps(u)) I) : eps(v)`` [force/length].
+    """
+    dim = basis.mesh.dim()
+    if dim == 2 and plane not in ("stress", "strain"):
+        raise ValueError(f"plane must be 'stress' or 'strain' in 2D, got {plane!r}")
+    lam, mu = model_lame(E, nu, plane if dim == 2 else None)
+    return asm(linear_elasticity(lam, mu), basis).tocsr()
+
+
+def mass_matrix(basis, rho: float = 1.0, lumped: bool = False):
+    """Mass matrix ``int rho u . v`` on a vector basis; ``lumped``: its row sums on the diagonal.
+
+    Row-sum lumping is positive only for linear elements (P1, Q1); the caller decides.
+    """
+    @BilinearForm
+    def mass_form(u, v, w):
+        return rho * dot(u, v)
+
+    M = asm(mass_form, basis).tocsr()
+    if lumped:
+        M = sp.diags(np.asarray(M.sum(axis=1)).ravel()).tocsr()
+    return M
 
 
 def _scalar_element(element, dim: int):
@@ -168,8 +205,7 @@ def fe_linear_elasticity(mesh: skfem.Mesh, element, E: float, nu: float,
     se = _scalar_element(element, dim)
     basis = Basis(mesh, ElementVector(se),
                   intorder=_default_intorder(se) if intorder is None else intorder)
-    lam, mu = _lame(E, nu, plane, dim)
-    K = asm(linear_elasticity(lam, mu), basis)
+    K = elasticity_stiffness(basis, E, nu, plane)
     return basis, K
 
 
@@ -570,8 +606,7 @@ def solve_elasticity_fe(mesh: skfem.Mesh, element, E: float, nu: float,
     timings["setup"] = timings.get("setup", 0.0) + time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    lam, mu = _lame(E, nu, plane, dim)
-    K = asm(linear_elasticity(lam, mu), basis)
+    K = elasticity_stiffness(basis, E, nu, plane)
     f = np.zeros(basis.N)
     if fbasis is not None:
         @LinearForm

@@ -20,6 +20,7 @@ import numpy as np
 __all__ = [
     "lame_parameters",
     "plane_stress_lame",
+    "model_lame",
     "effective_plane_strain_constants",
     "voigt_elasticity",
 ]
@@ -72,6 +73,31 @@ def plane_stress_lame(E: float, nu: float) -> tuple[float, float]:
     return 2.0 * lam * mu / (lam + 2.0 * mu), mu
 
 
+def model_lame(E: float, nu: float, plane: str | None = None) -> tuple[float, float]:
+    """Lamé parameters of the constitutive law of a 2D or 3D model.
+
+    Parameters
+    ----------
+    E : float
+        Young's modulus [force / length^2].
+    nu : float
+        Poisson's ratio [-], ``-1 < nu < 0.5``.
+    plane : {"stress", "strain", None}
+        ``"stress"``: the plane-stress law (:func:`plane_stress_lame`);
+        ``"strain"`` (2D) or ``None`` (3D): the 3D parameters (:func:`lame_parameters`).
+
+    Returns
+    -------
+    lam, mu : float
+        First Lamé parameter (reduced for plane stress) and shear modulus.
+    """
+    if plane == "stress":
+        return plane_stress_lame(E, nu)
+    if plane not in ("strain", None):
+        raise ValueError(f"plane must be 'stress' or 'strain', got {plane!r}")
+    return lame_parameters(E, nu)
+
+
 def effective_plane_strain_constants(E: float, nu: float) -> tuple[float, float]:
     """Effective constants ``E' = E/(1-nu^2)``, ``nu' = nu/(1-nu)``.
 
@@ -115,8 +141,8 @@ def voigt_elasticity(E: float, nu: float, plane: str | None = "stress",
         ordering ``[xx, yy, xy]`` resp. ``[xx, yy, zz, yz, xz, xy]`` and
         engineering shear strains.
     """
-    lam, mu = lame_parameters(E, nu)
     if dim == 3:
+        lam, mu = lame_parameters(E, nu)
         C = np.zeros((6, 6))
         C[:3, :3] = lam
         C[np.arange(3), np.arange(3)] = lam + 2.0 * mu
@@ -126,8 +152,7 @@ def voigt_elasticity(E: float, nu: float, plane: str | None = "stress",
         raise ValueError(f"dim must be 2 or 3, got {dim}")
     if plane not in _PLANES:
         raise ValueError(f"plane must be one of {_PLANES}, got {plane!r}")
-    if plane == "stress":
-        lam, mu = plane_stress_lame(E, nu)
+    lam, mu = model_lame(E, nu, plane)
     C = np.array([[lam + 2.0 * mu, lam, 0.0],
                   [lam, lam + 2.0 * mu, 0.0],
                   [0.0, 0.0, mu]])

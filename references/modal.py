@@ -49,14 +49,13 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import skfem
-from skfem.helpers import ddot, dot, eye, sym_grad, trace
+
+from .fem import elasticity_stiffness, mass_matrix
 
 __all__ = [
     "FreeSpectrum",
-    "lame_parameters",
     "free_body_matrices",
     "fe_free_spectrum",
     "fe_spectrum_convergence",
@@ -154,35 +153,6 @@ class FreeSpectrum:
         """Return the scalar/array fields as a plain dict (without modes/basis)."""
         out = {k: v for k, v in asdict(self).items() if k not in ("modes", "basis")}
         return out
-
-
-def lame_parameters(E: float, nu: float, plane: str | None = "stress") -> tuple[float, float]:
-    """Lamé parameters, with the plane-stress reduction in 2D.
-
-    Parameters
-    ----------
-    E : float
-        Young's modulus (stress units).
-    nu : float
-        Poisson ratio, ``-1 < nu < 0.5``.
-    plane : {"stress", "strain", None}
-        ``"stress"`` returns ``lambda* = 2 lambda mu / (lambda + 2 mu)``;
-        ``"strain"`` or ``None`` (3D) return the 3D ``lambda``.
-
-    Returns
-    -------
-    lam, mu : float
-        First Lamé parameter (possibly reduced) and shear modulus (stress units).
-    """
-    if not -1.0 < nu < 0.5:
-        raise ValueError(f"Poisson ratio must lie in (-1, 0.5), got {nu}")
-    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-    mu = E / (2.0 * (1.0 + nu))
-    if plane == "stress":
-        lam = 2.0 * lam * mu / (lam + 2.0 * mu)
-    elif plane not in ("strain", None):
-        raise ValueError(f"plane must be 'stress' or 'strain', got {plane!r}")
-    return lam, mu
 
 
 def _cells(n, dim: int) -> tuple:
@@ -311,26 +281,12 @@ def free_body_matrices(
         )
     n = _cells(n, dim)
     plane_used = plane if dim == 2 else None
-    lam, mu = lame_parameters(E, nu, plane_used)
 
     m, layout = _mesh(lower, upper, n, element, mesh)
     elem = _ELEMENTS[element][dim - 2]()
     basis = skfem.Basis(m, skfem.ElementVector(elem))
-
-    @skfem.BilinearForm
-    def stiffness(u, v, w):
-        eps = sym_grad(u)
-        sig = 2.0 * mu * eps + lam * eye(trace(eps), dim)
-        return ddot(sig, sym_grad(v))
-
-    @skfem.BilinearForm
-    def mass_form(u, v, w):
-        return rho * dot(u, v)
-
-    K = stiffness.assemble(basis).tocsr()
-    M = mass_form.assemble(basis).tocsr()
-    if mass == "lumped":
-        M = sp.diags(np.asarray(M.sum(axis=1)).ravel()).tocsr()
+    K = elasticity_stiffness(basis, E, nu, plane_used)
+    M = mass_matrix(basis, rho, lumped=mass == "lumped")
     return K, M, basis, {"dim": dim, "n": n, "mesh": layout, "plane": plane_used}
 
 

@@ -32,10 +32,10 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import skfem
-from skfem.helpers import ddot, dot, eye, sym_grad, trace
+
+from .fem import elasticity_stiffness, mass_matrix
 
 __all__ = [
     "grid_spacing",
@@ -216,18 +216,6 @@ def sawtooth3d(X: np.ndarray, h, axis: int = 0, component: int = 0, lower=None) 
 
 
 # ------------------------------------------------------------------------ Q1 / H8 FE
-def _lame(E: float, nu: float, plane: str | None) -> tuple[float, float]:
-    if not -1.0 < nu < 0.5:
-        raise ValueError(f"Poisson ratio must lie in (-1, 0.5), got {nu}")
-    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-    mu = E / (2.0 * (1.0 + nu))
-    if plane == "stress":
-        lam = 2.0 * lam * mu / (lam + 2.0 * mu)
-    elif plane not in ("strain", None):
-        raise ValueError(f"plane must be 'stress' or 'strain', got {plane!r}")
-    return lam, mu
-
-
 def q1_matrices(
     lower: Sequence[float],
     upper: Sequence[float],
@@ -277,22 +265,9 @@ def q1_matrices(
         mesh, elem = skfem.MeshHex.init_tensor(*axes), skfem.ElementHex1()
     if mass not in ("lumped", "consistent"):
         raise ValueError(f"mass must be 'lumped' or 'consistent', got {mass!r}")
-    lam, mu = _lame(E, nu, plane if d == 2 else None)
     basis = skfem.Basis(mesh, skfem.ElementVector(elem), intorder=2)
-
-    @skfem.BilinearForm
-    def stiffness(u, v, w):
-        eps = sym_grad(u)
-        return ddot(2.0 * mu * eps + lam * eye(trace(eps), d), sym_grad(v))
-
-    @skfem.BilinearForm
-    def mass_form(u, v, w):
-        return rho * dot(u, v)
-
-    K = stiffness.assemble(basis).tocsr()
-    M = mass_form.assemble(basis).tocsr()
-    if mass == "lumped":
-        M = sp.diags(np.asarray(M.sum(axis=1)).ravel()).tocsr()
+    K = elasticity_stiffness(basis, E, nu, plane if d == 2 else None)
+    M = mass_matrix(basis, rho, lumped=mass == "lumped")
     return K, M, basis
 
 

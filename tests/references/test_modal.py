@@ -8,8 +8,8 @@ from references.modal import (
     fe_spectrum_convergence,
     free_body_matrices,
     intruder_count,
-    lame_parameters,
 )
+from references.materials import model_lame
 from references.rayleigh import (
     checkerboard,
     checkerboard3d,
@@ -29,10 +29,10 @@ P2_TABLE = np.array([5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23])
 
 # ----------------------------------------------------------------------------- modal
 def test_lame_plane_stress():
-    lam, mu = lame_parameters(1.0, 0.3, "stress")
+    lam, mu = model_lame(1.0, 0.3, "stress")
     assert np.isclose(mu, 1.0 / 2.6)
     assert np.isclose(lam, 0.3 / (1 - 0.3**2))  # E nu / (1 - nu^2)
-    lam3, _ = lame_parameters(1.0, 0.3, "strain")
+    lam3, _ = model_lame(1.0, 0.3, "strain")
     assert np.isclose(lam3, 0.3 / (1.3 * 0.4))
 
 
