@@ -42,9 +42,7 @@ Run: ``python -m verification --study ablation [--quick]`` (writes ``reports/abl
 """
 from __future__ import annotations
 
-import hashlib
 import inspect
-import json
 import time
 from pathlib import Path
 from typing import Callable, Sequence
@@ -62,8 +60,8 @@ from references.fem import solve_cantilever_fe, solve_elasticity_fe
 from references.modal import cut_between, fe_free_spectrum, intruder_count
 from references.rayleigh import q1_matrices
 
-from .common import (begin_study, cached, log_axis, markdown_table, new_figure, pairwise_rates, save_figure, write_csv,
-                     write_markdown)
+from .common import (begin_study, cached, code_state, log_axis, markdown_table, new_figure, package_hash,
+                     pairwise_rates, save_figure, write_csv, write_markdown)
 
 STUDY = "ablation"
 
@@ -232,17 +230,9 @@ def _model(cloud: spg.ParticleCloud, material: spg.LinearElastic, options: dict)
     return spg.LinearModel(cloud, material, **kw)
 
 
-def _spg_fingerprint() -> str:
-    """Hash of the spg sources loaded by this process: cached spg cases are keyed by it, so a change
-    of the library recomputes them (the library is under development while the study runs)."""
-    h = hashlib.sha1()
-    for f in sorted(Path(spg.__file__).parent.glob("*.py")):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:12]
-
-
-SPG_CODE = _spg_fingerprint()
+#: fingerprint of the spg sources loaded by this process: cached spg cases are keyed by it, so a
+#: change of the library recomputes them (the library is under development while the study runs)
+SPG_CODE = package_hash("spg")
 
 
 def _case(params: dict, compute: Callable[[], dict], use_cache: bool, spg_case: bool = True) -> dict:
@@ -261,41 +251,17 @@ def _case(params: dict, compute: Callable[[], dict], use_cache: bool, spg_case: 
         except spg.ShapeFunctionError as exc:
             return {"status": f"failed: {str(exc)[:160]}"}
 
-    if use_cache:
-        return cached(STUDY, params, safe)
-    return json.loads(json.dumps({**params, **safe()}, default=_to_json))
+    return cached(STUDY, params, safe, use_cache=use_cache, write=use_cache)
 
 
 def _provenance() -> str:
-    """Where the spg sources of this run come from: path, fingerprint, git commit (and whether the
-    spg files differ from it)."""
-    import subprocess
-
-    path = Path(spg.__file__).parent
-    txt = f"`{path}`, source fingerprint `{SPG_CODE}`"
-    try:
-        head = subprocess.run(["git", "-C", str(path), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10)
-        if head.returncode == 0:
-            dirty = subprocess.run(["git", "-C", str(path), "status", "--porcelain", "--", "."],
-                                   capture_output=True, text=True, timeout=10).stdout.strip()
-            txt += f", git `{head.stdout.strip()}`" + (" with uncommitted spg changes" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return txt
+    """Where the spg sources of this run come from: path, fingerprint and matching git commit."""
+    return f"`{Path(spg.__file__).parent}`, {code_state('spg')}"
 
 
 def _get(rec: dict, key: str) -> float:
     """Metric ``key`` of a case record, NaN for a failed case."""
     return float(rec.get(key, float("nan")))
-
-
-def _to_json(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 # ==================================================================================== cantilever
@@ -702,7 +668,7 @@ def _plot_interactions(df: pd.DataFrame, hs) -> list[str]:
             if ref is not None:
                 ax.axhline(fe[col], color="k", lw=0.9, ls=":", label="Q1 FE, same nodes")
             if logy:
-                ax.set_yscale("log")
+                log_axis(ax, "y", list(sel[col]) + ([fe[col]] if ref is not None else []))
             ax.set_xlabel("dilation D")
             ax.set_title(title, fontsize=9)
             ax.legend(fontsize=7)

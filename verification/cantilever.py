@@ -32,18 +32,15 @@ Run:  python -m verification --study cantilever [--quick]     (writes reports/ca
 """
 from __future__ import annotations
 
-import hashlib
 import os
-import subprocess
 import time
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .common import (ROOT, begin_study, cached, environment, fitted_rate, log_axis, markdown_table, new_figure,
-                     pairwise_rates, save_figure, slope_triangle, write_csv, write_markdown)
+from .common import (begin_study, cached, code_state, environment, fitted_rate, log_axis, markdown_table, new_figure,
+                     package_hash, pairwise_rates, save_figure, slope_triangle, write_csv, write_markdown)
 
 STUDY = "cantilever"
 
@@ -120,60 +117,6 @@ def quadrature_size(spec: dict, kind: str = "beam") -> int:
     ext = np.asarray(ex.upper) - np.asarray(ex.lower)
     cells = np.maximum(1, np.ceil(ext * spec["refine"] / spec["h_min"] - 1e-9)).astype(int)
     return int(np.prod(cells)) * int(spec["order"]) ** len(ext)
-
-
-@lru_cache(maxsize=None)
-def _source_hash(package: str) -> str:
-    """Hash of the Python sources of ``spg`` or ``references`` (invalidates stale cache entries).
-
-    Computed once per process, right after importing the package, so that it describes the code
-    this process runs even if the files change on disk later.
-    """
-    import importlib
-
-    importlib.import_module(package)
-    h = hashlib.sha1()
-    for p in sorted((ROOT / package).glob("*.py")):
-        h.update(p.name.encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:12]
-
-
-def _commit_hash(commit: str, package: str) -> str | None:
-    """:func:`_source_hash` of ``package`` as stored in ``commit`` (None if git fails)."""
-    def git(*args):
-        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, timeout=20, check=True).stdout
-
-    try:
-        names = sorted(n for n in git("ls-tree", "--name-only", commit, f"{package}/").decode().split()
-                       if n.endswith(".py") and "/" not in n[len(package) + 1:])
-        h = hashlib.sha1()
-        for n in names:
-            h.update(Path(n).name.encode())
-            h.update(git("show", f"{commit}:{n}"))
-        return h.hexdigest()[:12]
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-@lru_cache(maxsize=None)
-def code_state(package: str = "spg", depth: int = 20) -> str:
-    """Which commit the ``package`` sources of this process correspond to.
-
-    Compares :func:`_source_hash` (taken when the package was first used) with the sources of the
-    last ``depth`` commits; several engineers work in the same checkout, so the files may carry
-    uncommitted changes.
-    """
-    mine = _source_hash(package)
-    try:
-        log = subprocess.run(["git", "-C", str(ROOT), "log", f"-{depth}", "--format=%h"], capture_output=True,
-                             text=True, timeout=20, check=True).stdout.split()
-    except (OSError, subprocess.SubprocessError):
-        return f"{package} sources {mine} (git unavailable)"
-    for c in log:
-        if _commit_hash(c, package) == mine:
-            return f"{package} sources {mine} = commit {c}" + ("" if c == log[0] else f" (HEAD is {log[0]})")
-    return f"{package} sources {mine}: uncommitted changes on top of HEAD {log[0] if log else '?'}"
 
 
 # -- error evaluation -------------------------------------------------------------------------
@@ -296,11 +239,11 @@ def cantilever_case(method: str, h: float, particles: str = "regular", quad: dic
     if method in SPG_SCHEMES:
         params = {"case": "cantilever2d", "method": method, "h": float(h), "particles": particles,
                   "jitter_seed": JITTER_SEED, "dilation": DILATION, "beta": BETA, "quad": dict(quad),
-                  "code": _source_hash("spg")}
+                  "code": package_hash("spg")}
         return cached(STUDY, params, lambda: _spg_cantilever(method, h, particles, quad), use_cache)
     if method in FE_ELEMENTS:
         params = {"case": "cantilever2d", "method": method, "h": float(h), "particles": "regular",
-                  "quad": dict(quad), "code": _source_hash("references")}
+                  "quad": dict(quad), "code": package_hash("references")}
         out = cached(STUDY, params, lambda: _fe_cantilever(method, h, quad), use_cache)
         return {**out, "particles": particles}
     raise ValueError(f"unknown method {method!r}")
@@ -380,10 +323,10 @@ def slab_case(method: str, h: float, quad: dict = SLAB_QUAD_FULL, use_cache: boo
     """
     if method in SPG_SCHEMES:
         params = {"case": "slab3d", "method": method, "h": float(h), "dilation": DILATION, "beta": BETA,
-                  "quad": dict(quad), "code": _source_hash("spg")}
+                  "quad": dict(quad), "code": package_hash("spg")}
         return cached(STUDY, params, lambda: _spg_slab(method, h, quad), use_cache)
     params = {"case": "slab3d", "method": method, "h": float(h), "quad": dict(quad),
-              "code": _source_hash("references")}
+              "code": package_hash("references")}
     return cached(STUDY, params, lambda: _fe_slab(method, h, quad), use_cache)
 
 

@@ -110,14 +110,10 @@ def git_commit() -> str:
     """Short HEAD commit of the checkout, with a note if the sources differ from it.
 
     Taken once per process (the first time a page is written)."""
-    def git(*args):
-        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True, timeout=20,
-                              check=True).stdout
-
     try:
-        head = git("rev-parse", "--short", "HEAD").strip()
-        dirty = [line for line in git("status", "--porcelain", "--", "spg", "references", "verification")
-                 .splitlines() if line.strip()]
+        head = _git("rev-parse", "--short", "HEAD", text=True).strip()
+        dirty = [line for line in _git("status", "--porcelain", "--", "spg", "references", "verification",
+                                       text=True).splitlines() if line.strip()]
     except (OSError, subprocess.SubprocessError):
         return "unknown (git unavailable)"
     if not dirty:
@@ -137,21 +133,71 @@ def provenance(study: str) -> str:
             f"{stamp}; this study took {minutes:.1f} min._")
 
 
-_SOURCE_HASH: str | None = None
+# -- source fingerprints and the case cache ---------------------------------------------------
+
+def _digest(files) -> str:
+    """sha1 (12 hex digits) over ``(file name, contents)`` pairs, in the given order."""
+    h = hashlib.sha1()
+    for name, data in files:
+        h.update(name.encode())
+        h.update(data)
+    return h.hexdigest()[:12]
 
 
+def _package_files(package: str) -> list[tuple[str, bytes]]:
+    """``(name, bytes)`` of the ``*.py`` files of the imported ``package`` (sorted by name)."""
+    import importlib
+
+    folder = Path(importlib.import_module(package).__file__).parent
+    return [(f.name, f.read_bytes()) for f in sorted(folder.glob("*.py"))]
+
+
+@lru_cache(maxsize=None)
+def package_hash(package: str) -> str:
+    """Fingerprint of the Python sources of ``package`` (``spg`` or ``references``) as loaded by
+    this process. Taken once per process, right after the import, so that it describes the code
+    this process runs even if the files change on disk later; cached cases carry it in their key."""
+    return _digest(_package_files(package))
+
+
+@lru_cache(maxsize=None)
 def source_hash() -> str:
-    """Hash of the Python sources of ``spg`` and ``references``: part of every cache key, so a
-    cached case is never reused after the numerics change."""
-    global _SOURCE_HASH
-    if _SOURCE_HASH is None:
-        h = hashlib.sha1()
-        for pkg in ("spg", "references"):
-            for f in sorted((ROOT / pkg).glob("*.py")):
-                h.update(f.name.encode())
-                h.update(f.read_bytes())
-        _SOURCE_HASH = h.hexdigest()[:12]
-    return _SOURCE_HASH
+    """Fingerprint of ``spg`` and ``references`` together: part of every cache key, so a cached case
+    is never reused after the numerics change."""
+    return _digest(_package_files("spg") + _package_files("references"))
+
+
+def _git(*args, text: bool = False):
+    return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=text, timeout=20,
+                          check=True).stdout
+
+
+def commit_package_hash(commit: str, package: str) -> str | None:
+    """:func:`package_hash` of ``package`` as stored in ``commit`` (None if git fails)."""
+    try:
+        names = sorted(n for n in _git("ls-tree", "--name-only", commit, f"{package}/").decode().split()
+                       if n.endswith(".py") and "/" not in n[len(package) + 1:])
+        return _digest((Path(n).name, _git("show", f"{commit}:{n}")) for n in names)
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+@lru_cache(maxsize=None)
+def code_state(package: str = "spg", depth: int = 20) -> str:
+    """Which commit the ``package`` sources of this process correspond to.
+
+    Compares :func:`package_hash` with the sources of the last ``depth`` commits (the files may
+    carry uncommitted changes, or come from an older commit than HEAD).
+    """
+    mine = package_hash(package)
+    try:
+        log = _git("log", f"-{depth}", "--format=%h", text=True).split()
+    except (OSError, subprocess.SubprocessError):
+        return f"{package} sources {mine} (git unavailable)"
+    for c in log:
+        if commit_package_hash(c, package) == mine:
+            return f"{package} sources {mine} = commit {c}" + ("" if c == log[0] else f" (HEAD is {log[0]})")
+    return f"{package} sources {mine}: uncommitted changes on top of HEAD {log[0] if log else '?'}"
 
 
 def _key(params: dict) -> str:
@@ -159,21 +205,30 @@ def _key(params: dict) -> str:
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
-def cached(study: str, params: dict, compute: Callable[[], dict], use_cache: bool = True) -> dict:
-    """Return ``compute()`` for a case, from ``reports/.cache/<study>/`` if already computed.
+def json_round_trip(record: dict) -> dict:
+    """``record`` as it reads back from JSON (numpy scalars and arrays become numbers and lists)."""
+    return json.loads(json.dumps(record, default=_json_default))
 
-    ``compute`` must return a JSON-serialisable dict (numbers, strings, lists).
+
+def cached(study: str, params: dict, compute: Callable[[], dict], use_cache: bool = True,
+           write: bool = True) -> dict:
+    """``{**params, **compute()}`` for one case, from ``reports/.cache/<study>/`` if already computed.
+
+    ``use_cache``: return a stored result if there is one. ``write``: store a computed result
+    (replacing a stored one). With both False nothing touches the cache; every path returns
+    the same JSON types. ``compute`` must return a JSON-serialisable dict (numbers, strings,
+    lists, numpy scalars and arrays).
     """
     path = CACHE / study / f"{_key(params)}.json"
     if use_cache and path.exists():
         return json.loads(path.read_text())
-    result = compute()
-    result = {**params, **result}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, default=_json_default))
-    os.replace(tmp, path)
-    return json.loads(path.read_text())
+    result = json_round_trip({**params, **compute()})
+    if write:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(result))
+        os.replace(tmp, path)
+    return result
 
 
 def _json_default(o):

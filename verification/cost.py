@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import cantilever as cant
-from .common import (begin_study, environment, fitted_rate, log_axis, markdown_table, new_figure, save_figure, slope_triangle,
+from .common import (begin_study, code_state, environment, fitted_rate, log_axis, markdown_table, new_figure, save_figure, slope_triangle,
                      write_csv, write_markdown)
 
 STUDY = "cost"
@@ -164,7 +164,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         "at the start of each case is in cost.csv), so differences below a factor ~1.5 are not significant. "
         "SPG runs numba-compiled kernels, FE runs scikit-fem's vectorised Python assembly; both use "
         "scipy's sparse direct solver at these sizes unless the solver column says otherwise.",
-        f"**Code state:** {cant.code_state()}.",
+        f"**Code state:** {code_state()}.",
         "## Machine", "| item | value |\n|---|---|\n" + env_rows,
         f"## Time to reach {100 * TARGET:g} % relative energy error",
         "Log-log interpolation of (time, error) between the two consecutive refinement levels that "

@@ -29,7 +29,6 @@ Run: ``python -m verification --study modes [--quick]`` (writes ``reports/modes/
 from __future__ import annotations
 
 import inspect
-import json
 import time
 from typing import Callable, Sequence
 
@@ -41,6 +40,7 @@ import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 import spg
+from spg.boundary import rigid_modes as spg_rigid_modes
 from references.modal import cut_between, fe_free_spectrum, intruder_count
 from references.rayleigh import checkerboard, q1_matrices, q1_rayleigh_quotient, sawtooth
 
@@ -100,19 +100,8 @@ SCHEMES.update(ALIGNED)
 
 
 def _case(params: dict, compute: Callable[[], dict], use_cache: bool) -> dict:
-    """:func:`verification.common.cached` when ``use_cache``, else compute without touching the cache
-    (same JSON round trip, so both paths return the same types)."""
-    if use_cache:
-        return cached(STUDY, params, compute)
-    return json.loads(json.dumps({**params, **compute()}, default=_to_json))
-
-
-def _to_json(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+    """:func:`verification.common.cached` when ``use_cache``, else compute without touching the cache."""
+    return cached(STUDY, params, compute, use_cache=use_cache, write=use_cache)
 
 
 def material(dim: int) -> spg.LinearElastic:
@@ -461,21 +450,10 @@ def rayleigh_table(cases: Sequence[tuple], schemes: Sequence[str], progress=prin
 
 # ========================================================================== 4. dynamics
 def rigid_modes(X: np.ndarray, periodic: bool) -> np.ndarray:
-    """Rigid-body modes (d N, r) with DOF ``d*I + k``: translations, plus rotations if not periodic."""
-    N, d = X.shape
-    cols = []
-    for k in range(d):
-        t = np.zeros((N, d))
-        t[:, k] = 1.0
-        cols.append(t.reshape(-1))
-    if not periodic:
-        xc = X - X.mean(axis=0)
-        for a, b in ([(0, 1)] if d == 2 else [(0, 1), (1, 2), (2, 0)]):
-            r = np.zeros((N, d))
-            r[:, a] = -xc[:, b]
-            r[:, b] = xc[:, a]
-            cols.append(r.reshape(-1))
-    return np.array(cols).T
+    """Rigid-body modes (d N, r) with DOF ``d*I + k`` (spg's): translations, plus rotations if not
+    periodic (a rotation is no motion of a torus)."""
+    R, _ = spg_rigid_modes(X)
+    return R[:, :X.shape[1]] if periodic else R
 
 
 def _m_orthonormal(Q: np.ndarray, m: np.ndarray) -> np.ndarray:
