@@ -282,7 +282,7 @@ def slope_triangle(ax, x0: float, y0: float, slope: float, width: float = 0.5, l
 
 
 def _tick_label(v: float) -> str:
-    return f"{v:.3g}"
+    return f"{v:.4g}"
 
 
 def log_axis(ax, axis: str, values, at_values: bool = False, max_ticks: int = 8) -> None:
