@@ -45,6 +45,7 @@ from __future__ import annotations
 import inspect
 import time
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -770,24 +771,28 @@ def _fmt(x, f="{:.3g}"):
     return "n/a" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f.format(x)
 
 
-def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache: bool = True) -> pd.DataFrame:
-    """Run the ablation study and write ``reports/ablation/`` (markdown, CSV, PNG).
+@dataclass
+class AblationResults:
+    """What the ablation study computes (see :func:`compute`)."""
 
-    Parameters
-    ----------
-    quick : bool
-        One-factor-at-a-time variants only and the cantilever at h = 1.5 only.
-    progress : callable
-        Receives one line per case.
-    use_cache : bool
-        Reuse cached cases from ``reports/.cache/ablation``.
+    P: dict
+    df: pd.DataFrame  # one row per variant and the Q1 FE row, every metric
+    reference: np.ndarray  # scikit-fem P2 spectrum of the free square
+    ref_tab: pd.DataFrame  # cylinder refinement table
 
-    Returns
-    -------
-    pandas.DataFrame
-        One row per variant (and the Q1 FE row) with every metric.
-    """
-    begin_study(STUDY, quick, level_summary(quick))
+
+@dataclass
+class AblationChecks:
+    """The requirements evaluated for every variant (see :func:`checks`)."""
+
+    var: pd.DataFrame  # the variant rows with score, passes hard, requirements met, all met
+    req: dict  # label -> {requirement: (measured text, met?)}
+    names: list  # requirement names, in order
+
+
+def compute(quick: bool = False, progress: Callable[[str], None] = print,
+            use_cache: bool = True) -> AblationResults:
+    """Run (or read from the cache) every variant, the FE yardsticks and the cylinder refinement."""
     P = _params(quick)
     hs = P["hs"]
     df = build_table(quick, progress, use_cache)
@@ -795,10 +800,34 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         for j in CANTILEVER_JITTER:
             e = np.stack([df[_cant_key(h, j, "energy")].to_numpy(float) for h in hs], axis=1)
             df[f"cant {'jit' if j else 'reg'} energy rate"] = [pairwise_rates(hs, ei)[-1] for ei in e]
-    write_csv(df, STUDY, "ablation.csv", index=False)
-    fe = df[df["group"] == "FE"].iloc[0].to_dict()
     reference = fe_reference(use_cache=use_cache)
-    defaults = _norm(library_defaults())
+    ref_tab = refinement_table(P["refine"], progress=progress, use_cache=use_cache)
+    return AblationResults(P=P, df=df, reference=reference, ref_tab=ref_tab)
+
+
+def checks(R: AblationResults) -> AblationChecks:
+    """Evaluate the library's requirements (:func:`requirements`) and the score of every variant."""
+    df, hs = R.df, R.P["hs"]
+    fe = df[df["group"] == "FE"].iloc[0].to_dict()
+    var = df[df["group"] != "FE"].copy()
+    req = {r["label"]: requirements(r.to_dict(), fe, hs) for _, r in var.iterrows()}
+    var["score"] = [_score(r.to_dict(), fe, hs) for _, r in var.iterrows()]
+    hard = ["no locking (cylinder nu=0.4999 L2 < 5 %)", "no spurious modes"]
+    var["passes hard"] = [all(req[l][n][1] for n in hard) for l in var["label"]]
+    var["requirements met"] = [sum(v[1] for v in req[l].values()) for l in var["label"]]
+    var["all met"] = [all(v[1] for v in req[l].values()) for l in var["label"]]
+    names = list(next(iter(req.values())).keys())
+    return AblationChecks(var=var, req=req, names=names)
+
+
+def write_report(R: AblationResults, C: AblationChecks, quick: bool = False) -> None:
+    """Write ``ablation.csv``, ``cylinder_refinement.csv``, the plots and ``ablation.md``."""
+    P, df, reference, ref_tab = R.P, R.df, R.reference, R.ref_tab
+    hs = P["hs"]
+    var, req, names = C.var, C.req, C.names
+    fe = df[df["group"] == "FE"].iloc[0].to_dict()
+    write_csv(df, STUDY, "ablation.csv", index=False)
+    write_csv(ref_tab, STUDY, "cylinder_refinement.csv", index=False)
     body: list[str] = []
 
     # ---------------------------------------------------------------- setup
@@ -867,8 +896,6 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     body += ["## 5. Thick cylinder, nu = 0.4999 (near incompressibility)",
              "Locking is judged by the displacement (L2 and u_r at r = 1.5); the energy norm is dominated by "
              "the pressure (bulk modulus 5000 E) and is listed only.", table(inc_cols)]
-    ref_tab = refinement_table(P["refine"], progress=progress, use_cache=use_cache)
-    write_csv(ref_tab, STUDY, "cylinder_refinement.csv", index=False)
     body += ["## 6. Thick cylinder under refinement (grading 4)",
              "Same problem on `annulus_mesh(nr, nt, grading=4)`; rates against 1/nr. A discretization that "
              "does not lock keeps the nu = 0.4999 displacement error of the order of the nu = 0.3 one and "
@@ -899,15 +926,6 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
                  "\n".join(f"- `{r['label']}`: {r['failures']}" for _, r in fails.iterrows())]
 
     # ---------------------------------------------------------------- defaults
-    var = df[df["group"] != "FE"].copy()
-    req = {r["label"]: requirements(r.to_dict(), fe, hs) for _, r in var.iterrows()}
-    var["score"] = [_score(r.to_dict(), fe, hs) for _, r in var.iterrows()]
-    hard = ["no locking (cylinder nu=0.4999 L2 < 5 %)", "no spurious modes"]
-    var["passes hard"] = [all(req[l][n][1] for n in hard) for l in var["label"]]
-    var["requirements met"] = [sum(v[1] for v in req[l].values()) for l in var["label"]]
-    var["all met"] = [all(v[1] for v in req[l].values()) for l in var["label"]]
-    names = list(next(iter(req.values())).keys())
-
     def req_table(labels):
         rows = []
         for n in names:
@@ -965,7 +983,30 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     lines += _discussion(var, fe, hs, rec_label)
     body += lines
     write_markdown(STUDY, "Ablation of the SPG options and choice of the defaults", body)
-    return df
+
+
+def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache: bool = True) -> pd.DataFrame:
+    """Run the ablation study and write ``reports/ablation/`` (``reports/quick/ablation/`` if ``quick``;
+    markdown, CSV, PNG): :func:`compute`, then :func:`checks`, then :func:`write_report`.
+
+    Parameters
+    ----------
+    quick : bool
+        One-factor-at-a-time variants only and the cantilever at h = 1.5 only.
+    progress : callable
+        Receives one line per case.
+    use_cache : bool
+        Reuse cached cases from ``reports/.cache/ablation``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per variant (and the Q1 FE row) with every metric.
+    """
+    begin_study(STUDY, quick, level_summary(quick))
+    results = compute(quick, progress, use_cache)
+    write_report(results, checks(results), quick)
+    return results.df
 
 
 def _discussion(var: pd.DataFrame, fe: dict, hs, rec_label: str) -> list[str]:

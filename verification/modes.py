@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import inspect
 import time
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -662,84 +663,84 @@ def _fmt_list(v, n=7, f="{:.2f}") -> str:
     return " ".join(f.format(x) for x in list(v)[:n])
 
 
-def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache: bool = True) -> pd.DataFrame:
-    """Run the zero-energy-mode study and write ``reports/modes/``.
+@dataclass
+class ModesResults:
+    """Everything the modes study computes: parameters, case records and tables (see :func:`compute`)."""
 
-    Parameters
-    ----------
-    quick : bool
-        Smaller parameter sets (a few minutes).
-    progress : callable
-        Receives one line per case.
-    use_cache : bool
-        Reuse cached cases from ``reports/.cache/modes``.
+    P: dict
+    torus: pd.DataFrame
+    torus_plot: dict  # (dim, n, integration, stabilization) -> torus record of the spectrum plot
+    conv2: pd.DataFrame
+    conv3: pd.DataFrame
+    ref2: np.ndarray
+    ref3: np.ndarray
+    cuts2: list
+    cuts3: list
+    free2: pd.DataFrame
+    aligned2: pd.DataFrame
+    recs12: dict
+    rot: dict
+    n_square: int
+    n_cube: int
+    refine: pd.DataFrame
+    free3: pd.DataFrame
+    recs3: dict  # scheme -> free-cube record at the first refine3 level
+    cmp_table: pd.DataFrame
+    ray: pd.DataFrame
+    dyn: dict
+    dsum: pd.DataFrame
 
-    Returns
-    -------
-    pandas.DataFrame
-        The summary of checks (item, measured, expected, verdict) written at the top of the report.
-    """
-    out = begin_study(STUDY, quick, level_summary(quick))
+    @property
+    def spur_col(self) -> str:
+        return [c for c in self.free2.columns if c.startswith("spurious")][0]
+
+
+#: spectra of the free 12x12 square from earlier runs of these configurations (docs/method.md
+#: section 10; the FE P2 row is the converged reference), first seven non-rigid eigenvalues
+TABLE_ROWS = {
+    "FE P2 (fine)": [5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23],
+    "DNI, D = 1.5": [3.12, 3.20, 5.61, 6.07, 6.07, 7.27, 7.33],
+    "MNSP b=1/2, D = 1.5": [5.69, 6.20, 6.20, 7.37, 9.02, 12.78, 13.84],
+    "MNSP b=1, D = 1.5": [5.76, 6.30, 6.30, 7.44, 9.17, 12.87, 14.24],
+    "MNSP b=1/2, D = 2.0": [5.70, 6.27, 6.27, 6.68, 6.68, 7.19, 7.80],
+    "MNSP b=1, D = 2.0": [5.74, 6.34, 6.34, 7.26, 9.13, 11.79, 11.79],
+}
+#: table row -> (scheme as is, the same scheme with aligned stress points)
+TABLE_SCHEMES = {"DNI, D = 1.5": (DEFAULT_DNI, DEFAULT_DNI),
+                 "MNSP b=1/2, D = 1.5": (PAPER_SPG, PAPER_SPG + " aligned"),
+                 "MNSP b=1, D = 1.5": ("spg b=1 D=1.5 axis full", "spg b=1 D=1.5 axis full aligned"),
+                 "MNSP b=1/2, D = 2.0": ("spg b=0.5 D=2.0 axis full", "spg b=0.5 D=2.0 axis full aligned"),
+                 "MNSP b=1, D = 2.0": ("spg b=1 D=2.0 axis full", "spg b=1 D=2.0 axis full aligned")}
+#: (integration, stress points, stabilization, marker) of the torus spectrum plot
+TORUS_PLOT = (("dni", "-", "-", "o"), ("spg", "axis", "full", "s"), ("spg", "axis", "deviatoric", "^"))
+
+
+def _table_frame() -> pd.DataFrame:
+    return pd.DataFrame(list(TABLE_ROWS.values()), index=list(TABLE_ROWS),
+                        columns=[f"w{i}" for i in range(1, 8)])
+
+
+# ------------------------------------------------------------------------------ compute
+def compute(quick: bool = False, progress: Callable[[str], None] = print, use_cache: bool = True) -> ModesResults:
+    """Run (or read from the cache) every case of the study and build its tables."""
     P = _params(quick)
-    body: list[str] = []
-    checks: list[dict] = []
-
-    def check(item, measured, expected, ok):
-        checks.append({"item": item, "measured": measured, "expected": expected, "verdict": "pass" if ok else "MISS"})
-
-    # ------------------------------------------------------------------ 1. torus
+    # 1. torus
     torus = torus_table(P["torus"], progress, use_cache)
-    write_csv(torus, STUDY, "torus.csv", index=False)
-    for dim in (2, 3):
-        for integ in ("dni", "spg"):
-            sub = torus[(torus.dim == dim) & (torus.integration == integ) & (torus.zeros >= 0)]
-            if len(sub):
-                check(f"torus {dim}D {integ}: zero eigenvalues (all {len(sub)} cases)",
-                      ", ".join(sorted({str(z) for z in sub.zeros})), str(expected_torus_zeros(dim, integ)),
-                      bool((sub.zeros == expected_torus_zeros(dim, integ)).all()))
-    fig, axes = new_figure(2, 5.0, 4.0)
-    for ax, (dim, n) in zip(axes, ((2, 8), (3, 6))):
-        for integ, layout, stab, mk in (("dni", "-", "-", "o"), ("spg", "axis", "full", "s"),
-                                        ("spg", "axis", "deviatoric", "^")):
+    torus_plot = {}
+    for dim, n in ((2, 8), (3, 6)):
+        for integ, layout, stab, _ in TORUS_PLOT:
             params = dict(kind="torus", dim=dim, n=n, integration=integ, dilation=1.5, stress_points=layout,
                           approximation="gmf", stabilization=stab)
-            rec = _case(params, lambda: torus_zero_count(dim, n, integ, 1.5,
-                                                         stabilization="full" if stab == "-" else stab), use_cache)
-            rel = np.maximum(np.abs(np.asarray(rec["lowest_rel"])), 1e-18)
-            ax.semilogy(np.arange(1, rel.size + 1), rel, mk, ms=4, mfc="none",
-                        label=f"{integ} {'' if stab == '-' else stab}: {rec['zeros']} below threshold")
-        ax.axhline(ZERO_TOL, color="k", lw=0.8, ls="--", label="1e-10 lambda_max")
-        ax.set_xlabel("eigenvalue index")
-        ax.set_ylabel("lambda / lambda_max")
-        ax.set_title(f"{dim}D torus, {n}^{dim} particles, D = 1.5")
-        ax.legend(fontsize=8)
-    save_figure(fig, STUDY, "torus_spectrum.png")
-    tshow = torus.copy()
-    tshow["zeros"] = tshow["zeros"].where(tshow["zeros"] >= 0, other=-1)
-    body += ["## 1. Periodic lattice: zero eigenvalues of K",
-             "Torus `[0,1)^d`, `n^d` particles (`ParticleCloud.grid(..., periodic=True)`), eigenvalues of the "
-             "stiffness counted below `1e-10 lambda_max` (dense `eigvalsh`). Expected ([docs/method.md](../../docs/method.md) section 4): DNI "
-             "`d 2^d` (8 in 2D, 24 in 3D: the `2^d` parity classes `(-1)^(sum of a subset of i, j, k)` in each "
-             "of the `d` components have zero nodal strain, the empty subset being the translation); MNSP "
-             "(`spg`, b = 0.5, full or deviatoric stabilization) only the `d` translations. `largest_zero` is the largest counted eigenvalue and "
-             "`next_gap` the first one above the threshold, both relative to `lambda_max`: the count does not "
-             "depend on the threshold anywhere in between. `zeros = -1`: support wider than half the period "
-             "(rejected by spg).",
-             markdown_table(tshow, index=False), "![torus spectrum](torus_spectrum.png)"]
-
-    # ------------------------------------------------------------------ 2. free body, FE reference
+            torus_plot[(dim, n, integ, stab)] = _case(
+                params, lambda: torus_zero_count(dim, n, integ, 1.5, stabilization="full" if stab == "-" else stab),
+                use_cache)
+    # 2. free body: FE reference, 12x12 square, aligned axes, refinement, cube
     conv2 = fe_convergence(2, P["fe2"], 20, progress, use_cache)
-    write_csv(conv2, STUDY, "fe_p2_convergence_2d.csv")
     ref2 = conv2.iloc[:, len(P["fe2"]) - 1].to_numpy()
     cuts2 = well_separated_cuts(ref2)
     conv3 = fe_convergence(3, P["fe3"], 20, progress, use_cache)
-    write_csv(conv3, STUDY, "fe_p2_convergence_3d.csv")
     ref3 = conv3.iloc[:, len(P["fe3"]) - 1].to_numpy()
     cuts3 = well_separated_cuts(ref3)
-    table_method = [5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23]
-    dev = float(np.max(np.abs(np.round(ref2[:7], 2) - table_method)))
-    check("FE P2 reference (2D) vs the P2 row of docs/method.md section 10", _fmt_list(ref2), _fmt_list(table_method), dev <= 0.011)
-
     free_rows = []
     recs12 = {}
     for s in P["free2"]:
@@ -748,8 +749,6 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         recs12[s] = rec
         free_rows.append({"scheme": s, **spectrum_row(rec, ref2, cuts2, 10)})
     free2 = pd.DataFrame(free_rows).set_index("scheme")
-    write_csv(free2, STUDY, "free_square_12.csv")
-    fe_row = pd.DataFrame([{**{f"w{i + 1}": ref2[i] for i in range(10)}}], index=[f"FE P2 n={P['fe2'][-1]}"])
     al_rows = []
     for s in P["aligned"]:
         progress(f"{STUDY}: free square 12x12 {s} aligned")
@@ -757,15 +756,10 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         recs12[s + " aligned"] = rec
         al_rows.append({"scheme": s + " aligned", **spectrum_row(rec, ref2, cuts2, 10)})
     aligned2 = pd.DataFrame(al_rows).set_index("scheme")
-    write_csv(aligned2, STUDY, "free_square_12_aligned.csv")
     sq = spg.ParticleCloud.grid((0.0, 0.0), (1.0, 1.0), (11, 11))
     cube = spg.ParticleCloud.grid((0.0,) * 3, (1.0,) * 3, (5,) * 3, cell="hex")
     rot = {"square 12x12 axis": rotated_stress_points(sq, "axis"), "square 12x12 corner": rotated_stress_points(sq, "corner"),
            "cube 6^3 axis": rotated_stress_points(cube, "axis"), "cube 6^3 corner": rotated_stress_points(cube, "corner")}
-    check("spg stress points along the grid axes on a uniform grid (particles with rotated points)",
-          ", ".join(f"{k}: {v}" for k, v in rot.items()) + f" (of {sq.n} / {cube.n})", "0", all(v == 0 for v in rot.values()))
-
-    # refinement
     ref_rows = []
     for pts in P["refine"]:
         for s in P["refine_schemes"]:
@@ -781,22 +775,71 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
                              **{f"w{i}": row[f"w{i}"] for i in range(2, 11)}})
     refine = pd.DataFrame(ref_rows)
     refine["rel err w1"] = (refine["lowest physical"] - ref2[0]).abs() / ref2[0]
-    write_csv(refine, STUDY, "free_square_refinement.csv", index=False)
-
-    # 3D free cube
     rows3 = []
+    recs3 = {}
     for pts in P["refine3"]:
         schemes = P["free3"] if pts == P["refine3"][0] else [DEFAULT_DNI] + MAIN_SPG
         for s in schemes:
             progress(f"{STUDY}: free cube {pts}^3 {s}")
             rec = free_body_spectrum(3, pts, s, use_cache=use_cache)
+            if pts == P["refine3"][0]:
+                recs3[s] = rec
             rows3.append({"points": pts, "scheme": s, **spectrum_row(rec, ref3, cuts3, 10)})
     free3 = pd.DataFrame(rows3)
-    write_csv(free3, STUDY, "free_cube.csv", index=False)
+    table = _table_frame()
+    cmp_rows = []
+    for row, (as_is, al) in TABLE_SCHEMES.items():
+        if as_is in recs12 and al in recs12:
+            ref_m = table.loc[row].to_numpy()
+            cmp_rows.append({"table row": row, "spg scheme": as_is,
+                             "max |diff| as is": float(np.max(np.abs(np.asarray(recs12[as_is]["eigenvalues"][:7]) - ref_m))),
+                             "max |diff| aligned": float(np.max(np.abs(np.asarray(recs12[al]["eigenvalues"][:7]) - ref_m)))})
+    # 3. Rayleigh quotients
+    ray = rayleigh_table(P["rayleigh"], P["rayleigh_schemes"], progress, use_cache)
+    # 4. dynamics
+    dyn = {}
+    for periodic in (False, True):
+        for s in [DEFAULT_DNI] + MAIN_SPG:
+            progress(f"{STUDY}: dynamics {'torus' if periodic else 'free'} 20x20 {s} {P['steps']} steps")
+            dyn[(periodic, s)] = dynamic_run(20, periodic, s, P["steps"], use_cache=use_cache)
+    dsum = pd.DataFrame([{"plate": "torus 20x20" if p else "free 20x20", "scheme": s, **dynamic_summary(r)}
+                         for (p, s), r in dyn.items()])
+    dsum["linear growth dev"] = [linear_growth_error(r) if p and s == DEFAULT_DNI else np.nan
+                                 for (p, s), r in dyn.items()]
+    return ModesResults(P=P, torus=torus, torus_plot=torus_plot, conv2=conv2, conv3=conv3, ref2=ref2, ref3=ref3,
+                        cuts2=cuts2, cuts3=cuts3, free2=free2, aligned2=aligned2, recs12=recs12, rot=rot,
+                        n_square=sq.n, n_cube=cube.n, refine=refine, free3=free3, recs3=recs3,
+                        cmp_table=pd.DataFrame(cmp_rows), ray=ray, dyn=dyn, dsum=dsum)
 
-    # checks on the 12x12 square
+
+# ------------------------------------------------------------------------------ checks
+def checks(R: ModesResults) -> pd.DataFrame:
+    """The summary of checks (item, measured, expected, verdict): every expectation of the study
+    against the measured numbers, in the order of the report's sections."""
+    P, rows = R.P, []
+
+    def check(item, measured, expected, ok):
+        rows.append({"item": item, "measured": measured, "expected": expected, "verdict": "pass" if ok else "MISS"})
+
+    torus = R.torus
+    for dim in (2, 3):
+        for integ in ("dni", "spg"):
+            sub = torus[(torus.dim == dim) & (torus.integration == integ) & (torus.zeros >= 0)]
+            if len(sub):
+                check(f"torus {dim}D {integ}: zero eigenvalues (all {len(sub)} cases)",
+                      ", ".join(sorted({str(z) for z in sub.zeros})), str(expected_torus_zeros(dim, integ)),
+                      bool((sub.zeros == expected_torus_zeros(dim, integ)).all()))
+    p2_row = TABLE_ROWS["FE P2 (fine)"]
+    dev = float(np.max(np.abs(np.round(R.ref2[:7], 2) - p2_row)))
+    check("FE P2 reference (2D) vs the P2 row of docs/method.md section 10", _fmt_list(R.ref2), _fmt_list(p2_row),
+          dev <= 0.011)
+    check("spg stress points along the grid axes on a uniform grid (particles with rotated points)",
+          ", ".join(f"{k}: {v}" for k, v in R.rot.items()) + f" (of {R.n_square} / {R.n_cube})", "0",
+          all(v == 0 for v in R.rot.values()))
+
+    free2, refine, free3, cuts2, ref2 = R.free2, R.refine, R.free3, R.cuts2, R.ref2
     dni12 = free2.loc[DEFAULT_DNI]
-    spur_col = [c for c in free2.columns if c.startswith("spurious")][0]
+    spur_col = R.spur_col
     for sname in MAIN_SPG:
         spg12 = free2.loc[sname]
         check(f"free square 12x12, {sname}: spurious modes among first 20 (Q1 index > {SPURIOUS_RATIO:g})",
@@ -837,22 +880,89 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
               int(spg3[spur3]) == 0)
     check(f"free cube {P['refine3'][0]}^3, {DEFAULT_DNI}: spurious modes among first 20", str(int(dni3[spur3])),
           ">= 1", int(dni3[spur3]) >= 1)
+    cmp_table = R.cmp_table
+    if len(cmp_table):
+        check("12x12 square, first 7 eigenvalues vs the rows of docs/method.md section 10 (max |diff| as is / aligned axes)",
+              f"{cmp_table['max |diff| as is'].max():.3f} / {cmp_table['max |diff| aligned'].max():.3f}",
+              "<= 0.005 (rounding of the 2-decimal table)", cmp_table["max |diff| as is"].max() <= 0.005)
 
-    # plots: spectrum 2D, refinement, 3D
+    ray = R.ray
+    for dim, cells, periodic in P["rayleigh"]:
+        sub = ray[(ray.dim == dim) & (ray.grid == ("torus " if periodic else "open ") + f"{cells}^{dim} cells")]
+        d_max = sub[sub.scheme == DEFAULT_DNI].ratio.abs().max()
+        tag = f"{dim}D {'torus' if periodic else 'open'} {cells} cells"
+        for sname in MAIN_SPG:
+            ss = sub[sub.scheme == sname]
+            c_min = ss[ss.pattern.str.startswith("checker")].ratio.min()
+            s_min = ss.ratio.min()
+            worst = ss.pattern.to_numpy()[int(np.argmin(ss.ratio.to_numpy()))]
+            check(f"Rayleigh {tag}: {sname} checkerboard rq / Q1", f"{c_min:.3f}", ">= 0.1", c_min >= 0.1)
+            check(f"Rayleigh {tag}: {sname} min over all patterns rq / Q1", f"{s_min:.3f} ({worst})", ">= 0.1",
+                  s_min >= 0.1)
+        if periodic:
+            check(f"Rayleigh {tag}: max |{DEFAULT_DNI} rq| / Q1 (exact null vectors)", f"{d_max:.2e}", "<= 1e-12",
+                  d_max <= 1e-12)
+    for dim in (2, 3):
+        opens = sorted(c for d_, c, p_ in P["rayleigh"] if d_ == dim and not p_)
+        if len(opens) >= 2:
+            c0, c1 = opens[0], opens[-1]
+            r0 = ray[(ray.dim == dim) & (ray.grid == f"open {c0}^{dim} cells") & (ray.scheme == DEFAULT_DNI)]
+            r1 = ray[(ray.dim == dim) & (ray.grid == f"open {c1}^{dim} cells") & (ray.scheme == DEFAULT_DNI)]
+            q = r1.ratio.to_numpy() / r0.ratio.to_numpy()
+            check(f"Rayleigh {dim}D open grid, {DEFAULT_DNI}: rq/Q1 at {c1} cells over {c0} cells (boundary-only "
+                  f"energy, ~h)", f"{q.min():.3f} .. {q.max():.3f}", f"~ {c0}/{c1} = {c0 / c1:.3f} (0.7x .. 1.3x)",
+                  bool(np.all((q >= 0.7 * c0 / c1) & (q <= 1.3 * c0 / c1))))
+
+    dyn = R.dyn
+    for (p, s), r in dyn.items():
+        tag = f"dynamics {'torus' if p else 'free plate'} {s}"
+        check(f"{tag}: modified leapfrog energy deviation", f"{r['energy_mod_dev']:.1e}", "round-off (< 1e-8)",
+              r["energy_mod_dev"] < 1e-8)
+        if s in MAIN_SPG:
+            m = float(np.max(r["amp"]) / r["scale"])
+            check(f"{tag}: max pattern displacement amplitude / s", f"{m:.2f}", "<= 10", m <= 10)
+    grow = linear_growth_error(dyn[(True, DEFAULT_DNI)])
+    check("dynamics torus dni: pattern displacement grows linearly (max rel deviation from a(v0) t)",
+          f"{grow:.1e}", "< 1e-6", grow < 1e-6)
+    for sname in MAIN_SPG:
+        rfree = float(np.max(dyn[(False, DEFAULT_DNI)]["amp"]) / np.max(dyn[(False, sname)]["amp"]))
+        check(f"dynamics free plate: max amplitude dni / {sname}", f"{rfree:.2f}", ">= 2", rfree >= 2)
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------ report
+def _plot_torus(R: ModesResults) -> None:
+    fig, axes = new_figure(2, 5.0, 4.0)
+    for ax, (dim, n) in zip(axes, ((2, 8), (3, 6))):
+        for integ, layout, stab, mk in TORUS_PLOT:
+            rec = R.torus_plot[(dim, n, integ, stab)]
+            rel = np.maximum(np.abs(np.asarray(rec["lowest_rel"])), 1e-18)
+            ax.semilogy(np.arange(1, rel.size + 1), rel, mk, ms=4, mfc="none",
+                        label=f"{integ} {'' if stab == '-' else stab}: {rec['zeros']} below threshold")
+        ax.axhline(ZERO_TOL, color="k", lw=0.8, ls="--", label="1e-10 lambda_max")
+        ax.set_xlabel("eigenvalue index")
+        ax.set_ylabel("lambda / lambda_max")
+        ax.set_title(f"{dim}D torus, {n}^{dim} particles, D = 1.5")
+        ax.legend(fontsize=8)
+    save_figure(fig, STUDY, "torus_spectrum.png")
+
+
+def _plot_free_body(R: ModesResults) -> None:
+    P, ref2, ref3, refine = R.P, R.ref2, R.ref3, R.refine
     fig, axes = new_figure(2, 5.5, 4.2)
     ax = axes[0]
     idx = np.arange(1, 21)
     ax.plot(idx, ref2[:20], "k-", lw=1.5, label=f"FE P2 n={P['fe2'][-1]} (consistent mass)")
     marks = "osD^v<>ph*"
     shown = list(dict.fromkeys([DEFAULT_DNI] + MAIN_SPG + ["spg b=1 D=1.5 axis full", "spg b=0.5 D=2.0 axis full"]))
-    for (s, rec), mk in zip([(k, recs12[k]) for k in shown if k in recs12], marks):
+    for (s, rec), mk in zip([(k, R.recs12[k]) for k in shown if k in R.recs12], marks):
         w = np.asarray(rec["eigenvalues"][:20])
         sp_ = np.asarray(rec["spurious_index"]) > SPURIOUS_RATIO
         ax.plot(idx, w, mk, ms=4, mfc="none", label=s)
         if sp_.any():
             ax.plot(idx[sp_], w[sp_], "x", color="r", ms=4)
     for k in (6, 8):
-        if k in cuts2:
+        if k in R.cuts2:
             ax.axhline(cut_between(ref2, k), color="0.5", ls=":", lw=0.8)
     ax.set_xlabel("non-rigid eigenvalue index")
     ax.set_ylabel("omega^2  [E/(rho L^2)]")
@@ -893,7 +1003,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     ax = axes[0]
     ax.plot(idx, ref3[:20], "k-", lw=1.5, label=f"FE P2 tet n={P['fe3'][-1]}")
     for s, mk in zip(P["free3"], marks):
-        rec = free_body_spectrum(3, P["refine3"][0], s, use_cache=use_cache)
+        rec = R.recs3[s]
         w = np.asarray(rec["eigenvalues"][:20])
         sp_ = np.asarray(rec["spurious_index"]) > SPURIOUS_RATIO
         ax.plot(idx, w, mk, ms=4, mfc="none", label=s)
@@ -905,126 +1015,15 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     ax.legend(fontsize=6)
     save_figure(fig, STUDY, "free_cube.png")
 
-    show2 = pd.concat([fe_row, free2])
-    wcols = [f"w{i}" for i in range(1, 11)]
-    intr_cols = [c for c in free2.columns if c.startswith("intr")]
-    diag_cols = [spur_col, "max index physical", "min index spurious", "max |rigid| / w1"]
-    method_rows = pd.DataFrame(
-        [[5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23], [3.12, 3.20, 5.61, 6.07, 6.07, 7.27, 7.33],
-         [5.69, 6.20, 6.20, 7.37, 9.02, 12.78, 13.84], [5.76, 6.30, 6.30, 7.44, 9.17, 12.87, 14.24],
-         [5.70, 6.27, 6.27, 6.68, 6.68, 7.19, 7.80], [5.74, 6.34, 6.34, 7.26, 9.13, 11.79, 11.79]],
-        index=["FE P2 (fine)", "DNI, D = 1.5", "MNSP b=1/2, D = 1.5", "MNSP b=1, D = 1.5", "MNSP b=1/2, D = 2.0",
-               "MNSP b=1, D = 2.0"], columns=[f"w{i}" for i in range(1, 8)])
-    method_map = {"DNI, D = 1.5": (DEFAULT_DNI, DEFAULT_DNI),
-                  "MNSP b=1/2, D = 1.5": (PAPER_SPG, PAPER_SPG + " aligned"),
-                  "MNSP b=1, D = 1.5": ("spg b=1 D=1.5 axis full", "spg b=1 D=1.5 axis full aligned"),
-                  "MNSP b=1/2, D = 2.0": ("spg b=0.5 D=2.0 axis full", "spg b=0.5 D=2.0 axis full aligned"),
-                  "MNSP b=1, D = 2.0": ("spg b=1 D=2.0 axis full", "spg b=1 D=2.0 axis full aligned")}
-    cmp_rows = []
-    for row, (as_is, al) in method_map.items():
-        if as_is in recs12 and al in recs12:
-            ref_m = method_rows.loc[row].to_numpy()
-            cmp_rows.append({"table row": row, "spg scheme": as_is,
-                             "max |diff| as is": float(np.max(np.abs(np.asarray(recs12[as_is]["eigenvalues"][:7]) - ref_m))),
-                             "max |diff| aligned": float(np.max(np.abs(np.asarray(recs12[al]["eigenvalues"][:7]) - ref_m)))})
-    cmp_method = pd.DataFrame(cmp_rows)
-    if len(cmp_method):
-        check("12x12 square, first 7 eigenvalues vs the rows of docs/method.md section 10 (max |diff| as is / aligned axes)",
-              f"{cmp_method['max |diff| as is'].max():.3f} / {cmp_method['max |diff| aligned'].max():.3f}",
-              "<= 0.005 (rounding of the 2-decimal table)", cmp_method["max |diff| as is"].max() <= 0.005)
-    body += ["## 2. Free-body spectra against scikit-fem P2",
-             f"Reference: `references.modal.fe_free_spectrum`, P2 on the crossed triangle mesh (2D) / P2 "
-             f"tetrahedra (3D), consistent mass, E = 1, rho = 1, nu = 0.3, plane stress. Convergence of the "
-             f"reference (relative difference to the finest level n = {P['fe2'][-1]} in 2D, n = {P['fe3'][-1]} in 3D):",
-             markdown_table(conv2.head(12), floatfmt=".5g"), markdown_table(conv3.head(12), floatfmt=".5g"),
-             "spg: free unit square, `ParticleCloud.grid((0,0),(1,1),(11,11))` (12x12 particles), lumped mass "
-             "`model.lumped_mass(1.0)`, all generalized eigenvalues by dense `scipy.linalg.eigh`, the 3 rigid ones "
-             "dropped. `intr k|k+1` = `intruder_count` below `cut_between(FE, k)` (the geometric mean of FE "
-             f"eigenvalues k and k+1), evaluated only where the FE pair is separated by more than "
-             f"{100 * MIN_GAP:g} % (cuts used: {cuts2}). The FE pairs 2/3, 7/8, 10/11, 16/17 are exactly degenerate "
-             "(square symmetry), so the cuts 7|8 and 10|11 asked for in the study plan do not exist; the nearest "
-             "well-separated cuts are 6|7, 8|9 and 9|10, 11|12.",
-             "**Spurious index** of a discrete mode: the Rayleigh quotient of its coefficient field on the fully "
-             "integrated Q1 grid of the same nodes (lumped mass) divided by its own eigenvalue. A smooth mode has "
-             "index 1 + O(h^2); a checkerboard-like mode has an O(1) eigenvalue but an O(1/h^2) Q1 energy. "
-             f"`spurious (first 20)` counts indices > {SPURIOUS_RATIO:g}; the two index columns show how "
-             "wide the separation is.",
-             markdown_table(show2[wcols + intr_cols], floatfmt=".3g"),
-             markdown_table(free2[diag_cols], floatfmt=".3g"),
-             "The table of docs/method.md section 10 for comparison (earlier runs, not a reference):",
-             markdown_table(method_rows, floatfmt=".2f"),
-             "### Principal axes of the nodal second moments",
-             "spg places the axis (and corner) stress points along the principal axes of the nodal second "
-             "moment M_I. On a uniform grid M_I is exactly diagonal, and isotropic for interior particles, but "
-             "the computed M_I carry ~1e-16 relative off-diagonal round-off; if the axes are taken as the "
-             "eigenvectors of such an M_I, that round-off alone picks them, stress points of many particles are "
-             "rotated by up to 45 degrees and the square's symmetry is lost (split degenerate pairs). Particles "
-             f"whose stress points are off the grid axes in this run: {', '.join(f'{k}: {v}' for k, v in rot.items())} "
-             f"(of {sq.n} / {cube.n} particles; `rotated_stress_points`). For comparison the rows below rerun the "
-             "spg schemes after zeroing the off-diagonal round-off of M_I (`align_principal_axes`, entries below "
-             "1e-12 trace(M_I)), which makes every stress point grid-aligned whatever spg does; all other tables "
-             "use spg as it is.",
-             markdown_table(aligned2[wcols + intr_cols + [spur_col]], floatfmt=".4g"),
-             "Agreement of the first seven eigenvalues with the rows of that table (which are given to two "
-             "decimals), as is and with aligned stress points:",
-             markdown_table(cmp_method, index=False, floatfmt=".3f") if len(cmp_method) else "",
-             "![free square](free_square.png)",
-             "### Refinement (free square)",
-             "`w1` is the lowest non-rigid eigenvalue, `lowest physical` the lowest one with spurious index <= "
-             f"{SPURIOUS_RATIO:g}; `rel err w1` is the error of the latter against FE w1 = {ref2[0]:.5f}.",
-             markdown_table(refine[["points", "scheme", "w1", "w1 / FE w1", "lowest physical", "rel err w1"]
-                                   + [c for c in refine.columns if c.startswith("intr")]
-                                   + [c for c in refine.columns if c.startswith("spurious")]], index=False,
-                            floatfmt=".4g"),
-             "![first eigenvalue error](free_square_rate.png)",
-             "### Free unit cube",
-             f"`ParticleCloud.grid((0,0,0),(1,1,1),(p-1,)*3, cell='hex')`, lumped mass, against P2 tetrahedra "
-             f"n = {P['fe3'][-1]}; cuts used: {cuts3} (the tetrahedral reference splits the cube's exact "
-             "multiplets by ~1e-3, hence the 2 % gap rule).",
-             markdown_table(pd.concat([pd.DataFrame([{"points": "FE", "scheme": f"P2 n={P['fe3'][-1]}",
-                                                      **{f"w{i + 1}": ref3[i] for i in range(10)}}]), free3]
-                                      )[["points", "scheme"] + wcols + [c for c in free3.columns if c.startswith("intr")]
-                                        + [spur3, "max index physical", "min index spurious"]],
-                            index=False, floatfmt=".3g"),
-             "![free cube](free_cube.png)"]
 
-    # ------------------------------------------------------------------ 3. Rayleigh quotients
-    ray = rayleigh_table(P["rayleigh"], P["rayleigh_schemes"], progress, use_cache)
-    write_csv(ray, STUDY, "rayleigh.csv", index=False)
-    piv = ray.pivot_table(index=["dim", "grid", "pattern"], columns="scheme", values="ratio", sort=False)
-    q1 = ray.drop_duplicates(["dim", "grid", "pattern"]).set_index(["dim", "grid", "pattern"])["rq_q1"]
-    piv.insert(0, "Q1/H8 rq", q1)
-    for dim, cells, periodic in P["rayleigh"]:
-        sub = ray[(ray.dim == dim) & (ray.grid == ("torus " if periodic else "open ") + f"{cells}^{dim} cells")]
-        d_max = sub[sub.scheme == DEFAULT_DNI].ratio.abs().max()
-        tag = f"{dim}D {'torus' if periodic else 'open'} {cells} cells"
-        for sname in MAIN_SPG:
-            ss = sub[sub.scheme == sname]
-            c_min = ss[ss.pattern.str.startswith("checker")].ratio.min()
-            s_min = ss.ratio.min()
-            worst = ss.pattern.to_numpy()[int(np.argmin(ss.ratio.to_numpy()))]
-            check(f"Rayleigh {tag}: {sname} checkerboard rq / Q1", f"{c_min:.3f}", ">= 0.1", c_min >= 0.1)
-            check(f"Rayleigh {tag}: {sname} min over all patterns rq / Q1", f"{s_min:.3f} ({worst})", ">= 0.1",
-                  s_min >= 0.1)
-        if periodic:
-            check(f"Rayleigh {tag}: max |{DEFAULT_DNI} rq| / Q1 (exact null vectors)", f"{d_max:.2e}", "<= 1e-12",
-                  d_max <= 1e-12)
-    for dim in (2, 3):
-        opens = sorted(c for d_, c, p_ in P["rayleigh"] if d_ == dim and not p_)
-        if len(opens) >= 2:
-            c0, c1 = opens[0], opens[-1]
-            r0 = ray[(ray.dim == dim) & (ray.grid == f"open {c0}^{dim} cells") & (ray.scheme == DEFAULT_DNI)]
-            r1 = ray[(ray.dim == dim) & (ray.grid == f"open {c1}^{dim} cells") & (ray.scheme == DEFAULT_DNI)]
-            q = r1.ratio.to_numpy() / r0.ratio.to_numpy()
-            check(f"Rayleigh {dim}D open grid, {DEFAULT_DNI}: rq/Q1 at {c1} cells over {c0} cells (boundary-only "
-                  f"energy, ~h)", f"{q.min():.3f} .. {q.max():.3f}", f"~ {c0}/{c1} = {c0 / c1:.3f} (0.7x .. 1.3x)",
-                  bool(np.all((q >= 0.7 * c0 / c1) & (q <= 1.3 * c0 / c1))))
+def _plot_rayleigh(R: ModesResults) -> None:
+    ray = R.ray
     sub = ray[(ray.dim == 2) & (ray.grid == "open 11^2 cells")]
     fig, axes = new_figure(1, 7.0, 4.0)
     ax = axes[0]
     pats_ = list(dict.fromkeys(sub.pattern))
-    width = 0.8 / len(P["rayleigh_schemes"])
-    for j, s in enumerate(P["rayleigh_schemes"]):
+    width = 0.8 / len(R.P["rayleigh_schemes"])
+    for j, s in enumerate(R.P["rayleigh_schemes"]):
         r = sub[sub.scheme == s].set_index("pattern").loc[pats_, "ratio"]
         ax.bar(np.arange(len(pats_)) + j * width, np.maximum(r.to_numpy(), 1e-6), width, label=s)
     ax.set_yscale("log")
@@ -1037,46 +1036,10 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     ax.set_ylim(1e-2, 5.0)
     ax.legend(fontsize=6, ncol=3, loc="upper left")
     save_figure(fig, STUDY, "rayleigh.png")
-    body += ["## 3. Rayleigh quotients of checkerboard and saw-tooth patterns",
-             "`u^T K u / u^T M u` with the spg coefficients set to the pattern values at the particles (lumped "
-             "mass), divided by the fully integrated Q1/H8 value on the same grid (`references.rayleigh`, lumped "
-             "mass). For these patterns every Q1 element carries the same energy, so the open-grid Q1 value is "
-             "also the torus value. `checker` = `(-1)^(i+j[+k])`, `saw a uc` = `(-1)^(index along a)` in "
-             "component c. First column: the Q1/H8 quotient; the others: ratio spg / Q1.",
-             markdown_table(piv, floatfmt=".3g"), "![Rayleigh quotients](rayleigh.png)"]
 
-    # ------------------------------------------------------------------ 4. dynamics
-    dyn = {}
-    for periodic in (False, True):
-        for s in [DEFAULT_DNI] + MAIN_SPG:
-            progress(f"{STUDY}: dynamics {'torus' if periodic else 'free'} 20x20 {s} {P['steps']} steps")
-            dyn[(periodic, s)] = dynamic_run(20, periodic, s, P["steps"], use_cache=use_cache)
-    dsum = pd.DataFrame([{"plate": "torus 20x20" if p else "free 20x20", "scheme": s, **dynamic_summary(r)}
-                         for (p, s), r in dyn.items()])
-    grow = linear_growth_error(dyn[(True, DEFAULT_DNI)])
-    dsum["linear growth dev"] = [linear_growth_error(r) if p and s == DEFAULT_DNI else np.nan
-                                 for (p, s), r in dyn.items()]
-    write_csv(dsum, STUDY, "dynamics.csv", index=False)
-    ts = []
-    for (p, s), r in dyn.items():
-        stride = max(1, len(r["t"]) // 1000)
-        ts.append(pd.DataFrame({"plate": "torus" if p else "free", "scheme": s,
-                                **{k: np.asarray(r[k])[::stride] for k in ("t", "amp", "amp_checker", "amp_saw",
-                                                                           "ke_checker", "ke_saw", "energy",
-                                                                           "energy_mod")}}))
-    write_csv(pd.concat(ts), STUDY, "dynamics_timeseries.csv", index=False)
-    for (p, s), r in dyn.items():
-        tag = f"dynamics {'torus' if p else 'free plate'} {s}"
-        check(f"{tag}: modified leapfrog energy deviation", f"{r['energy_mod_dev']:.1e}", "round-off (< 1e-8)",
-              r["energy_mod_dev"] < 1e-8)
-        if s in MAIN_SPG:
-            m = float(np.max(r["amp"]) / r["scale"])
-            check(f"{tag}: max pattern displacement amplitude / s", f"{m:.2f}", "<= 10", m <= 10)
-    check("dynamics torus dni: pattern displacement grows linearly (max rel deviation from a(v0) t)",
-          f"{grow:.1e}", "< 1e-6", grow < 1e-6)
-    for sname in MAIN_SPG:
-        rfree = float(np.max(dyn[(False, DEFAULT_DNI)]["amp"]) / np.max(dyn[(False, sname)]["amp"]))
-        check(f"dynamics free plate: max amplitude dni / {sname}", f"{rfree:.2f}", ">= 2", rfree >= 2)
+
+def _plot_dynamics(R: ModesResults) -> None:
+    dyn = R.dyn
     fig, axes = new_figure(3, 4.6, 3.8)
     for (p, s), r in dyn.items():
         t = np.asarray(r["t"])[1:]
@@ -1117,6 +1080,128 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         ax.set_title(title)
         ax.legend(fontsize=7)
     save_figure(fig, STUDY, "dynamics_pattern_energy.png")
+
+
+def _write_tables(R: ModesResults, summary: pd.DataFrame) -> None:
+    write_csv(R.torus, STUDY, "torus.csv", index=False)
+    write_csv(R.conv2, STUDY, "fe_p2_convergence_2d.csv")
+    write_csv(R.conv3, STUDY, "fe_p2_convergence_3d.csv")
+    write_csv(R.free2, STUDY, "free_square_12.csv")
+    write_csv(R.aligned2, STUDY, "free_square_12_aligned.csv")
+    write_csv(R.refine, STUDY, "free_square_refinement.csv", index=False)
+    write_csv(R.free3, STUDY, "free_cube.csv", index=False)
+    write_csv(R.ray, STUDY, "rayleigh.csv", index=False)
+    write_csv(R.dsum, STUDY, "dynamics.csv", index=False)
+    ts = []
+    for (p, s), r in R.dyn.items():
+        stride = max(1, len(r["t"]) // 1000)
+        ts.append(pd.DataFrame({"plate": "torus" if p else "free", "scheme": s,
+                                **{k: np.asarray(r[k])[::stride] for k in ("t", "amp", "amp_checker", "amp_saw",
+                                                                           "ke_checker", "ke_saw", "energy",
+                                                                           "energy_mod")}}))
+    write_csv(pd.concat(ts), STUDY, "dynamics_timeseries.csv", index=False)
+    write_csv(summary, STUDY, "summary.csv", index=False)
+
+
+def write_report(R: ModesResults, summary: pd.DataFrame) -> None:
+    """Write the study's CSVs, plots and ``modes.md`` from the results and the checks."""
+    P, torus, free2, aligned2, refine, free3, ray = R.P, R.torus, R.free2, R.aligned2, R.refine, R.free3, R.ray
+    conv2, conv3, ref2, ref3, cuts2, cuts3, rot, cmp_table = (R.conv2, R.conv3, R.ref2, R.ref3, R.cuts2, R.cuts3,
+                                                              R.rot, R.cmp_table)
+    _write_tables(R, summary)
+    _plot_torus(R)
+    _plot_free_body(R)
+    _plot_rayleigh(R)
+    _plot_dynamics(R)
+
+    body: list[str] = []
+    tshow = torus.copy()
+    tshow["zeros"] = tshow["zeros"].where(tshow["zeros"] >= 0, other=-1)
+    body += ["## 1. Periodic lattice: zero eigenvalues of K",
+             "Torus `[0,1)^d`, `n^d` particles (`ParticleCloud.grid(..., periodic=True)`), eigenvalues of the "
+             "stiffness counted below `1e-10 lambda_max` (dense `eigvalsh`). Expected ([docs/method.md](../../docs/method.md) section 4): DNI "
+             "`d 2^d` (8 in 2D, 24 in 3D: the `2^d` parity classes `(-1)^(sum of a subset of i, j, k)` in each "
+             "of the `d` components have zero nodal strain, the empty subset being the translation); MNSP "
+             "(`spg`, b = 0.5, full or deviatoric stabilization) only the `d` translations. `largest_zero` is the largest counted eigenvalue and "
+             "`next_gap` the first one above the threshold, both relative to `lambda_max`: the count does not "
+             "depend on the threshold anywhere in between. `zeros = -1`: support wider than half the period "
+             "(rejected by spg).",
+             markdown_table(tshow, index=False), "![torus spectrum](torus_spectrum.png)"]
+
+    fe_row = pd.DataFrame([{**{f"w{i + 1}": ref2[i] for i in range(10)}}], index=[f"FE P2 n={P['fe2'][-1]}"])
+    show2 = pd.concat([fe_row, free2])
+    spur_col = R.spur_col
+    spur3 = [c for c in free3.columns if c.startswith("spurious")][0]
+    wcols = [f"w{i}" for i in range(1, 11)]
+    intr_cols = [c for c in free2.columns if c.startswith("intr")]
+    diag_cols = [spur_col, "max index physical", "min index spurious", "max |rigid| / w1"]
+    body += ["## 2. Free-body spectra against scikit-fem P2",
+             f"Reference: `references.modal.fe_free_spectrum`, P2 on the crossed triangle mesh (2D) / P2 "
+             f"tetrahedra (3D), consistent mass, E = 1, rho = 1, nu = 0.3, plane stress. Convergence of the "
+             f"reference (relative difference to the finest level n = {P['fe2'][-1]} in 2D, n = {P['fe3'][-1]} in 3D):",
+             markdown_table(conv2.head(12), floatfmt=".5g"), markdown_table(conv3.head(12), floatfmt=".5g"),
+             "spg: free unit square, `ParticleCloud.grid((0,0),(1,1),(11,11))` (12x12 particles), lumped mass "
+             "`model.lumped_mass(1.0)`, all generalized eigenvalues by dense `scipy.linalg.eigh`, the 3 rigid ones "
+             "dropped. `intr k|k+1` = `intruder_count` below `cut_between(FE, k)` (the geometric mean of FE "
+             f"eigenvalues k and k+1), evaluated only where the FE pair is separated by more than "
+             f"{100 * MIN_GAP:g} % (cuts used: {cuts2}). The FE pairs 2/3, 7/8, 10/11, 16/17 are exactly degenerate "
+             "(square symmetry), so the cuts 7|8 and 10|11 asked for in the study plan do not exist; the nearest "
+             "well-separated cuts are 6|7, 8|9 and 9|10, 11|12.",
+             "**Spurious index** of a discrete mode: the Rayleigh quotient of its coefficient field on the fully "
+             "integrated Q1 grid of the same nodes (lumped mass) divided by its own eigenvalue. A smooth mode has "
+             "index 1 + O(h^2); a checkerboard-like mode has an O(1) eigenvalue but an O(1/h^2) Q1 energy. "
+             f"`spurious (first 20)` counts indices > {SPURIOUS_RATIO:g}; the two index columns show how "
+             "wide the separation is.",
+             markdown_table(show2[wcols + intr_cols], floatfmt=".3g"),
+             markdown_table(free2[diag_cols], floatfmt=".3g"),
+             "The table of docs/method.md section 10 for comparison (earlier runs, not a reference):",
+             markdown_table(_table_frame(), floatfmt=".2f"),
+             "### Principal axes of the nodal second moments",
+             "spg places the axis (and corner) stress points along the principal axes of the nodal second "
+             "moment M_I. On a uniform grid M_I is exactly diagonal, and isotropic for interior particles, but "
+             "the computed M_I carry ~1e-16 relative off-diagonal round-off; if the axes are taken as the "
+             "eigenvectors of such an M_I, that round-off alone picks them, stress points of many particles are "
+             "rotated by up to 45 degrees and the square's symmetry is lost (split degenerate pairs). Particles "
+             f"whose stress points are off the grid axes in this run: {', '.join(f'{k}: {v}' for k, v in rot.items())} "
+             f"(of {R.n_square} / {R.n_cube} particles; `rotated_stress_points`). For comparison the rows below rerun the "
+             "spg schemes after zeroing the off-diagonal round-off of M_I (`align_principal_axes`, entries below "
+             "1e-12 trace(M_I)), which makes every stress point grid-aligned whatever spg does; all other tables "
+             "use spg as it is.",
+             markdown_table(aligned2[wcols + intr_cols + [spur_col]], floatfmt=".4g"),
+             "Agreement of the first seven eigenvalues with the rows of that table (which are given to two "
+             "decimals), as is and with aligned stress points:",
+             markdown_table(cmp_table, index=False, floatfmt=".3f") if len(cmp_table) else "",
+             "![free square](free_square.png)",
+             "### Refinement (free square)",
+             "`w1` is the lowest non-rigid eigenvalue, `lowest physical` the lowest one with spurious index <= "
+             f"{SPURIOUS_RATIO:g}; `rel err w1` is the error of the latter against FE w1 = {ref2[0]:.5f}.",
+             markdown_table(refine[["points", "scheme", "w1", "w1 / FE w1", "lowest physical", "rel err w1"]
+                                   + [c for c in refine.columns if c.startswith("intr")]
+                                   + [c for c in refine.columns if c.startswith("spurious")]], index=False,
+                            floatfmt=".4g"),
+             "![first eigenvalue error](free_square_rate.png)",
+             "### Free unit cube",
+             f"`ParticleCloud.grid((0,0,0),(1,1,1),(p-1,)*3, cell='hex')`, lumped mass, against P2 tetrahedra "
+             f"n = {P['fe3'][-1]}; cuts used: {cuts3} (the tetrahedral reference splits the cube's exact "
+             "multiplets by ~1e-3, hence the 2 % gap rule).",
+             markdown_table(pd.concat([pd.DataFrame([{"points": "FE", "scheme": f"P2 n={P['fe3'][-1]}",
+                                                      **{f"w{i + 1}": ref3[i] for i in range(10)}}]), free3]
+                                      )[["points", "scheme"] + wcols + [c for c in free3.columns if c.startswith("intr")]
+                                        + [spur3, "max index physical", "min index spurious"]],
+                            index=False, floatfmt=".3g"),
+             "![free cube](free_cube.png)"]
+
+    piv = ray.pivot_table(index=["dim", "grid", "pattern"], columns="scheme", values="ratio", sort=False)
+    q1 = ray.drop_duplicates(["dim", "grid", "pattern"]).set_index(["dim", "grid", "pattern"])["rq_q1"]
+    piv.insert(0, "Q1/H8 rq", q1)
+    body += ["## 3. Rayleigh quotients of checkerboard and saw-tooth patterns",
+             "`u^T K u / u^T M u` with the spg coefficients set to the pattern values at the particles (lumped "
+             "mass), divided by the fully integrated Q1/H8 value on the same grid (`references.rayleigh`, lumped "
+             "mass). For these patterns every Q1 element carries the same energy, so the open-grid Q1 value is "
+             "also the torus value. `checker` = `(-1)^(i+j[+k])`, `saw a uc` = `(-1)^(index along a)` in "
+             "component c. First column: the Q1/H8 quotient; the others: ratio spg / Q1.",
+             markdown_table(piv, floatfmt=".3g"), "![Rayleigh quotients](rayleigh.png)"]
+
     body += ["## 4. Explicit dynamics: a plate kicked with a random velocity",
              f"20x20 particles on the unit square (free plate: 19x19 cells; torus: 20x20 cells), E = 1, rho = 1, "
              f"nu = 0.3. Initial velocity: standard normal per DOF (seed 0) with the rigid-body part removed "
@@ -1128,27 +1213,48 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              "which the scheme conserves exactly for symmetric K. Amplitudes are given in units of "
              "`s = |P v0|_M / omega_ref`: the pattern velocity content divided by `omega_ref = sqrt(min Q1 pattern "
              "Rayleigh quotient)`, i.e. the amplitude a Q1-stiff grid would reach.",
-             markdown_table(dsum, index=False, floatfmt=".3g"),
+             markdown_table(R.dsum, index=False, floatfmt=".3g"),
              "![dynamics](dynamics.png)", "![pattern energy](dynamics_pattern_energy.png)"]
 
-    # ------------------------------------------------------------------ summary + interpretation
-    summary = pd.DataFrame(checks)
-    write_csv(summary, STUDY, "summary.csv", index=False)
     axes_par = (
         ("**Stress-point axes.** spg's stress points are rotated off the grid axes at "
-         f"{rot['square 12x12 axis']} of {sq.n} particles of the 12x12 square and {rot['cube 6^3 axis']} of "
-         f"{cube.n} of the 6^3 cube, because round-off decides the eigenvectors of (nearly) isotropic second "
+         f"{rot['square 12x12 axis']} of {R.n_square} particles of the 12x12 square and {rot['cube 6^3 axis']} of "
+         f"{R.n_cube} of the 6^3 cube, because round-off decides the eigenvectors of (nearly) isotropic second "
          "moments; this breaks the grid symmetry (split degenerate pairs). "
          if any(rot.values()) else
          "**Stress-point axes.** All spg stress points of the uniform test grids lie on the grid axes "
          "(axis layout) or diagonals (corner layout). ")
         + (f"With the round-off removed the 12x12 spectra agree with the table rows of docs/method.md section 10 to "
-           f"{cmp_method['max |diff| aligned'].max():.3f} (as is: {cmp_method['max |diff| as is'].max():.3f}); "
-           if len(cmp_method) else "")
+           f"{cmp_table['max |diff| aligned'].max():.3f} (as is: {cmp_table['max |diff| as is'].max():.3f}); "
+           if len(cmp_table) else "")
         + _aligned_difference(free2, aligned2, spur_col))
     body = ["## Summary of checks", markdown_table(summary, index=False), _interpretation(
-        torus, free2, recs12, refine, free3, ray, dsum, ref2, ref3, cuts2, P) + "\n\n" + axes_par] + body
+        torus, free2, R.recs12, refine, free3, ray, R.dsum, ref2, ref3, cuts2, P) + "\n\n" + axes_par] + body
     write_markdown(STUDY, "Zero-energy and spurious modes", body)
+
+
+def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache: bool = True) -> pd.DataFrame:
+    """Run the zero-energy-mode study and write ``reports/modes/`` (``reports/quick/modes/`` if
+    ``quick``): :func:`compute`, then :func:`checks`, then :func:`write_report`.
+
+    Parameters
+    ----------
+    quick : bool
+        Smaller parameter sets (a few minutes).
+    progress : callable
+        Receives one line per case.
+    use_cache : bool
+        Reuse cached cases from ``reports/.cache/modes``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The summary of checks (item, measured, expected, verdict) written at the top of the report.
+    """
+    out = begin_study(STUDY, quick, level_summary(quick))
+    results = compute(quick, progress, use_cache)
+    summary = checks(results)
+    write_report(results, summary)
     progress(f"{STUDY}: wrote {out / (STUDY + '.md')}")
     return summary
 
