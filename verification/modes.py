@@ -947,6 +947,17 @@ def _plot_torus(R: ModesResults) -> None:
     save_figure(fig, STUDY, "torus_spectrum.png")
 
 
+def _plot_spectra(ax, records, marks) -> None:
+    """The first 20 eigenvalues of each ``(scheme, record)``, spurious modes crossed in red."""
+    idx = np.arange(1, 21)
+    for (s, rec), mk in zip(records, marks):
+        w = np.asarray(rec["eigenvalues"][:20])
+        sp_ = np.asarray(rec["spurious_index"]) > SPURIOUS_RATIO
+        ax.plot(idx, w, mk, ms=4, mfc="none", label=s)
+        if sp_.any():
+            ax.plot(idx[sp_], w[sp_], "x", color="r", ms=4)
+
+
 def _plot_free_body(R: ModesResults) -> None:
     P, ref2, ref3, refine = R.P, R.ref2, R.ref3, R.refine
     fig, axes = new_figure(2, 5.5, 4.2)
@@ -955,12 +966,7 @@ def _plot_free_body(R: ModesResults) -> None:
     ax.plot(idx, ref2[:20], "k-", lw=1.5, label=f"FE P2 n={P['fe2'][-1]} (consistent mass)")
     marks = "osD^v<>ph*"
     shown = list(dict.fromkeys([DEFAULT_DNI] + MAIN_SPG + ["spg b=1 D=1.5 axis full", "spg b=0.5 D=2.0 axis full"]))
-    for (s, rec), mk in zip([(k, R.recs12[k]) for k in shown if k in R.recs12], marks):
-        w = np.asarray(rec["eigenvalues"][:20])
-        sp_ = np.asarray(rec["spurious_index"]) > SPURIOUS_RATIO
-        ax.plot(idx, w, mk, ms=4, mfc="none", label=s)
-        if sp_.any():
-            ax.plot(idx[sp_], w[sp_], "x", color="r", ms=4)
+    _plot_spectra(ax, [(k, R.recs12[k]) for k in shown if k in R.recs12], marks)
     for k in (6, 8):
         if k in R.cuts2:
             ax.axhline(cut_between(ref2, k), color="0.5", ls=":", lw=0.8)
@@ -1002,13 +1008,7 @@ def _plot_free_body(R: ModesResults) -> None:
     fig, axes = new_figure(1, 5.5, 4.2)
     ax = axes[0]
     ax.plot(idx, ref3[:20], "k-", lw=1.5, label=f"FE P2 tet n={P['fe3'][-1]}")
-    for s, mk in zip(P["free3"], marks):
-        rec = R.recs3[s]
-        w = np.asarray(rec["eigenvalues"][:20])
-        sp_ = np.asarray(rec["spurious_index"]) > SPURIOUS_RATIO
-        ax.plot(idx, w, mk, ms=4, mfc="none", label=s)
-        if sp_.any():
-            ax.plot(idx[sp_], w[sp_], "x", color="r", ms=4)
+    _plot_spectra(ax, [(s, R.recs3[s]) for s in P["free3"]], marks)
     ax.set_xlabel("non-rigid eigenvalue index")
     ax.set_ylabel("omega^2  [E/(rho L^2)]")
     ax.set_title(f"free unit cube, {P['refine3'][0]}^3 particles")
