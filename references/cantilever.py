@@ -1,6 +1,6 @@
 """Analytic Timoshenko cantilever under end shear (2D) and its 3D slab.
 
-Geometry and loading (see ``/work/shared/BENCHMARKS.md`` section 1)::
+Geometry and loading (Belytschko, Lu & Gu 1994, IJNME 37:229; docs/method.md section 10)::
 
     0 <= x <= L,  -D/2 <= y <= D/2,  unit thickness,  I = D^3 / 12,
 
@@ -19,7 +19,7 @@ Sign check: with ``P > 0`` the free end moves in ``+y``; the top fibre
 (``y > 0``) is in compression near the support (``sigma_xx < 0``) and the
 end resultant ``int sigma_xy dy`` equals ``+P``.  The strains obtained by
 differentiating ``u`` equal ``C^-1 sigma`` (checked in
-``tests/test_references_cantilever.py``), so these signs are mutually
+``tests/references/test_cantilever.py``), so these signs are mutually
 consistent.
 
 Units are whatever consistent set the inputs use (the standard data set is

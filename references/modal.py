@@ -2,7 +2,7 @@
 
 This module provides the finite-element reference spectrum against which the SPG
 stiffness/mass pair is judged for spurious (zero-energy or low-energy) modes, see
-METHOD.md section 9, item 2.
+docs/method.md section 10.
 
 The body is an axis-aligned box ``[lower, upper]`` (a rectangle in 2D, a brick in
 3D) without any boundary condition.  The generalized eigenproblem
@@ -14,9 +14,9 @@ then has ``d (d + 1) / 2`` rigid-body eigenvalues ``omega^2 = 0`` (3 in 2D, 6 in
 ``count`` non-rigid eigenvalues ``omega^2`` (units ``1/s^2`` when ``E`` is in Pa,
 ``rho`` in kg/m^3 and lengths in m; in general ``E / (rho L^2)``).
 
-Normalization of the METHOD.md table
-------------------------------------
-The "FE P2 (fine)" row of METHOD.md section 9 (free unit square, plane stress,
+Normalization of the reference spectrum
+---------------------------------------
+The "FE P2 (fine)" row of the table in docs/method.md section 10 (free unit square, plane stress,
 ``nu = 0.3``: 5.92 6.71 6.71 7.59 9.81 13.10 15.23) is reproduced with
 ``E = 1``, ``rho = 1``, ``L = 1``: the numbers are the plain generalized
 eigenvalues ``omega^2`` of ``(K, M)`` for unit modulus, density and side length
@@ -49,14 +49,13 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import skfem
-from skfem.helpers import ddot, dot, eye, sym_grad, trace
+
+from .fem import elasticity_stiffness, mass_matrix
 
 __all__ = [
     "FreeSpectrum",
-    "lame_parameters",
     "free_body_matrices",
     "fe_free_spectrum",
     "fe_spectrum_convergence",
@@ -154,35 +153,6 @@ class FreeSpectrum:
         """Return the scalar/array fields as a plain dict (without modes/basis)."""
         out = {k: v for k, v in asdict(self).items() if k not in ("modes", "basis")}
         return out
-
-
-def lame_parameters(E: float, nu: float, plane: str | None = "stress") -> tuple[float, float]:
-    """Lamé parameters, with the plane-stress reduction in 2D.
-
-    Parameters
-    ----------
-    E : float
-        Young's modulus (stress units).
-    nu : float
-        Poisson ratio, ``-1 < nu < 0.5``.
-    plane : {"stress", "strain", None}
-        ``"stress"`` returns ``lambda* = 2 lambda mu / (lambda + 2 mu)``;
-        ``"strain"`` or ``None`` (3D) return the 3D ``lambda``.
-
-    Returns
-    -------
-    lam, mu : float
-        First Lamé parameter (possibly reduced) and shear modulus (stress units).
-    """
-    if not -1.0 < nu < 0.5:
-        raise ValueError(f"Poisson ratio must lie in (-1, 0.5), got {nu}")
-    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-    mu = E / (2.0 * (1.0 + nu))
-    if plane == "stress":
-        lam = 2.0 * lam * mu / (lam + 2.0 * mu)
-    elif plane not in ("strain", None):
-        raise ValueError(f"plane must be 'stress' or 'strain', got {plane!r}")
-    return lam, mu
 
 
 def _cells(n, dim: int) -> tuple:
@@ -311,26 +281,12 @@ def free_body_matrices(
         )
     n = _cells(n, dim)
     plane_used = plane if dim == 2 else None
-    lam, mu = lame_parameters(E, nu, plane_used)
 
     m, layout = _mesh(lower, upper, n, element, mesh)
     elem = _ELEMENTS[element][dim - 2]()
     basis = skfem.Basis(m, skfem.ElementVector(elem))
-
-    @skfem.BilinearForm
-    def stiffness(u, v, w):
-        eps = sym_grad(u)
-        sig = 2.0 * mu * eps + lam * eye(trace(eps), dim)
-        return ddot(sig, sym_grad(v))
-
-    @skfem.BilinearForm
-    def mass_form(u, v, w):
-        return rho * dot(u, v)
-
-    K = stiffness.assemble(basis).tocsr()
-    M = mass_form.assemble(basis).tocsr()
-    if mass == "lumped":
-        M = sp.diags(np.asarray(M.sum(axis=1)).ravel()).tocsr()
+    K = elasticity_stiffness(basis, E, nu, plane_used)
+    M = mass_matrix(basis, rho, lumped=mass == "lumped")
     return K, M, basis, {"dim": dim, "n": n, "mesh": layout, "plane": plane_used}
 
 

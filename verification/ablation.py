@@ -1,18 +1,18 @@
-"""Ablation of the SPG options and the evidence for the library defaults (METHOD.md sections 4, 5, 9).
+"""Ablation of the SPG options and the evidence for the library defaults (docs/method.md sections 4, 6, 10).
 
 The options of :class:`spg.LinearModel` that the method leaves open are varied one factor at a
 time around the library defaults (read at run time from ``inspect.signature(spg.LinearModel)``),
 plus three interaction grids:
 
-* ``beta`` x ``dilation`` x ``stabilization`` (METHOD.md section 9: at D = 2.0, beta = 1/2 lets a
+* ``beta`` x ``dilation`` x ``stabilization`` (docs/method.md section 10: at D = 2.0, beta = 1/2 lets a
   weakly stabilized pair of modes intrude into the low spectrum);
-* ``vci`` x ``stabilization`` x ``nodal_points`` (METHOD.md section 5: VCI is needed on irregular
+* ``vci`` x ``stabilization`` x ``nodal_points`` (docs/method.md section 6: VCI is needed on irregular
   particles but interacts with near incompressibility);
 * ``stress_points`` x ``beta`` x ``stabilization``.
 
 Metrics of every variant, each against a reference that does not come from spg:
 
-1. **Cantilever** (BENCHMARKS.md section 1, plane stress, exact displacement on the boundary
+1. **Cantilever** (Timoshenko & Goodier; Belytschko, Lu & Gu 1994; docs/method.md section 10; plane stress, exact displacement on the boundary
    particles of x = 0, exact parabolic traction on x = L): relative L2 and energy errors
    (:func:`references.errors.relative_errors` on a 256 x 64 cell, 4 x 4 Gauss background grid) and
    the tip deflection at h = 1.5 and 0.75, regular and 30 %-jittered particles (seed 0); yardstick:
@@ -32,9 +32,9 @@ Metrics of every variant, each against a reference that does not come from spg:
    yardstick: Q1 FE on the same mesh.
 5. **Near incompressibility**: the same cylinder at nu = 0.4999: L2 error and the radial
    displacement error at r = 1.5 judge locking (the energy norm is dominated by the pressure and is
-   reported only); fully integrated Q1 FE locks there (METHOD.md section 4).
+   reported only); fully integrated Q1 FE locks there.
 
-The report ends with a "defaults" section: the requirements of the issue evaluated for the current
+The report ends with a "defaults" section: the library's accuracy requirements evaluated for the current
 library defaults, for the recommended set :data:`RECOMMENDED` and for every variant, with the
 measured numbers; where no variant meets every requirement it says so.
 
@@ -42,11 +42,10 @@ Run: ``python -m verification --study ablation [--quick]`` (writes ``reports/abl
 """
 from __future__ import annotations
 
-import hashlib
 import inspect
-import json
 import time
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -62,8 +61,8 @@ from references.fem import solve_cantilever_fe, solve_elasticity_fe
 from references.modal import cut_between, fe_free_spectrum, intruder_count
 from references.rayleigh import q1_matrices
 
-from .common import (cached, markdown_table, new_figure, pairwise_rates, save_figure, write_csv,
-                     write_markdown)
+from .common import (begin_study, cached, code_state, log_axis, markdown_table, new_figure, package_hash,
+                     pairwise_rates, save_figure, write_csv, write_markdown)
 
 STUDY = "ablation"
 
@@ -102,10 +101,10 @@ CANTILEVER_SEED = 0
 CANTILEVER_BG = ((0.0, -6.0), (48.0, 6.0), (256, 64), 4)
 
 E_SQ, NU_SQ, RHO_SQ = 1.0, 0.3, 1.0
-SQUARE_POINTS = 12  # particles per side (11 x 11 cells), as in METHOD.md section 9
+SQUARE_POINTS = 12  # particles per side (11 x 11 cells), as in the spectra of docs/method.md section 10
 FE_REF_N = 32       # P2 reference grid (n = 16 and 32 agree to ~1e-4, references/modal tests)
 FE_REF_COUNT = 20
-#: cuts k | k+1 between P2 eigenvalues. The issue asked for 7|8 and 10|11, but the square's symmetry
+#: cuts k | k+1 between P2 eigenvalues. The natural choice 7|8 and 10|11 fails: the square's symmetry
 #: makes FE eigenvalues 7 = 8 and 10 = 11 exact pairs (15.23, 27.13), so no cut exists there; the
 #: nearest well separated cuts are used instead (relative gaps 26 %, 25 %, 25 %).
 CUTS = (4, 8, 9)
@@ -124,7 +123,7 @@ CYL_PROBE_ANGLES = 33
 #: the convex approximation is undefined.
 CYL_REFINE = ((10, 20), (20, 40))
 
-#: no-locking criterion of the issue / tests: L2 displacement error below 5 % at nu = 0.4999
+#: no-locking criterion of the requirements / tests: L2 displacement error below 5 % at nu = 0.4999
 LOCKING_L2 = 0.05
 
 
@@ -232,17 +231,9 @@ def _model(cloud: spg.ParticleCloud, material: spg.LinearElastic, options: dict)
     return spg.LinearModel(cloud, material, **kw)
 
 
-def _spg_fingerprint() -> str:
-    """Hash of the spg sources loaded by this process: cached spg cases are keyed by it, so a change
-    of the library recomputes them (the library is under development while the study runs)."""
-    h = hashlib.sha1()
-    for f in sorted(Path(spg.__file__).parent.glob("*.py")):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:12]
-
-
-SPG_CODE = _spg_fingerprint()
+#: fingerprint of the spg sources loaded by this process: cached spg cases are keyed by it, so a
+#: change of the library recomputes them (the library is under development while the study runs)
+SPG_CODE = package_hash("spg")
 
 
 def _case(params: dict, compute: Callable[[], dict], use_cache: bool, spg_case: bool = True) -> dict:
@@ -261,41 +252,17 @@ def _case(params: dict, compute: Callable[[], dict], use_cache: bool, spg_case: 
         except spg.ShapeFunctionError as exc:
             return {"status": f"failed: {str(exc)[:160]}"}
 
-    if use_cache:
-        return cached(STUDY, params, safe)
-    return json.loads(json.dumps({**params, **safe()}, default=_to_json))
+    return cached(STUDY, params, safe, use_cache=use_cache, write=use_cache)
 
 
 def _provenance() -> str:
-    """Where the spg sources of this run come from: path, fingerprint, git commit (and whether the
-    spg files differ from it)."""
-    import subprocess
-
-    path = Path(spg.__file__).parent
-    txt = f"`{path}`, source fingerprint `{SPG_CODE}`"
-    try:
-        head = subprocess.run(["git", "-C", str(path), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10)
-        if head.returncode == 0:
-            dirty = subprocess.run(["git", "-C", str(path), "status", "--porcelain", "--", "."],
-                                   capture_output=True, text=True, timeout=10).stdout.strip()
-            txt += f", git `{head.stdout.strip()}`" + (" with uncommitted spg changes" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return txt
+    """Where the spg sources of this run come from: path, fingerprint and matching git commit."""
+    return f"`{Path(spg.__file__).parent}`, {code_state('spg')}"
 
 
 def _get(rec: dict, key: str) -> float:
     """Metric ``key`` of a case record, NaN for a failed case."""
     return float(rec.get(key, float("nan")))
-
-
-def _to_json(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 # ==================================================================================== cantilever
@@ -702,7 +669,7 @@ def _plot_interactions(df: pd.DataFrame, hs) -> list[str]:
             if ref is not None:
                 ax.axhline(fe[col], color="k", lw=0.9, ls=":", label="Q1 FE, same nodes")
             if logy:
-                ax.set_yscale("log")
+                log_axis(ax, "y", list(sel[col]) + ([fe[col]] if ref is not None else []))
             ax.set_xlabel("dilation D")
             ax.set_title(title, fontsize=9)
             ax.legend(fontsize=7)
@@ -727,6 +694,8 @@ def _plot_cantilever_convergence(df: pd.DataFrame, hs) -> str | None:
             ax.loglog(hs, e, marker="o", ms=4, ls="-" if r["group"] != "FE" else ":",
                       label=f"{r['label']} (rate {rate:.2f})")
         slope_triangle(ax, hs[-1] * 1.05, min(ax.get_ylim()[0] * 1.3, 0.02), 1.0, width=0.2)
+        log_axis(ax, "x", hs, at_values=True)
+        log_axis(ax, "y", [r[_cant_key(h, jitter, "energy")] for _, r in show.iterrows() for h in hs])
         ax.set_xlabel("h")
         ax.set_ylabel("relative energy error")
         ax.set_title(f"cantilever, {'30 % jitter' if jitter else 'regular'} particles", fontsize=9)
@@ -738,6 +707,15 @@ def _plot_cantilever_convergence(df: pd.DataFrame, hs) -> str | None:
 def _params(quick: bool) -> dict:
     return dict(hs=(1.5,) if quick else CANTILEVER_H, variants=variants(quick),
                 refine=CYL_REFINE[:1] if quick else CYL_REFINE)
+
+
+def level_summary(quick: bool = False) -> str:
+    """The case sizes of a run, for the provenance line of the report."""
+    P = _params(quick)
+    return (f"{len(P['variants'])} variants ({'one factor at a time only' if quick else 'one factor at a time, grids'}); "
+            f"cantilever h = {', '.join(f'{h:g}' for h in P['hs'])}; cylinder meshes "
+            f"{', '.join(f'{nr}x{nt}' for nr, nt in P['refine'])}; free square {SQUARE_POINTS} particles per side, "
+            f"FE P2 reference n = {FE_REF_N}")
 
 
 def refinement_table(meshes=CYL_REFINE, grading: float = 4.0, progress=print, use_cache: bool = True) -> pd.DataFrame:
@@ -793,23 +771,28 @@ def _fmt(x, f="{:.3g}"):
     return "n/a" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f.format(x)
 
 
-def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache: bool = True) -> pd.DataFrame:
-    """Run the ablation study and write ``reports/ablation/`` (markdown, CSV, PNG).
+@dataclass
+class AblationResults:
+    """What the ablation study computes (see :func:`compute`)."""
 
-    Parameters
-    ----------
-    quick : bool
-        One-factor-at-a-time variants only and the cantilever at h = 1.5 only.
-    progress : callable
-        Receives one line per case.
-    use_cache : bool
-        Reuse cached cases from ``reports/.cache/ablation``.
+    P: dict
+    df: pd.DataFrame  # one row per variant and the Q1 FE row, every metric
+    reference: np.ndarray  # scikit-fem P2 spectrum of the free square
+    ref_tab: pd.DataFrame  # cylinder refinement table
 
-    Returns
-    -------
-    pandas.DataFrame
-        One row per variant (and the Q1 FE row) with every metric.
-    """
+
+@dataclass
+class AblationChecks:
+    """The requirements evaluated for every variant (see :func:`checks`)."""
+
+    var: pd.DataFrame  # the variant rows with score, passes hard, requirements met, all met
+    req: dict  # label -> {requirement: (measured text, met?)}
+    names: list  # requirement names, in order
+
+
+def compute(quick: bool = False, progress: Callable[[str], None] = print,
+            use_cache: bool = True) -> AblationResults:
+    """Run (or read from the cache) every variant, the FE yardsticks and the cylinder refinement."""
     P = _params(quick)
     hs = P["hs"]
     df = build_table(quick, progress, use_cache)
@@ -817,10 +800,34 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
         for j in CANTILEVER_JITTER:
             e = np.stack([df[_cant_key(h, j, "energy")].to_numpy(float) for h in hs], axis=1)
             df[f"cant {'jit' if j else 'reg'} energy rate"] = [pairwise_rates(hs, ei)[-1] for ei in e]
-    write_csv(df, STUDY, "ablation.csv", index=False)
-    fe = df[df["group"] == "FE"].iloc[0].to_dict()
     reference = fe_reference(use_cache=use_cache)
-    defaults = _norm(library_defaults())
+    ref_tab = refinement_table(P["refine"], progress=progress, use_cache=use_cache)
+    return AblationResults(P=P, df=df, reference=reference, ref_tab=ref_tab)
+
+
+def checks(R: AblationResults) -> AblationChecks:
+    """Evaluate the library's requirements (:func:`requirements`) and the score of every variant."""
+    df, hs = R.df, R.P["hs"]
+    fe = df[df["group"] == "FE"].iloc[0].to_dict()
+    var = df[df["group"] != "FE"].copy()
+    req = {r["label"]: requirements(r.to_dict(), fe, hs) for _, r in var.iterrows()}
+    var["score"] = [_score(r.to_dict(), fe, hs) for _, r in var.iterrows()]
+    hard = ["no locking (cylinder nu=0.4999 L2 < 5 %)", "no spurious modes"]
+    var["passes hard"] = [all(req[l][n][1] for n in hard) for l in var["label"]]
+    var["requirements met"] = [sum(v[1] for v in req[l].values()) for l in var["label"]]
+    var["all met"] = [all(v[1] for v in req[l].values()) for l in var["label"]]
+    names = list(next(iter(req.values())).keys())
+    return AblationChecks(var=var, req=req, names=names)
+
+
+def write_report(R: AblationResults, C: AblationChecks, quick: bool = False) -> None:
+    """Write ``ablation.csv``, ``cylinder_refinement.csv``, the plots and ``ablation.md``."""
+    P, df, reference, ref_tab = R.P, R.df, R.reference, R.ref_tab
+    hs = P["hs"]
+    var, req, names = C.var, C.req, C.names
+    fe = df[df["group"] == "FE"].iloc[0].to_dict()
+    write_csv(df, STUDY, "ablation.csv", index=False)
+    write_csv(ref_tab, STUDY, "cylinder_refinement.csv", index=False)
     body: list[str] = []
 
     # ---------------------------------------------------------------- setup
@@ -836,7 +843,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              + ", ".join(f"`{k}={v!r}`" for k, v in RECOMMENDED.items()) + "). A label lists the options that "
              "differ from the library defaults (`D` dilation, `sp` stress points, `stab` stabilization, `np` "
              "nodal points, `int` integration).",
-             "Problems and references: (1) Timoshenko cantilever, BENCHMARKS.md 1 (L = 48, D = 12, E = 3e7, "
+             "Problems and references: (1) Timoshenko cantilever (Belytschko, Lu & Gu 1994; docs/method.md section 10: L = 48, D = 12, E = 3e7, "
              "nu = 0.3, plane stress; exact displacement on the boundary particles of x = 0, exact traction on "
              f"x = L), h = {', '.join(f'{h:g}' for h in hs)}, regular and 30 % jittered interior particles "
              "(seed 0); errors on a 256 x 64 cell background grid with 4 x 4 Gauss points (cell = h/4 at "
@@ -847,7 +854,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
              f"E = 1, `annulus_mesh({CYL_MESH[0]}, {CYL_MESH[1]}, grading)` nodes as particles, "
              "u_y = 0 on y = 0 and u_x = 0 on x = 0 (hull faces), pressure as traction on r = 1, errors with "
              "`exact.quadrature(40, 80, 4)`; yardstick Q1 FE on the same mesh and conditions.",
-             f"Spectrum cuts: the issue asked for cuts between FE eigenvalues 7|8 and 10|11, but on the square "
+             f"Spectrum cuts: cuts between FE eigenvalues 7|8 and 10|11 would be the natural choice, but on the square "
              f"these are exact symmetry pairs (P2: {reference[6]:.4f} = {reference[7]:.4f} and "
              f"{reference[9]:.4f} = {reference[10]:.4f}), so `cut_between` has no cut there; the table uses the "
              f"well separated cuts {', '.join(f'{k}|{k + 1}' for k in CUTS)} (cut = geometric mean of the pair). "
@@ -889,8 +896,6 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     body += ["## 5. Thick cylinder, nu = 0.4999 (near incompressibility)",
              "Locking is judged by the displacement (L2 and u_r at r = 1.5); the energy norm is dominated by "
              "the pressure (bulk modulus 5000 E) and is listed only.", table(inc_cols)]
-    ref_tab = refinement_table(P["refine"], progress=progress, use_cache=use_cache)
-    write_csv(ref_tab, STUDY, "cylinder_refinement.csv", index=False)
     body += ["## 6. Thick cylinder under refinement (grading 4)",
              "Same problem on `annulus_mesh(nr, nt, grading=4)`; rates against 1/nr. A discretization that "
              "does not lock keeps the nu = 0.4999 displacement error of the order of the nu = 0.3 one and "
@@ -921,15 +926,6 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
                  "\n".join(f"- `{r['label']}`: {r['failures']}" for _, r in fails.iterrows())]
 
     # ---------------------------------------------------------------- defaults
-    var = df[df["group"] != "FE"].copy()
-    req = {r["label"]: requirements(r.to_dict(), fe, hs) for _, r in var.iterrows()}
-    var["score"] = [_score(r.to_dict(), fe, hs) for _, r in var.iterrows()]
-    hard = ["no locking (cylinder nu=0.4999 L2 < 5 %)", "no spurious modes"]
-    var["passes hard"] = [all(req[l][n][1] for n in hard) for l in var["label"]]
-    var["requirements met"] = [sum(v[1] for v in req[l].values()) for l in var["label"]]
-    var["all met"] = [all(v[1] for v in req[l].values()) for l in var["label"]]
-    names = list(next(iter(req.values())).keys())
-
     def req_table(labels):
         rows = []
         for n in names:
@@ -956,7 +952,7 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     hmin = min(hs)
     lines = [
         "## Defaults: choice and evidence",
-        f"Requirement check (issue: with its defaults the library must be at least as accurate as Q1 FE on the "
+        f"Requirement check (the library's targets: with its defaults it must be at least as accurate as Q1 FE on the "
         f"same nodes, also on graded and curved-boundary particle sets, and must not lock at nu = 0.4999). "
         f"'<= Q1' means error ratio spg / Q1 <= 1 in every case of the row.",
         markdown_table(req_table(shown)),
@@ -987,7 +983,30 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
     lines += _discussion(var, fe, hs, rec_label)
     body += lines
     write_markdown(STUDY, "Ablation of the SPG options and choice of the defaults", body)
-    return df
+
+
+def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache: bool = True) -> pd.DataFrame:
+    """Run the ablation study and write ``reports/ablation/`` (``reports/quick/ablation/`` if ``quick``;
+    markdown, CSV, PNG): :func:`compute`, then :func:`checks`, then :func:`write_report`.
+
+    Parameters
+    ----------
+    quick : bool
+        One-factor-at-a-time variants only and the cantilever at h = 1.5 only.
+    progress : callable
+        Receives one line per case.
+    use_cache : bool
+        Reuse cached cases from ``reports/.cache/ablation``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per variant (and the Q1 FE row) with every metric.
+    """
+    begin_study(STUDY, quick, level_summary(quick))
+    results = compute(quick, progress, use_cache)
+    write_report(results, checks(results), quick)
+    return results.df
 
 
 def _discussion(var: pd.DataFrame, fe: dict, hs, rec_label: str) -> list[str]:
@@ -1049,10 +1068,10 @@ def _discussion(var: pd.DataFrame, fe: dict, hs, rec_label: str) -> list[str]:
         f"energy error {f(get({}, _cant_key(hs[0], 0.3, 'energy')))} -> {f(get({}, _cant_key(hmin, 0.3, 'energy')))} "
         f"from h = {hs[0]:g} to {hmin:g} (Q1 {f(fe[_cant_key(hs[0], 0.3, 'energy')])} -> "
         f"{f(fe[_cant_key(hmin, 0.3, 'energy')])}; with VCI {f(get({'vci': True}, _cant_key(hs[0], 0.3, 'energy')))} "
-        f"-> {f(get({'vci': True}, _cant_key(hmin, 0.3, 'energy')))}). The issue's 'must not lock' is taken as the "
+        f"-> {f(get({'vci': True}, _cant_key(hmin, 0.3, 'energy')))}). The requirement 'must not lock' is taken as the "
         f"hard requirement, so the default is vci = off; on irregular particle sets of compressible material "
         f"`vci=True` should be used. **No studied option set is both consistent on irregular particles and free of "
-        f"locking** (METHOD.md section 5 calls this an open design problem).")
+        f"locking** (an open design problem).")
     out.append(
         f"- **nodal_points = {rec['nodal_points']}**: with VCI on jittered particles the tip-deflection error is "
         f"{f(get({'vci': True, 'nodal_points': 'particle'}, _cant_key(hmin, 0.3, 'tip'), lib))} with `particle` and "

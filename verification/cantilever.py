@@ -1,6 +1,6 @@
 """Convergence of SPG on the Timoshenko cantilever (2D) and its plane-strain slab (3D).
 
-Problem (BENCHMARKS.md section 1): L = 48, D = 12, E = 3e7, nu = 0.3, P = 1000, plane stress.
+Problem (Timoshenko & Goodier; data set of Belytschko, Lu & Gu 1994; docs/method.md section 10): L = 48, D = 12, E = 3e7, nu = 0.3, P = 1000, plane stress.
 The exact displacement is prescribed on the boundary particles of the whole edge x = 0 (GMF:
 the edge is a face of the convex hull, so the weak Kronecker property makes the boundary
 coefficients the boundary displacement), the exact parabolic traction ``beam.traction(x, n)``
@@ -32,18 +32,15 @@ Run:  python -m verification --study cantilever [--quick]     (writes reports/ca
 """
 from __future__ import annotations
 
-import hashlib
 import os
-import subprocess
 import time
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .common import (ROOT, cached, environment, fitted_rate, markdown_table, new_figure,
-                     pairwise_rates, save_figure, slope_triangle, write_csv, write_markdown)
+from .common import (begin_study, cached, code_state, environment, fitted_rate, log_axis, markdown_table, new_figure,
+                     package_hash, pairwise_rates, save_figure, slope_triangle, write_csv, write_markdown)
 
 STUDY = "cantilever"
 
@@ -72,11 +69,11 @@ SLAB_FE = ("Q1", "P1")
 DILATION = 1.5
 BETA = 0.5
 
-#: expected asymptotic rates of a stable, linearly consistent method (BENCHMARKS.md s. 1)
+#: expected asymptotic rates of a stable, linearly consistent method (docs/method.md section 10)
 EXPECTED = {"l2": 2.0, "energy": 1.0}
 #: accepted band below the expected rate (10 %)
 RATE_BAND = 0.1
-TIP_EXACT = 0.0089000  # BENCHMARKS.md s. 1 [C]; re-derived by TimoshenkoBeam.tip_deflection
+TIP_EXACT = 0.0089000  # docs/method.md section 10; re-derived by TimoshenkoBeam.tip_deflection
 
 #: background quadrature specs: cells of size h_min / refine, order^d Gauss points per cell
 QUAD_FULL = {"h_min": 0.1875, "refine": 2, "order": 4}
@@ -120,60 +117,6 @@ def quadrature_size(spec: dict, kind: str = "beam") -> int:
     ext = np.asarray(ex.upper) - np.asarray(ex.lower)
     cells = np.maximum(1, np.ceil(ext * spec["refine"] / spec["h_min"] - 1e-9)).astype(int)
     return int(np.prod(cells)) * int(spec["order"]) ** len(ext)
-
-
-@lru_cache(maxsize=None)
-def _source_hash(package: str) -> str:
-    """Hash of the Python sources of ``spg`` or ``references`` (invalidates stale cache entries).
-
-    Computed once per process, right after importing the package, so that it describes the code
-    this process runs even if the files change on disk later.
-    """
-    import importlib
-
-    importlib.import_module(package)
-    h = hashlib.sha1()
-    for p in sorted((ROOT / package).glob("*.py")):
-        h.update(p.name.encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:12]
-
-
-def _commit_hash(commit: str, package: str) -> str | None:
-    """:func:`_source_hash` of ``package`` as stored in ``commit`` (None if git fails)."""
-    def git(*args):
-        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, timeout=20, check=True).stdout
-
-    try:
-        names = sorted(n for n in git("ls-tree", "--name-only", commit, f"{package}/").decode().split()
-                       if n.endswith(".py") and "/" not in n[len(package) + 1:])
-        h = hashlib.sha1()
-        for n in names:
-            h.update(Path(n).name.encode())
-            h.update(git("show", f"{commit}:{n}"))
-        return h.hexdigest()[:12]
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-@lru_cache(maxsize=None)
-def code_state(package: str = "spg", depth: int = 20) -> str:
-    """Which commit the ``package`` sources of this process correspond to.
-
-    Compares :func:`_source_hash` (taken when the package was first used) with the sources of the
-    last ``depth`` commits; several engineers work in the same checkout, so the files may carry
-    uncommitted changes.
-    """
-    mine = _source_hash(package)
-    try:
-        log = subprocess.run(["git", "-C", str(ROOT), "log", f"-{depth}", "--format=%h"], capture_output=True,
-                             text=True, timeout=20, check=True).stdout.split()
-    except (OSError, subprocess.SubprocessError):
-        return f"{package} sources {mine} (git unavailable)"
-    for c in log:
-        if _commit_hash(c, package) == mine:
-            return f"{package} sources {mine} = commit {c}" + ("" if c == log[0] else f" (HEAD is {log[0]})")
-    return f"{package} sources {mine}: uncommitted changes on top of HEAD {log[0] if log else '?'}"
 
 
 # -- error evaluation -------------------------------------------------------------------------
@@ -296,11 +239,11 @@ def cantilever_case(method: str, h: float, particles: str = "regular", quad: dic
     if method in SPG_SCHEMES:
         params = {"case": "cantilever2d", "method": method, "h": float(h), "particles": particles,
                   "jitter_seed": JITTER_SEED, "dilation": DILATION, "beta": BETA, "quad": dict(quad),
-                  "code": _source_hash("spg")}
+                  "code": package_hash("spg")}
         return cached(STUDY, params, lambda: _spg_cantilever(method, h, particles, quad), use_cache)
     if method in FE_ELEMENTS:
         params = {"case": "cantilever2d", "method": method, "h": float(h), "particles": "regular",
-                  "quad": dict(quad), "code": _source_hash("references")}
+                  "quad": dict(quad), "code": package_hash("references")}
         out = cached(STUDY, params, lambda: _fe_cantilever(method, h, quad), use_cache)
         return {**out, "particles": particles}
     raise ValueError(f"unknown method {method!r}")
@@ -380,10 +323,10 @@ def slab_case(method: str, h: float, quad: dict = SLAB_QUAD_FULL, use_cache: boo
     """
     if method in SPG_SCHEMES:
         params = {"case": "slab3d", "method": method, "h": float(h), "dilation": DILATION, "beta": BETA,
-                  "quad": dict(quad), "code": _source_hash("spg")}
+                  "quad": dict(quad), "code": package_hash("spg")}
         return cached(STUDY, params, lambda: _spg_slab(method, h, quad), use_cache)
     params = {"case": "slab3d", "method": method, "h": float(h), "quad": dict(quad),
-              "code": _source_hash("references")}
+              "code": package_hash("references")}
     return cached(STUDY, params, lambda: _fe_slab(method, h, quad), use_cache)
 
 
@@ -449,13 +392,13 @@ def add_rates(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-METHOD_ORDER = list(SPG_SCHEMES) + list(FE_ELEMENTS) + [m for m in SLAB_FE if m not in FE_ELEMENTS]
+SCHEME_ORDER = list(SPG_SCHEMES) + list(FE_ELEMENTS) + [m for m in SLAB_FE if m not in FE_ELEMENTS]
 
 
 def _display(df: pd.DataFrame) -> pd.DataFrame:
     """Rows to show: FE only once (under ``regular``), methods in a fixed order."""
     keep = df[(df["kind"] == "spg") | (df["particles"] == "regular")] if "kind" in df else df
-    order = {m: i for i, m in enumerate(METHOD_ORDER)}
+    order = {m: i for i, m in enumerate(SCHEME_ORDER)}
     keys = [k for k in ("_o", "particles", "h") if k == "_o" or k in keep]
     return keep.assign(_o=keep["method"].map(order)).sort_values(
         keys, ascending=[True, False, False][: len(keys)], kind="stable").drop(columns="_o")
@@ -496,11 +439,14 @@ def plot_convergence(df: pd.DataFrame, rates: pd.DataFrame, particles: str, name
             ax.loglog(g["h"], g[key], ls, color=c, marker=m, ms=5, label=f"{method} (rate {r:.2f})")
         hmin, hmax = sub["h"].min(), sub["h"].max()
         ymin = sub[key][sub[key] > 0].min()
-        slope_triangle(ax, hmin * 1.3, ymin * 1.6, slope, width=0.3)
+        # a triangle about a fifth of the h range wide (at most 0.3 decades)
+        slope_triangle(ax, hmin * 1.3, ymin * 1.6, slope, width=min(0.3, 0.2 * np.log10(hmax / hmin)))
         ax.set_xlabel("h")
         ax.set_ylabel("relative L2 error" if key == "l2" else "relative energy error")
         ax.set_title(f"{title}: {'L2' if key == 'l2' else 'energy'}", fontsize=10)
         ax.set_xlim(hmin / 1.5, hmax * 1.5)
+        log_axis(ax, "x", sub["h"], at_values=True)
+        log_axis(ax, "y", sub[key])
         ax.grid(True, which="both", lw=0.3, alpha=0.5)
         ax.legend(fontsize=7, title="fitted over 3 finest", title_fontsize=7)
     return save_figure(fig, STUDY, name)
@@ -555,8 +501,17 @@ def _quadrature_check(df: pd.DataFrame, levels, quad: dict, progress) -> list[st
             markdown_table(pd.DataFrame(rows), index=False, floatfmt=".4g")]
 
 
+def level_summary(quick: bool = False) -> str:
+    """The levels of a run (2D and slab h, background rules), for the provenance line."""
+    lv, q = (LEVELS_QUICK, QUAD_QUICK) if quick else (LEVELS_FULL, QUAD_FULL)
+    sl, sq = (SLAB_LEVELS_QUICK, SLAB_QUAD_QUICK) if quick else (SLAB_LEVELS_FULL, SLAB_QUAD_FULL)
+    return (f"cantilever 2D h = {', '.join(f'{h:g}' for h in lv)} (background cells {q['h_min'] / q['refine']:g}); "
+            f"slab 3D h = {', '.join(f'{h:g}' for h in sl)} (background cells {sq['h_min'] / sq['refine']:g})")
+
+
 def run(quick: bool = False, progress=print) -> pd.DataFrame:
-    """Run the cantilever and slab convergence studies and write ``reports/cantilever/``.
+    """Run the cantilever and slab convergence studies and write ``reports/cantilever/``
+    (``reports/quick/cantilever/`` if ``quick``).
 
     Parameters
     ----------
@@ -574,6 +529,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     quad = QUAD_QUICK if quick else QUAD_FULL
     slab_levels = SLAB_LEVELS_QUICK if quick else SLAB_LEVELS_FULL
     slab_quad = SLAB_QUAD_QUICK if quick else SLAB_QUAD_FULL
+    out = begin_study(STUDY, quick, level_summary(quick))
     state = code_state()
     warm_up(progress)
     df = cantilever_table(levels, quad, progress=progress)
@@ -594,10 +550,11 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     nq = quadrature_size(quad)
     nqs = quadrature_size(slab_quad, "slab")
     body = [
-        "Timoshenko cantilever under end shear (BENCHMARKS.md section 1): L = 48, D = 12, E = 3e7, "
+        "Timoshenko cantilever under end shear (Timoshenko & Goodier; Belytschko, Lu & Gu 1994; "
+        "[docs/method.md](../../docs/method.md) section 10): L = 48, D = 12, E = 3e7, "
         "nu = 0.3, P = 1000, plane stress. Exact displacement on the boundary particles of the whole edge "
         "x = 0 (FE: at every DOF of x = 0), exact parabolic traction on x = L, top and bottom free. "
-        f"Exact tip deflection u_y(48, 0) = {b.tip_deflection:.7f} (BENCHMARKS.md: 0.0089000), energy norm "
+        f"Exact tip deflection u_y(48, 0) = {b.tip_deflection:.7f} (tabulated: 0.0089000), energy norm "
         f"{b.energy_norm:.5f}.",
         f"**Discretisations.** Particle grids nx:ny = 4:1, ParticleCloud.grid((0,-6),(48,6),(48/h,12/h)), "
         f"h = {', '.join(f'{h:g}' for h in levels)}; sets `regular` and `jitter0.3` (interior particles moved "
@@ -641,7 +598,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         f"TimoshenkoSlab, W = {s.W:g}: u_z = 0 on z = 0 and z = W (SPG: Dirichlet components=[2] on the "
         "boundary particles of both z faces, which are hull faces), exact displacement on x = 0, exact "
         "traction on x = L, y faces free; plane-strain tip deflection "
-        f"{s.tip_deflection:.6f} (BENCHMARKS.md: 0.008138). Regular hexahedral particle grids, "
+        f"{s.tip_deflection:.6f} (tabulated: 0.008138). Regular hexahedral particle grids, "
         f"h = {', '.join(f'{h:g}' for h in slab_levels)}; FE Q1 (hexahedra) and P1 (tetrahedra) on the same "
         f"grids. Background rule: {slab_quad['order']}^3 Gauss points on cells of size "
         f"{slab_quad['h_min'] / slab_quad['refine']:g} ({nqs:,} points).",
@@ -653,5 +610,5 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     ]
     body += _quadrature_check(df, levels, quad, progress)
     write_markdown(STUDY, "Cantilever convergence (2D) and plane-strain slab (3D)", body)
-    progress(f"{STUDY}: wrote reports/{STUDY}/")
+    progress(f"{STUDY}: wrote {out}")
     return df

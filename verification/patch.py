@@ -1,11 +1,12 @@
-"""Linear patch tests of the SPG statics code (BENCHMARKS.md section 2).
+"""Linear patch tests of the SPG statics code (docs/method.md section 10).
 
 An affine field ``u(X) = a + B X`` with a general, non-symmetric ``B`` (2D: 6 parameters,
 3D: 12) is an exact solution of linear elasticity without body force. A linearly consistent
 Galerkin method reproduces it to round-off if and only if its integration rule satisfies the
 first-order integration constraint ``sum_I V_I grad Psi_J(x_I) = int_Gamma Psi_J n`` (the
 stabilisation term of the multiple-nodal-stress-point scheme vanishes on affine fields, so
-only the nodal A-term matters, METHOD.md section 4). Two versions:
+only the nodal term matters, docs/method.md section 4; the constraint is that of Chen, Wu, Yoon,
+You 2001). Two versions:
 
 * ``dirichlet``: the exact field is prescribed on every boundary particle (GMF weak Kronecker
   property: exact on faces of the convex hull);
@@ -16,7 +17,7 @@ only the nodal A-term matters, METHOD.md section 4). Two versions:
 Particle sets: uniform grids, interior jitter 0.2 h and 0.45 h (three seeds each), geometric
 grading (largest / smallest cell = 4 on every axis), tri/quad (2D) and tet/hex (3D) source
 cells, and curved bodies (disk, graded quarter annulus, tetrahedral ball). Schemes: DNI,
-SPG (MNSP), each with and without VCI (METHOD.md section 5).
+SPG (MNSP), each with and without VCI (Chen, Hillman & Rueter 2013; docs/method.md section 6).
 
 Measured per case: the max nodal-coefficient error and the max error at 200 random interior
 points, both relative to ``max |u|`` over the particles, the max gradient error at the same
@@ -32,7 +33,7 @@ from contextlib import contextmanager
 import numpy as np
 import pandas as pd
 
-from .common import cached, markdown_table, new_figure, study_dir, write_csv, write_markdown
+from .common import begin_study, cached, markdown_table, new_figure, save_figure, write_csv, write_markdown
 
 STUDY = "patch"
 SCHEMES = ("scni", "dni", "spg", "dni+vci", "spg+vci")
@@ -42,7 +43,7 @@ CELLS = {2: ("quad", "tri"), 3: ("hex", "tet")}
 SEEDS = (0, 1, 2)
 GRADING_RATIO = 4.0  # largest / smallest cell on every axis of the "graded" set
 N_POINTS = 200
-# Pass criterion (BENCHMARKS.md s. 2: "~1e-12 relative"); we flag a case as passing at 1e-10.
+# Pass criterion: round-off (~1e-12 relative); we flag a case as passing at 1e-10.
 PASS_TOL = 1e-10
 E, NU = 1.0, 0.3
 DILATION = 1.5
@@ -328,9 +329,21 @@ def numba_threads(count: int = 1):
 
 # -- the study --------------------------------------------------------------------------------
 
+def box_cells(quick: bool = False) -> dict[int, int]:
+    """Cells per axis of the box particle sets, per dimension."""
+    return {2: 6, 3: 3} if quick else {2: 12, 3: 5}
+
+
+def level_summary(quick: bool = False) -> str:
+    """The case sizes of a run, for the provenance line of the report."""
+    n = box_cells(quick)
+    return (f"box sets {n[2]}x{n[2]} (2D) and {n[3]}x{n[3]}x{n[3]} (3D) cells, {len(SEEDS)} seeds per jitter "
+            f"set, fixed curved meshes (disk, annulus, ball, ball2)")
+
+
 def case_list(quick: bool = False) -> list[dict]:
     """All case parameters (dim, version, set, cell, seed, n, scheme)."""
-    sizes = {2: 6, 3: 3} if quick else {2: 12, 3: 5}
+    sizes = box_cells(quick)
     cases = []
     for dim in (2, 3):
         for version in ("dirichlet", "traction"):
@@ -376,6 +389,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     pandas.DataFrame
         One row per case.
     """
+    begin_study(STUDY, quick, level_summary(quick))
     with numba_threads(1):
         rows = _run_cases(case_list(quick), progress)
     df = pd.DataFrame(rows)
@@ -419,11 +433,7 @@ def _plot(df: pd.DataFrame) -> None:
         ax.set_title(f"{dim}D {version}", fontsize=9)
     fig.colorbar(im, cax=fig.add_axes([0.91, 0.2, 0.012, 0.6]), label="log10 max relative error (max over seeds)")
     fig.suptitle("Linear patch test: log10 of max(nodal, point) error relative to max|u|", fontsize=10)
-    import matplotlib.pyplot as plt
-
-    path = study_dir(STUDY) / "patch.png"
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, STUDY, "patch.png", tight_layout=False, bbox_inches="tight")
 
 
 def _fmt(x: float) -> str:
@@ -431,7 +441,8 @@ def _fmt(x: float) -> str:
 
 
 def _report(df: pd.DataFrame, quick: bool) -> None:
-    sizes = "6x6 / 3x3x3" if quick else "12x12 / 5x5x5"
+    n = box_cells(quick)
+    sizes = f"{n[2]}x{n[2]} / {n[3]}x{n[3]}x{n[3]}"
     ok = df[df.status == "ok"]
     tets = df[(df.cell == "tet") & (df.particle_set == "jitter0.45")]
     unbuilt = tets[tets.status.str.startswith("cloud not constructible")]
@@ -441,7 +452,7 @@ def _report(df: pd.DataFrame, quick: bool) -> None:
                 f"The tet grid at jitter 0.45 was not constructible for seeds "
                 f"{sorted(set(unbuilt.seed))} (see 'Cases not run').")
     body = [
-        "Linear patch test (BENCHMARKS.md section 2). The affine field u = a + B X (general "
+        "Linear patch test (docs/method.md section 10). The affine field u = a + B X (general "
         "non-symmetric B) is an exact elasticity solution; a linearly consistent Galerkin method "
         "reproduces it to round-off iff its integration satisfies the first-order integration "
         "constraint. *dirichlet*: the exact field on every boundary particle. *traction*: the "

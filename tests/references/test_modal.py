@@ -8,8 +8,8 @@ from references.modal import (
     fe_spectrum_convergence,
     free_body_matrices,
     intruder_count,
-    lame_parameters,
 )
+from references.materials import model_lame
 from references.rayleigh import (
     checkerboard,
     checkerboard3d,
@@ -23,16 +23,16 @@ from references.rayleigh import (
     translation,
 )
 
-# METHOD.md section 9: free unit square, plane stress, nu = 0.3, E = rho = 1
-METHOD_TABLE = np.array([5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23])
+# docs/method.md section 10, FE P2 row: free unit square, plane stress, nu = 0.3, E = rho = 1
+P2_TABLE = np.array([5.92, 6.71, 6.71, 7.59, 9.81, 13.10, 15.23])
 
 
 # ----------------------------------------------------------------------------- modal
 def test_lame_plane_stress():
-    lam, mu = lame_parameters(1.0, 0.3, "stress")
+    lam, mu = model_lame(1.0, 0.3, "stress")
     assert np.isclose(mu, 1.0 / 2.6)
     assert np.isclose(lam, 0.3 / (1 - 0.3**2))  # E nu / (1 - nu^2)
-    lam3, _ = lame_parameters(1.0, 0.3, "strain")
+    lam3, _ = model_lame(1.0, 0.3, "strain")
     assert np.isclose(lam3, 0.3 / (1.3 * 0.4))
 
 
@@ -44,7 +44,7 @@ def test_free_square_has_three_rigid_modes_and_matches_method_table():
     assert np.max(np.abs(s.rigid)) < 1e-9 * s.eigenvalues[0]
     assert s.eigenvalues.shape == (10,)
     assert np.all(np.diff(s.eigenvalues) >= 0) and s.eigenvalues[0] > 0
-    np.testing.assert_allclose(s.eigenvalues[:7], METHOD_TABLE, atol=0.005 + 1e-12)
+    np.testing.assert_allclose(s.eigenvalues[:7], P2_TABLE, atol=0.005 + 1e-12)
     assert s.dim == 2 and s.element == "P2" and s.mass == "consistent"
     assert s.ndofs == free_body_matrices(n=16)[0].shape[0]
 
