@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _nb_assembly
-from .boundary import traction_points
+from .boundary import body_force_values, traction_points
 from .errors import InputError
 from .discretization import IntegrationPoints
 
@@ -78,15 +78,11 @@ def lumped_mass(points: IntegrationPoints, density: float) -> np.ndarray:
 
 
 def body_force_vector(points: IntegrationPoints, body_force) -> np.ndarray:
-    """Load (d N,) of a body force ``b(x) -> (P_c, d)`` (force per unit volume) integrated at
-    the consistency points: ``f_J = sum_c w_c Psi_J(x_c) b(x_c)``."""
+    """Load (d N,) of a body force ``b(x) -> (P_c, d)`` or a constant vector (force per unit
+    volume) integrated at the consistency points: ``f_J = sum_c w_c Psi_J(x_c) b(x_c)``."""
     nc, d = points.n_consistency, points.dim
     x = points.x[:nc]
-    b = np.asarray(body_force(x), float)
-    if b.shape != (nc, d):
-        raise InputError(f"body_force(x) must return shape {(nc, d)}, got {b.shape}")
-    if not np.all(np.isfinite(b)):
-        raise InputError("body_force(x) returned non-finite values")
+    b = body_force_values(body_force, x)
     return (points.value_matrix().T @ (b * points.weight[:nc, None])).reshape(-1)
 
 
@@ -94,7 +90,7 @@ def traction_vector(disc, traction) -> np.ndarray:
     """Load (d N,) of a list of :class:`spg.Traction` by facet Gauss quadrature."""
     cloud = disc.cloud
     N, d = cloud.n, cloud.dim
-    x, n, tw = traction_points(cloud, traction)
+    x, n, tw = traction_points(cloud, traction, disc.boundary_rule if cloud.facets.count else None)
     if x.shape[0] == 0:
         return np.zeros(d * N)
     Phi = disc.evaluate(x, gradients=False, normals=n).matrix()

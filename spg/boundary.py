@@ -323,13 +323,18 @@ def check_rigid_modes(X: np.ndarray, dofs: np.ndarray) -> None:
                          + "; ".join(free) + "); constrain more displacement components")
 
 
-def traction_points(cloud: ParticleCloud, conditions):
+def traction_points(cloud: ParticleCloud, conditions, rule=None):
     """Gauss points (q, d), normals (q, d) and weighted tractions (q, d) of all traction loads.
 
-    ``conditions`` is a list of :class:`Traction`, a single one, or None.
+    ``conditions`` is a list of :class:`Traction`, a single one, or None. ``rule`` is a boundary
+    quadrature ``(facet (Q,), x (Q, d), n (Q, d), w (Q,))`` (default: the facets' Gauss points).
     """
     F = cloud.facets
     d = cloud.dim
+    if rule is None and F.count:
+        q = F.points.shape[1]
+        rule = (np.repeat(np.arange(F.count), q), F.points.reshape(-1, d), np.repeat(F.normal, q, axis=0),
+                F.weights.reshape(-1))
     conditions = as_conditions(conditions, Traction, "traction")
     pts, nrm, tw = [], [], []
     for i, tr in enumerate(conditions):
@@ -338,9 +343,8 @@ def traction_points(cloud: ParticleCloud, conditions):
         mask = _mask(tr.where, F.centroid, f"traction[{i}]")
         if not mask.any():
             raise InputError(f"traction[{i}] selects no boundary facet")
-        x = F.points[mask].reshape(-1, d)
-        n = np.repeat(F.normal[mask], F.points.shape[1], axis=0)
-        w = F.weights[mask].reshape(-1)
+        sel = mask[rule[0]]
+        x, n, w = rule[1][sel], rule[2][sel], rule[3][sel]
         what = f"traction[{i}].value"
         if callable(tr.value):
             t = _values(tr.value, x, d, *((n,) if _arity(tr.value, "Traction") == 2 else ()), what=what)

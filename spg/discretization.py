@@ -198,6 +198,27 @@ class Discretization:
         nrm = np.repeat(F.normal, F.points.shape[1], axis=0)
         return self.evaluate(pts, gradients=False, normals=nrm)
 
+    @cached_property
+    def smoothing_geometry(self) -> dict:
+        """Sub-cells and face records of the median-dual decomposition (see :mod:`spg.smoothing`)."""
+        from .smoothing import smoothing_geometry
+
+        return smoothing_geometry(self.cloud)
+
+    @cached_property
+    def boundary_rule(self):
+        """Quadrature of the physical boundary used by traction loads: ``(facet (Q,), x (Q, d),
+        n (Q, d), w (Q,))``. The cloud's facet Gauss rule, except for "scni", whose loads use
+        the points of its own boundary faces (consistent with the smoothed gradients)."""
+        if self.options.integration == "scni" and self.cloud.facets.count:
+            from .smoothing import boundary_rule
+
+            return boundary_rule(self)
+        F = self.cloud.facets
+        q = F.points.shape[1]
+        return (np.repeat(np.arange(F.count), q), F.points.reshape(-1, self.cloud.dim),
+                np.repeat(F.normal, q, axis=0), F.weights.reshape(-1))
+
     # -- the integration seam --------------------------------------------------------------------
     @cached_property
     def rule(self):

@@ -27,6 +27,7 @@ from .options import DEFAULTS, Options
 from .particles import ParticleCloud
 from .shape import ShapeFunctions
 from .statics import Solution
+from .validate import instance_of
 from .voigt import strain_tensor, tensor_to_voigt_strain, voigt_to_tensor  # noqa: F401 (public helpers)
 
 _D = DEFAULTS
@@ -59,9 +60,7 @@ class LinearModel:
                  nodal_points: str = _D.nodal_points, options: Options | None = None):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
-        if not isinstance(material, LinearElastic):
-            raise InputTypeError(f"material must be a spg.LinearElastic, got {type(material).__name__} "
-                                 f"({material!r}); e.g. spg.LinearElastic(E, nu, plane='strain')")
+        instance_of("material", material, LinearElastic, "e.g. spg.LinearElastic(E, nu, plane='strain')")
         given = dict(approximation=approximation, dilation=dilation, integration=integration, vci=vci, beta=beta,
                      stress_points=stress_points, stabilization=stabilization, support=support,
                      nodal_points=nodal_points)
@@ -179,7 +178,7 @@ class LinearModel:
             preconditioner whose near-null space is the rigid-body modes).
         tol : relative residual of the iterative solver.
         """
-        sol = statics.solve(self.discretization, self.material, self.stiffness(), dirichlet, traction,
+        sol = statics.solve(self.discretization, self.material, self.stiffness, dirichlet, traction,
                             body_force, solver, tol)
         return Solution(self, sol.coefficients, sol.info)
 

@@ -223,7 +223,7 @@ def smoothing_geometry(cloud):
     lf = LOCAL_FACES[ct]
     keys = sorted(on_cell_face)
     gnodes = np.sort(cells[:, lf], axis=2).reshape(E * lf.shape[0], -1)  # (E*F, k)
-    _, gface = np.unique(gnodes, axis=0, return_inverse=True)
+    faces, gface = np.unique(gnodes, axis=0, return_inverse=True)
     gface = gface.reshape(E, lf.shape[0])
     sub_keys = np.stack([gface[:, on_cell_face[key]] * cloud.n + cells[:, key[0]] for key in keys], axis=1)
     flat = sub_keys.reshape(-1)  # order: cell-major, then local key
@@ -233,6 +233,7 @@ def smoothing_geometry(cloud):
                         "sub-cells cannot be matched")
     c_first, j_first = np.divmod(first, len(keys))
     rec_of_unique = np.empty(uniq.size, dtype=np.int64)
+    rec_face = []
     for j, (s, k, side) in enumerate(keys):
         sel = np.flatnonzero(j_first == j)
         if sel.size == 0:
@@ -240,6 +241,7 @@ def smoothing_geometry(cloud):
         Xs = Xsub[c_first[sel], s]
         x, nda = _face_points(Xs, k, side)
         rec_of_unique[sel] = recs.add(x, nda, Xs, k, side, counts[sel] == 1)
+        rec_face.append((rec_of_unique[sel], uniq[sel] // cloud.n))
     owner = np.zeros(flat.size, dtype=bool)
     owner[first] = True
     rec_all = rec_of_unique[inverse].reshape(E, len(keys))
@@ -267,7 +269,11 @@ def smoothing_geometry(cloud):
     if np.any(vol <= 0):
         bad = int(np.flatnonzero(vol <= 0)[0])
         raise MeshError(f"median-dual sub-cell {bad % nv} of cell {bad // nv} has non-positive volume {vol[bad]:.3e}")
+    face_of_rec = np.full(recs.count, -1, dtype=np.int64)
+    for r, f in rec_face:
+        face_of_rec[r] = f
     return {
+        "faces": faces, "face_of_rec": face_of_rec,
         "xq": xq, "nda": nda, "rec_ptr": rec_ptr, "boundary": boundary, "sub_rec": sub_rec,
         "sub_sign": sub_sign, "sub_parent": cells.reshape(-1).astype(np.int64), "sub_volume": vol,
         "sub_center": Xsub.mean(axis=2).reshape(E * nv, d),
@@ -288,7 +294,7 @@ def smoothed_points(disc) -> IntegrationPoints:
     cloud = disc.cloud
     N, d = cloud.n, cloud.dim
     t0 = time.perf_counter()
-    g = smoothing_geometry(cloud)
+    g = disc.smoothing_geometry
     xq, nda, rec_ptr = g["xq"], g["nda"], g["rec_ptr"]
     Q = xq.shape[0]
     t1 = time.perf_counter()
@@ -350,3 +356,31 @@ def smoothed_points(disc) -> IntegrationPoints:
         stab_ptr=np.concatenate([[0], np.cumsum(np.bincount(sub_parent, minlength=N))]).astype(np.int64),
         indptr=indptr, indices=indices, values=values, trial=grads, test=grads, petrov=False,
         stab_values=False, n_particles=N)
+
+
+def boundary_rule(disc):
+    """The smoothing's own quadrature of the physical boundary: ``(facet, x, n, w)`` with the
+    boundary facet index of every point (Q,), the points (Q, d), unit outward normals (Q, d)
+    and weights (Q,) (areas). Loads integrated with it are consistent with the smoothed
+    gradients, so the traction patch test passes to round-off."""
+    cloud = disc.cloud
+    g = disc.smoothing_geometry
+    d = cloud.dim
+    rec = np.flatnonzero(g["face_of_rec"] >= 0)
+    pts, slot = expand(rec, g["rec_ptr"])
+    keep = g["boundary"][pts]
+    pts, slot = pts[keep], slot[keep]
+    face_rows = g["faces"][g["face_of_rec"][rec[slot]]]
+    F = cloud.facets
+    fac_rows = np.sort(F.nodes, axis=1)
+    allrows = np.concatenate([fac_rows, face_rows], axis=0)
+    _, inv = np.unique(allrows, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    lookup = np.full(inv.max(initial=-1) + 1, -1, dtype=np.int64)
+    lookup[inv[: F.count]] = np.arange(F.count)
+    facet = lookup[inv[F.count:]]
+    if np.any(facet < 0):
+        raise MeshError("a boundary sub-face of the smoothing lies on no boundary facet of the cloud")
+    nda = g["nda"][pts]
+    w = np.linalg.norm(nda, axis=1)
+    return facet, _wrap(cloud, g["xq"][pts]), nda / w[:, None], w

@@ -11,12 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from . import assembly
-from .boundary import check_rigid_modes, dirichlet_dofs, rigid_modes
+from .boundary import Dirichlet, Traction, as_conditions, check_rigid_modes, dirichlet_dofs, rigid_modes
 from .discretization import Discretization
+from .facets import boundary_normals
 from .solvers import solve_linear
+from .topology import check_components_constrained
+from .validate import points_array
 from .voigt import strain_tensor, tensor_to_voigt_strain, voigt_to_tensor
 
 
@@ -43,17 +45,22 @@ def condense(K: sp.csr_matrix, f: np.ndarray, dofs: np.ndarray, values: np.ndarr
     return K[free][:, free], rhs, free
 
 
-def solve(disc: Discretization, material, K: sp.csr_matrix, dirichlet=(), traction=(), body_force=None,
+def solve(disc: Discretization, material, K, dirichlet=(), traction=(), body_force=None,
           solver: str = "auto", tol: float = 1e-10) -> "Solution":
     """Solve ``K d = f`` with essential (on coefficients) and natural conditions; see
-    :meth:`spg.LinearModel.solve` for the arguments."""
+    :meth:`spg.LinearModel.solve` for the arguments. ``K`` is the stiffness or a callable that
+    returns it (called after the conditions and loads have been checked)."""
     cloud = disc.cloud
     N, d = cloud.n, cloud.dim
-    dofs, vals = dirichlet_dofs(cloud, list(dirichlet), disc.options.approximation)
+    dirichlet = as_conditions(dirichlet, Dirichlet, "dirichlet")
+    traction = as_conditions(traction, Traction, "traction")
+    dofs, vals = dirichlet_dofs(cloud, dirichlet, disc.options.approximation)
     check_rigid_modes(cloud.X, dofs)
-    f = assembly.traction_vector(disc, list(traction))
+    check_components_constrained(cloud, dofs)
+    f = assembly.traction_vector(disc, traction)
     if body_force is not None:
         f = f + assembly.body_force_vector(disc.points, body_force)
+    K = K() if callable(K) else K
     u = np.zeros(d * N)
     u[dofs] = vals
     Kff, rhs, free = condense(K, f, dofs, vals)
@@ -109,8 +116,8 @@ class Solution:
         return self.model.material
 
     def _shape(self, points, gradients):
-        points = np.atleast_2d(np.asarray(points, dtype=float))
         disc = self.discretization
+        points = points_array("points", points, disc.cloud.dim)
         normals = boundary_normals(disc.cloud, points) if disc.options.approximation == "gmf" else None
         return disc.evaluate(points, gradients=gradients, normals=normals)
 
@@ -147,27 +154,3 @@ class Solution:
     def nodal_displacement(self) -> np.ndarray:
         """u^h at the particles (N, d)."""
         return self.displacement(self.discretization.cloud.X)
-
-
-def boundary_normals(cloud, points: np.ndarray) -> np.ndarray | None:
-    """Outward normals (P, d) of a boundary facet containing each point (zeros elsewhere)."""
-    F = cloud.facets
-    if F.count == 0:
-        return None
-    verts = cloud.X[F.nodes]  # (F, k, d)
-    radius = np.linalg.norm(verts - F.centroid[:, None, :], axis=2).max()
-    tol = 1e-9 * radius
-    tree = cKDTree(F.centroid)
-    cand = tree.query_ball_point(points, radius * (1 + 1e-9))
-    counts = np.array([len(c) for c in cand])
-    normals = np.zeros_like(points)
-    if counts.sum() == 0:
-        return normals
-    p = np.repeat(np.arange(len(points)), counts)
-    f = np.concatenate([np.asarray(c, dtype=np.int64) for c in cand if len(c)])
-    dist = np.abs(np.einsum("md,md->m", points[p] - F.centroid[f], F.normal[f]))
-    lo = verts.min(axis=1)[f] - tol
-    hi = verts.max(axis=1)[f] + tol
-    inside = (dist < tol) & np.all((points[p] >= lo) & (points[p] <= hi), axis=1)
-    normals[p[inside]] = F.normal[f[inside]]
-    return normals

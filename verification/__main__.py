@@ -18,7 +18,7 @@ import sys
 from .common import CACHE, Progress, command_line, report_root, set_command, write_index
 
 # Order matters: "cost" reads the cantilever cases; it reuses the cache when run after it.
-STUDIES = ["patch", "cantilever", "modes", "ablation", "cost", "benchmark"]
+STUDIES = ["patch", "cantilever", "irregular", "modes", "ablation", "cost", "benchmark"]
 
 
 def main(argv=None) -> int:

@@ -33,7 +33,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
-from .common import cached, fitted_rate, markdown_table, new_figure, save_figure, write_csv, write_markdown
+from .common import begin_study, cached, fitted_rate, log_axis, package_hash, markdown_table, new_figure, save_figure, write_csv, write_markdown
 
 STUDY = "irregular"
 LEVELS = {
@@ -184,10 +184,8 @@ def _fe(case: str, level) -> dict:
 
 def case(case: str, level, method: str, use_cache: bool = True) -> dict:
     """One cached case: ``method`` in METHODS or ``"fe"``."""
-    from .cantilever import _source_hash
-
     params = {"case": case, "level": float(level), "method": method,
-              "code": _source_hash("references" if method == "fe" else "spg")}
+              "code": package_hash("references" if method == "fe" else "spg")}
     fn = (lambda: _fe(case, level)) if method == "fe" else (lambda: _spg(case, level, method))
     return cached(STUDY, params, fn, use_cache)
 
@@ -238,6 +236,7 @@ def _plot(df: pd.DataFrame, out: str) -> list[str]:
             for ax, key in zip(axes, ("l2", "energy")):
                 ax.loglog(g["n"], g[key], "o-", label=m)
         for ax, key in zip(axes, ("relative L2 error", "relative energy error")):
+            log_axis(ax, "x", df[df["case"] == c]["n"], at_values=True)
             ax.set_xlabel("particles / nodes")
             ax.set_ylabel(key)
             ax.grid(True, which="both", alpha=0.3)
@@ -248,7 +247,9 @@ def _plot(df: pd.DataFrame, out: str) -> list[str]:
 
 
 def run(quick: bool = False, progress=print) -> pd.DataFrame:
-    out = STUDY if not quick else STUDY
+    levels = LEVELS_QUICK if quick else LEVELS
+    begin_study(STUDY, quick, "; ".join(f"{k}: {', '.join(f'{v:g}' for v in lv)}" for k, lv in levels.items()))
+    out = STUDY
     df = table(quick=quick, progress=progress)
     r = rates(df)
     write_csv(df, out, STUDY, index=False)

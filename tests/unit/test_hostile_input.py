@@ -4,8 +4,8 @@ accept silently (garbage out), fail on with an unclear error, or hang on.
 Each test expects either the specific spg error (type and a message fragment naming the
 argument / what is allowed) or, for an accepted convenience, the same answer as the explicit
 form. Cases whose fix needs a call in ``spg/model.py`` or ``spg/materials.py`` (owned by other
-developers) test the helper here and carry a strict ``xfail`` at the model level that starts
-to pass (and then fails as XPASS, as a reminder to drop the marker) once the call is wired in.
+developers) were tested here against the helpers first; the calls are wired in now and the
+model-level tests check them directly.
 """
 import time
 
@@ -161,7 +161,6 @@ def test_modulus_validators():
         validate.positive_float("E", float("inf"))
 
 
-@pytest.mark.xfail(strict=True, reason="needs LinearElastic to call spg.validate.positive_float('E', E)")
 def test_material_refuses_none_and_complex_modulus():
     with pytest.raises(InputTypeError, match="E must be a real number"):
         spg.LinearElastic(None, 0.3, plane="strain")
@@ -270,8 +269,6 @@ def test_single_conditions_not_in_a_list():
         dirichlet_dofs(cloud, "left", "gmf")
 
 
-@pytest.mark.xfail(strict=True, reason="needs LinearModel.solve to pass dirichlet/traction without list() "
-                                       "(call spg.boundary.as_conditions at its top)")
 def test_model_accepts_single_conditions():
     cloud = unit_grid(3)
     model = spg.LinearModel(cloud, strain_material())
@@ -298,11 +295,10 @@ def test_non_finite_body_force_is_named(bad):
         body_force_values(lambda y: np.full(y.shape, bad), x)
     # through the model (no body_force validation there yet): the solver names the loads
     model = spg.LinearModel(unit_grid(3), strain_material())
-    with pytest.raises(InputError, match="non-finite entries .*check body_force"):
+    with pytest.raises(InputError, match="body_force.*finite"):
         model.solve(dirichlet=[Dirichlet(left, 0.0)], body_force=lambda y: np.full(y.shape, bad))
 
 
-@pytest.mark.xfail(strict=True, reason="needs LinearModel.body_force_vector to use spg.boundary.body_force_values")
 def test_model_accepts_constant_body_force():
     model = spg.LinearModel(unit_grid(3), strain_material())
     a = model.solve(dirichlet=[Dirichlet(left, 0.0)], body_force=(0.0, -9.81)).coefficients
@@ -436,7 +432,6 @@ def test_points_validator():
         validate.points_array("points", [[0.0, np.nan]], 2)
 
 
-@pytest.mark.xfail(strict=True, reason="needs Solution._shape to call spg.validate.points_array('points', points, d)")
 def test_evaluation_with_a_3d_point_array():
     model = spg.LinearModel(unit_grid(3), strain_material())
     sol = model.solve(dirichlet=[Dirichlet(left, 0.0)], traction=[Traction(right_facets, (1.0, 0.0))])
@@ -444,8 +439,6 @@ def test_evaluation_with_a_3d_point_array():
         sol.displacement(np.full((3, 3, 2), 0.5))
 
 
-@pytest.mark.xfail(strict=True, reason="needs LinearModel.__init__ to call "
-                                       "spg.validate.instance_of('material', material, LinearElastic)")
 def test_material_given_as_a_tuple():
     with pytest.raises(InputTypeError, match="material must be a LinearElastic"):
         spg.LinearModel(unit_grid(3), (1.0, 0.3))

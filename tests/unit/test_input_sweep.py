@@ -367,8 +367,6 @@ def test_dilation_sweep():
     report(failures)
 
 
-@pytest.mark.xfail(strict=True, reason="LinearModel.solve calls list() on dirichlet/traction before spg validates "
-                                       "them (needs spg.boundary.as_conditions at the top of solve)")
 def test_solve_non_iterable_conditions(model):
     failures = []
     for kw in (dict(dirichlet=3), dict(dirichlet=[spg.Dirichlet(left, 0.0)], traction=2.0)):

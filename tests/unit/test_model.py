@@ -111,7 +111,7 @@ def test_dirichlet_patch_jittered_vci(d, n, cell, integration):
 
 def test_vci_stiffness_is_nonsymmetric_and_conserves_rigid_modes():
     cloud = grid(2, 6, jitter=0.3)
-    K = spg.LinearModel(cloud, material(2), vci=True).stiffness().toarray()
+    K = spg.LinearModel(cloud, material(2), integration="spg", vci=True).stiffness().toarray()
     assert np.abs(K - K.T).max() > 1e-8 * np.abs(K).max()
     R, _ = rigid_modes(cloud.X)
     assert np.abs(K @ R).max() <= 1e-10 * np.abs(K).max()
@@ -153,7 +153,7 @@ def test_traction_patch_vci(d, n, jitter):
     sigma = constant_stress(mat, d, B)
     load = [spg.Traction(lambda x: np.ones(len(x), bool), lambda x, nrm: nrm @ sigma.T)]
     scale = np.abs(u(cloud.X)).max()
-    sol = spg.LinearModel(cloud, mat, vci=True).solve(dirichlet=pin_rigid(cloud, u), traction=load)
+    sol = spg.LinearModel(cloud, mat, integration="spg", vci=True).solve(dirichlet=pin_rigid(cloud, u), traction=load)
     assert np.abs(sol.coefficients - u(cloud.X)).max() <= 1e-10 * scale
 
 
@@ -166,13 +166,13 @@ def test_curved_boundary_patch_2d():
     mat = material(2)
     u, B = linear_field(2)
     disk = spg.ParticleCloud.from_mesh(skfem.MeshTri.init_circle(3))
-    sol = spg.LinearModel(disk, mat, vci=True).solve(dirichlet=[spg.Dirichlet(on_boundary(disk), u)])
+    sol = spg.LinearModel(disk, mat, integration="spg", vci=True).solve(dirichlet=[spg.Dirichlet(on_boundary(disk), u)])
     assert np.abs(sol.coefficients - u(disk.X)).max() <= 1e-10 * np.abs(u(disk.X)).max()
 
     ring = spg.ParticleCloud.from_mesh(annulus_mesh(6, 8, grading=2.0))
     sigma = constant_stress(mat, 2, B)
     load = [spg.Traction(lambda x: np.ones(len(x), bool), lambda x, n: n @ sigma.T)]
-    sol = spg.LinearModel(ring, mat, vci=True).solve(dirichlet=pin_rigid(ring, u), traction=load)
+    sol = spg.LinearModel(ring, mat, integration="spg", vci=True).solve(dirichlet=pin_rigid(ring, u), traction=load)
     assert np.abs(sol.coefficients - u(ring.X)).max() <= 1e-10 * np.abs(u(ring.X)).max()
 
 
@@ -182,7 +182,7 @@ def test_curved_boundary_vci_patch_3d():
 
     cloud = spg.ParticleCloud.from_mesh(skfem.MeshTet.init_ball(nrefs=1))
     u, _ = linear_field(3)
-    model = spg.LinearModel(cloud, material(3), vci=True, dilation=1.6)
+    model = spg.LinearModel(cloud, material(3), integration="spg", vci=True, dilation=1.6)
     sol = model.solve(dirichlet=[spg.Dirichlet(on_boundary(cloud), u)])
     assert np.all(np.isfinite(model.facet_shape_functions.values))
     assert np.abs(sol.coefficients - u(cloud.X)).max() <= 1e-10 * np.abs(u(cloud.X)).max()

@@ -73,6 +73,14 @@ def test_vci_passes_everywhere(dim, version, pset, cell, seed):
                        f"{dim}D {version} {pset}/{cell} seed {seed} {scheme}")
 
 
+@pytest.mark.parametrize("dim,version,pset,cell,seed", BOX_CASES + CURVED_CASES)
+def test_scni_passes_everywhere(dim, version, pset, cell, seed):
+    # conforming smoothing satisfies the integration constraint by construction (Chen, Wu, Yoon, You
+    # 2001), and its traction loads use the same boundary points as the smoothed gradients, so both
+    # versions of the patch test pass to round-off on every particle set, without any correction
+    _assert_passes(_run(dim, version, pset, cell, "scni", seed), f"{dim}D {version} {pset}/{cell} seed {seed} scni")
+
+
 @pytest.mark.parametrize("dim,cell", [(2, "quad"), (2, "tri"), (3, "hex"), (3, "tet")])
 @pytest.mark.parametrize("pset", ["jitter0.2", "jitter0.45"])
 @pytest.mark.parametrize("version", ["dirichlet", "traction"])
