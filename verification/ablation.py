@@ -66,7 +66,7 @@ from .common import (begin_study, cached, code_state, log_axis, markdown_table, 
 
 STUDY = "ablation"
 
-#: option -> levels studied (the one-factor-at-a-time table varies each around the defaults)
+#: option -> levels studied around the point-rule base :data:`POINT_BASE` (multiple nodal stress points)
 FACTORS = {
     "beta": (0.5, 1.0),
     "stress_points": ("axis", "corner"),
@@ -76,21 +76,37 @@ FACTORS = {
     "nodal_points": ("particle", "centroid"),
     "integration": ("spg", "dni"),
 }
+#: option -> levels studied around the library defaults (stabilized conforming nodal integration)
+SCNI_FACTORS = {
+    "beta": (0.0, 0.5, 1.0, 2.0),
+    "stabilization": ("full", "deviatoric"),
+    "dilation": (1.2, 1.5, 1.8, 2.0, 2.5),
+    "nodal_points": ("particle", "centroid"),
+    "integration": ("scni", "spg", "dni", "gauss"),
+}
 #: short names used in the variant labels
 SHORT = {"beta": "beta", "stress_points": "sp", "stabilization": "stab", "vci": "vci", "dilation": "D",
          "nodal_points": "np", "integration": "int", "approximation": "approx", "support": "support"}
 
+#: The point-rule configuration that was the library default before stabilized conforming nodal
+#: integration replaced it (chosen by the previous version of this study); the point-rule factors
+#: are varied around it so that their comparison stays as it was.
+POINT_BASE = {"integration": "spg", "beta": 1.0, "stress_points": "corner", "stabilization": "deviatoric",
+              "vci": False, "dilation": 1.5, "nodal_points": "particle"}
+
 #: The defaults this study recommends (only the options that the study varies), chosen from the
 #: measured tables of the report (its "defaults" section re-checks them at run time):
+#: ``integration="scni"`` because it is the only scheme of the study that converges on jittered
+#: particles without locking (the point rules need VCI there, and VCI brings the locking back);
 #: ``stabilization="deviatoric"`` because the full-C stabilization locks at nu = 0.4999;
-#: ``vci=False`` because VCI brings the locking back (although only VCI converges on jittered
-#: particles: no studied option set meets every requirement); ``beta=1`` and
-#: ``stress_points="corner"`` because, with the deviatoric stabilization, they are the most accurate
-#: combination on the cylinder and the cantilever without spurious modes; ``dilation=1.5`` because
-#: D >= 1.8 lets spurious modes into the spectrum and D = 1.2 fails on the curved graded set;
-#: ``nodal_points="particle"`` because "centroid" is 13-19 % too stiff on jittered particles with VCI.
-RECOMMENDED = {"beta": 1.0, "stress_points": "corner", "stabilization": "deviatoric", "vci": False,
-               "dilation": 1.5, "nodal_points": "particle", "integration": "spg"}
+#: ``beta=1`` because beta = 0 (plain SCNI) lets low-energy modes into the spectrum;
+#: ``dilation=1.5`` because D = 1.2 fails on the curved graded set and larger supports cost time.
+RECOMMENDED = {"integration": "scni", "beta": 1.0, "stabilization": "deviatoric", "dilation": 1.5,
+               "nodal_points": "particle"}
+
+#: LinearModel keywords that a variant may set
+MODEL_KEYS = ("approximation", "dilation", "integration", "vci", "beta", "stress_points", "stabilization",
+              "support", "nodal_points")
 
 # -- problem data -------------------------------------------------------------------------------
 BEAM = TimoshenkoBeam()  # L = 48, D = 12, E = 3e7, nu = 0.3, P = 1000, plane stress
@@ -129,9 +145,9 @@ LOCKING_L2 = 0.05
 
 # ============================================================================ options, variants
 def library_defaults() -> dict:
-    """Keyword defaults of :class:`spg.LinearModel` as they are now (``inspect.signature``)."""
-    sig = inspect.signature(spg.LinearModel)
-    return {k: p.default for k, p in sig.parameters.items() if p.default is not inspect.Parameter.empty}
+    """The library defaults of the options a variant may set (read from :class:`spg.Options`)."""
+    o = spg.Options()
+    return {k: getattr(o, k) for k in MODEL_KEYS}
 
 
 def _norm(options: dict) -> dict:
@@ -160,10 +176,9 @@ def label(options: dict, base: dict | None = None) -> str:
     """Short label: the options that differ from ``base`` (library defaults), e.g. ``"D=2 beta=1"``."""
     base = _norm(library_defaults() if base is None else base)
     opts = _norm(options)
-    if opts.get("integration") == "dni":
-        ignore = {"beta", "stress_points", "stabilization"}
-    else:
-        ignore = set()
+    ignore = {"dni": {"beta", "stress_points", "stabilization"}, "scni": {"stress_points", "vci"},
+              "gauss": {"beta", "stress_points", "stabilization", "vci", "nodal_points"}}.get(opts.get("integration"),
+                                                                                            set())
     parts = []
     for k in ("integration", "stabilization", "vci", "beta", "dilation", "stress_points", "nodal_points",
               "approximation", "support"):
@@ -190,9 +205,11 @@ def variants(quick: bool = False) -> list[tuple[str, str, dict]]:
     out: list[tuple[str, str, dict]] = []
     seen = set()
 
-    def add(group, changes):
-        # the label identifies a variant (options that dni ignores are left out of it)
-        opts = full_options(changes, base)
+    def add(group, changes, around=None):
+        # the label identifies a variant (options that a scheme ignores are left out of it)
+        opts = full_options({**(around or {}), **changes}, base)
+        if opts["integration"] in ("scni", "gauss"):
+            opts["vci"] = False
         lbl = label(opts, base)
         if lbl in seen:
             return
@@ -201,26 +218,31 @@ def variants(quick: bool = False) -> list[tuple[str, str, dict]]:
 
     add("defaults", {})
     add("recommended", RECOMMENDED)
-    for k, levels in FACTORS.items():
+    for k, levels in SCNI_FACTORS.items():
         for v in levels:
             add("one factor", {k: v})
-    if quick:
-        return out
+    add("point rules", POINT_BASE)
     for k, levels in FACTORS.items():
         for v in levels:
-            add("around recommended", {**RECOMMENDED, k: v})
+            add("point rules", {k: v}, POINT_BASE)
+    if quick:
+        return out
+    for stab in SCNI_FACTORS["stabilization"]:
+        for beta in SCNI_FACTORS["beta"]:
+            for D in (1.5, 2.0):
+                add("scni beta x D x stab", {"stabilization": stab, "beta": beta, "dilation": D})
     for stab in FACTORS["stabilization"]:
         for beta in FACTORS["beta"]:
             for D in FACTORS["dilation"]:
-                add("beta x D x stab", {"stabilization": stab, "beta": beta, "dilation": D})
+                add("beta x D x stab", {"stabilization": stab, "beta": beta, "dilation": D}, POINT_BASE)
     for vci in FACTORS["vci"]:
         for stab in FACTORS["stabilization"]:
             for npt in FACTORS["nodal_points"]:
-                add("vci x stab x nodal", {"vci": vci, "stabilization": stab, "nodal_points": npt})
+                add("vci x stab x nodal", {"vci": vci, "stabilization": stab, "nodal_points": npt}, POINT_BASE)
     for sp in FACTORS["stress_points"]:
         for beta in FACTORS["beta"]:
             for stab in FACTORS["stabilization"]:
-                add("sp x beta x stab", {"stress_points": sp, "beta": beta, "stabilization": stab})
+                add("sp x beta x stab", {"stress_points": sp, "beta": beta, "stabilization": stab}, POINT_BASE)
     return out
 
 
@@ -685,7 +707,7 @@ def _plot_cantilever_convergence(df: pd.DataFrame, hs) -> str | None:
     fig, axes = new_figure(2, 5.0, 4.0)
     extra = [label(full_options(c)) for c in ({"vci": True}, {"integration": "dni"},
                                                {"vci": True, "nodal_points": "centroid"},
-                                               {**RECOMMENDED, "vci": True})]
+                                               {**POINT_BASE, "vci": True})]
     show = df[df["group"].isin(["FE", "defaults", "recommended"]) | df["label"].isin(extra)]
     for ax, jitter in zip(axes, CANTILEVER_JITTER):
         for _, r in show.iterrows():
@@ -726,7 +748,7 @@ def refinement_table(meshes=CYL_REFINE, grading: float = 4.0, progress=print, us
     nu = 0.3 one and reduces it under refinement.
     """
     cases = [("defaults", full_options({})), (label(full_options(RECOMMENDED)), full_options(RECOMMENDED)),
-             (label(full_options({**RECOMMENDED, "vci": True})), full_options({**RECOMMENDED, "vci": True})),
+             (label(full_options({**POINT_BASE, "vci": True})), full_options({**POINT_BASE, "vci": True})),
              (label(full_options({**RECOMMENDED, "stabilization": "full"})),
               full_options({**RECOMMENDED, "stabilization": "full"}))]
     seen, rows = set(), []
@@ -909,7 +931,7 @@ def write_report(R: AblationResults, C: AblationChecks, quick: bool = False) -> 
         rec_name = label(full_options(RECOMMENDED))
         rec_l2 = inc[inc["variant"] == rec_name].set_index("mesh")["l2"]
         ratios = []
-        for name in (label(full_options({**RECOMMENDED, "vci": True})),
+        for name in (label(full_options({**POINT_BASE, "vci": True})),
                      label(full_options({**RECOMMENDED, "stabilization": "full"}))):
             g = inc[inc["variant"] == name].set_index("mesh")["l2"]
             ratios += list((g / rec_l2).dropna())
@@ -1012,8 +1034,10 @@ def run(quick: bool = False, progress: Callable[[str], None] = print, use_cache:
 def _discussion(var: pd.DataFrame, fe: dict, hs, rec_label: str) -> list[str]:
     """Measured statements behind :data:`RECOMMENDED`, every number read from the table of this run."""
     def get(changes: dict, col: str, base: dict = RECOMMENDED) -> float:
-        lbl = label(full_options({**base, **changes}))
-        s = var[var["label"] == lbl]
+        opts = full_options({**base, **changes})
+        if opts["integration"] in ("scni", "gauss"):
+            opts["vci"] = False
+        s = var[var["label"] == label(opts)]
         return float(s[col].iloc[0]) if len(s) else float("nan")
 
     def f(x, fmt="{:.3g}"):
@@ -1021,64 +1045,47 @@ def _discussion(var: pd.DataFrame, fe: dict, hs, rec_label: str) -> list[str]:
 
     hmin = min(hs)
     g1, g4 = 1.0, 4.0
-    lib = library_defaults()
-    lock = lambda c: f"{f(get(c, _cyl_key(0.4999, g1, 'l2')))} / {f(get(c, _cyl_key(0.4999, g4, 'l2')))}"
-    cyl = lambda c: f"{f(get(c, _cyl_key(0.3, g1, 'energy')))} / {f(get(c, _cyl_key(0.3, g4, 'energy')))}"
+    P = POINT_BASE
+    lock = lambda c, b=RECOMMENDED: f"{f(get(c, _cyl_key(0.4999, g1, 'l2'), b))} / {f(get(c, _cyl_key(0.4999, g4, 'l2'), b))}"
+    cyl = lambda c, b=RECOMMENDED: f"{f(get(c, _cyl_key(0.3, g1, 'energy'), b))} / {f(get(c, _cyl_key(0.3, g4, 'energy'), b))}"
+    jit = lambda c, b=RECOMMENDED: (f"{f(get(c, _cant_key(hs[0], 0.3, 'energy'), b))} -> "
+                                    f"{f(get(c, _cant_key(hmin, 0.3, 'energy'), b))}")
     fe_cyl = f"{f(fe[_cyl_key(0.3, g1, 'energy')])} / {f(fe[_cyl_key(0.3, g4, 'energy')])}"
-    spur = lambda c: f(get(c, "spurious"), "{:.0f}")
+    spur = lambda c, b=RECOMMENDED: f(get(c, "spurious", b), "{:.0f}")
     rec = full_options(RECOMMENDED)
     out = ["### Reasons, with the numbers of this run",
-           "Each comparison changes one option of the recommended set `" + rec_label + "` (group *around "
-           "recommended*). Cylinder pairs are grading 1 / grading 4; 'locking L2' is the cylinder L2 error at "
-           f"nu = 0.4999 (Q1 FE: {f(fe[_cyl_key(0.4999, g1, 'l2')])} / {f(fe[_cyl_key(0.4999, g4, 'l2')])}); "
-           f"Q1 energy errors of the cylinder at nu = 0.3: {fe_cyl}."]
+           "Each comparison changes one option of the recommended set `" + rec_label + "`. Cylinder pairs are "
+           "grading 1 / grading 4; 'locking L2' is the cylinder L2 error at nu = 0.4999 (Q1 FE: "
+           f"{f(fe[_cyl_key(0.4999, g1, 'l2')])} / {f(fe[_cyl_key(0.4999, g4, 'l2')])}); Q1 energy errors of the "
+           f"cylinder at nu = 0.3: {fe_cyl}; 'jittered energy' is the 30 %-jittered cantilever's energy error from "
+           f"h = {hs[0]:g} to {hmin:g} (Q1 {f(fe[_cant_key(hs[0], 0.3, 'energy')])} -> {f(fe[_cant_key(hmin, 0.3, 'energy')])})."]
     out.append(
-        f"- **stabilization = deviatoric**: locking L2 {lock({})} vs {lock({'stabilization': 'full'})} with the "
-        f"full C. At nu = 0.3 the two are close (cylinder energy {cyl({})} vs {cyl({'stabilization': 'full'})}); "
-        f"spurious modes {spur({})} vs {spur({'stabilization': 'full'})}.")
+        f"- **integration = scni** (vs the point rules): jittered energy {jit({})} against spg {jit({}, P)}, "
+        f"spg+vci {jit({'vci': True}, P)} and dni {jit({'integration': 'dni'}, P)}; locking L2 {lock({})} against "
+        f"spg {lock({}, P)} and spg+vci {lock({'vci': True}, P)}; spurious modes {spur({})} (spg {spur({}, P)}, dni "
+        f"{spur({'integration': 'dni'}, P)}). Gauss quadrature on the source cells (the same approximation without "
+        f"integration error): jittered energy {jit({'integration': 'gauss'})}, locking L2 {lock({'integration': 'gauss'})} "
+        f"(it locks like Q1: every Gauss point constrains the volume).")
     out.append(
-        f"- **beta = {rec['beta']:g}** (vs {0.5 if rec['beta'] != 0.5 else 1.0:g}): cylinder energy {cyl({})} vs "
-        f"{cyl({'beta': 0.5 if rec['beta'] != 0.5 else 1.0})}; regular cantilever L2 at h = {hmin:g} "
-        f"{f(get({}, _cant_key(hmin, 0.0, 'l2')))} vs {f(get({'beta': 0.5 if rec['beta'] != 0.5 else 1.0}, _cant_key(hmin, 0.0, 'l2')))} "
-        f"(Q1 {f(fe[_cant_key(hmin, 0.0, 'l2')])}); spurious modes {spur({})} vs "
-        f"{spur({'beta': 0.5 if rec['beta'] != 0.5 else 1.0})}; the stronger stabilization costs a little stable "
-        f"step (dt/dt_Q1 {f(get({}, 'dt/dt_Q1'))} vs {f(get({'beta': 0.5 if rec['beta'] != 0.5 else 1.0}, 'dt/dt_Q1'))}).")
-    other_sp = "axis" if rec["stress_points"] != "axis" else "corner"
+        f"- **stabilization = deviatoric**: locking L2 {lock({})} vs {lock({'stabilization': 'full'})} with the full C; "
+        f"at nu = 0.3 cylinder energy {cyl({})} vs {cyl({'stabilization': 'full'})}.")
     out.append(
-        f"- **stress_points = {rec['stress_points']}** (vs {other_sp}): cylinder energy {cyl({})} vs "
-        f"{cyl({'stress_points': other_sp})}; locking L2 {lock({})} vs {lock({'stress_points': other_sp})}; "
-        f"regular cantilever L2 at h = {hmin:g} {f(get({}, _cant_key(hmin, 0.0, 'l2')))} vs "
-        f"{f(get({'stress_points': other_sp}, _cant_key(hmin, 0.0, 'l2')))}; spurious modes {spur({})} vs "
-        f"{spur({'stress_points': other_sp})}. Same cost in 2D (4 points each); in 3D the corner layout has 8 "
-        f"points instead of 6 (not measured here).")
-    Ds = [D for D in FACTORS["dilation"] if D != rec["dilation"]]
+        f"- **beta = {rec['beta']:g}**: spurious modes for beta = "
+        + ", ".join(f"{b:g}: {spur({'beta': b})}" for b in SCNI_FACTORS['beta'])
+        + f"; regular cantilever L2 at h = {hmin:g}: "
+        + ", ".join(f"{b:g}: {f(get({'beta': b}, _cant_key(hmin, 0.0, 'l2')))}" for b in SCNI_FACTORS['beta'])
+        + f" (Q1 {f(fe[_cant_key(hmin, 0.0, 'l2')])}); stable step dt/dt_Q1 "
+        + ", ".join(f"{b:g}: {f(get({'beta': b}, 'dt/dt_Q1'))}" for b in SCNI_FACTORS['beta']) + ".")
     out.append(
         f"- **dilation = {rec['dilation']:g}**: spurious modes for D = "
-        + ", ".join(f"{D:g}: {spur({'dilation': D})}" for D in Ds)
-        + f" (D = {rec['dilation']:g}: {spur({})}); D = 1.2 "
-        + ("fails on the cylinder (GMF: stress points with too few neighbours on the polar graded set)"
-           if not np.isfinite(get({'dilation': 1.2}, _cyl_key(0.3, g4, 'energy'))) else
-           f"gives cylinder energy {cyl({'dilation': 1.2})}")
-        + f". Larger supports are more accurate on the regular cantilever (energy at h = {hmin:g}: "
-        + ", ".join(f"D = {D:g}: {f(get({'dilation': D}, _cant_key(hmin, 0.0, 'energy')))}" for D in FACTORS["dilation"])
-        + "), but only together with spurious modes.")
+        + ", ".join(f"{D:g}: {spur({'dilation': D})}" for D in SCNI_FACTORS["dilation"])
+        + f"; regular cantilever energy at h = {hmin:g}: "
+        + ", ".join(f"D = {D:g}: {f(get({'dilation': D}, _cant_key(hmin, 0.0, 'energy')))}" for D in SCNI_FACTORS["dilation"])
+        + "; neighbours (and so cost) grow like D^d.")
     out.append(
-        f"- **vci = {'on' if rec['vci'] else 'off'}**: with VCI the locking comes back (locking L2 "
-        f"{lock({'vci': True})} vs {lock({})}). Without VCI the method does not converge on jittered particles: "
-        f"energy error {f(get({}, _cant_key(hs[0], 0.3, 'energy')))} -> {f(get({}, _cant_key(hmin, 0.3, 'energy')))} "
-        f"from h = {hs[0]:g} to {hmin:g} (Q1 {f(fe[_cant_key(hs[0], 0.3, 'energy')])} -> "
-        f"{f(fe[_cant_key(hmin, 0.3, 'energy')])}; with VCI {f(get({'vci': True}, _cant_key(hs[0], 0.3, 'energy')))} "
-        f"-> {f(get({'vci': True}, _cant_key(hmin, 0.3, 'energy')))}). The requirement 'must not lock' is taken as the "
-        f"hard requirement, so the default is vci = off; on irregular particle sets of compressible material "
-        f"`vci=True` should be used. **No studied option set is both consistent on irregular particles and free of "
-        f"locking** (an open design problem).")
-    out.append(
-        f"- **nodal_points = {rec['nodal_points']}**: with VCI on jittered particles the tip-deflection error is "
-        f"{f(get({'vci': True, 'nodal_points': 'particle'}, _cant_key(hmin, 0.3, 'tip'), lib))} with `particle` and "
-        f"{f(get({'vci': True, 'nodal_points': 'centroid'}, _cant_key(hmin, 0.3, 'tip'), lib))} with `centroid` "
-        f"(h = {hmin:g}, other options at the library defaults); without VCI the jittered energy error is {f(get({}, _cant_key(hmin, 0.3, 'energy')))} vs "
-        f"{f(get({'nodal_points': 'centroid'}, _cant_key(hmin, 0.3, 'energy')))}; on regular grids both coincide.")
-    out.append(
-        f"- **integration = spg** (vs dni): dni has {spur({'integration': 'dni'})} spurious modes among the first "
-        f"{SPURIOUS_COUNT}; it does not lock either (locking L2 {lock({'integration': 'dni'})}).")
+        f"- **point rules** (around `{label(full_options(P))}`, the previous default): VCI makes them consistent on "
+        f"jittered particles (energy {jit({'vci': True}, P)}) but brings the locking back (locking L2 "
+        f"{lock({'vci': True}, P)} vs {lock({}, P)}); stress points axis vs corner: cylinder energy "
+        f"{cyl({'stress_points': 'axis'}, P)} vs {cyl({}, P)}, spurious modes {spur({'stress_points': 'axis'}, P)} vs "
+        f"{spur({}, P)}.")
     return out
