@@ -70,7 +70,7 @@ def lumped_mass(points: IntegrationPoints, density: float) -> np.ndarray:
     par = points.parent[:nc]
     w = points.weight[:nc]
     own = par >= 0
-    m = np.bincount(par[own], weights=w[own], minlength=points.n_particles)
+    m = np.bincount(par[own], weights=w[own], minlength=points.n_particles).astype(float)
     if (~own).any():
         Phi = points.value_matrix()
         m += Phi[np.flatnonzero(~own)].T @ w[~own]

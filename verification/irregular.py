@@ -50,6 +50,8 @@ CASES = ("delaunay-s0", "delaunay-s1", "delaunay-s2", "jitter0.3", "cylinder-nu0
          "slab-tet")
 METHODS = {"scni": {"integration": "scni"}, "spg": {"integration": "spg"},
            "spg+vci": {"integration": "spg", "vci": True}, "gauss": {"integration": "gauss"}}
+#: methods per case family (the 3D Gauss reference is left out: 192 points per particle with gradients)
+METHODS_OF = {"slab-tet": ("scni", "spg", "spg+vci", "fe")}
 FE_ELEMENT = {"delaunay": "P1", "jitter0.3": "Q1", "cylinder": "Q1", "slab-tet": "P1"}
 JITTER = 0.3
 GRADING = 5.0
@@ -198,6 +200,8 @@ def table(cases=CASES, methods=tuple(METHODS) + ("fe",), quick: bool = False, pr
     rows = []
     for c in cases:
         for m in methods:
+            if m not in METHODS_OF.get(family(c), (m,)):
+                continue
             for lv in levels[family(c)]:
                 progress(f"{STUDY}: {c} {m} level {lv}")
                 rows.append(case(c, lv, m, use_cache))
