@@ -175,13 +175,27 @@ class Discretization:
     def evaluate(self, points, gradients: bool = True, normals=None, neighbors=None) -> ShapeFunctions:
         """Shape functions of this discretization at points (P, d)."""
         o = self.options
+        if neighbors is None and o.visibility:
+            neighbors = self.neighbors(points)
         return evaluate(points, self.cloud.X, self.support, o.approximation, o.support, self.cloud.period,
                         normals=normals, gradients=gradients, neighbors=neighbors)
+
+    def neighbors(self, points):
+        """Neighbour lists of points (P, d): the particles whose support covers each point (and,
+        with ``Options.visibility``, that see it without crossing the outside of the body)."""
+        o = self.options
+        points = np.ascontiguousarray(points, dtype=float)
+        nb = find_neighbors(points, self.cloud.X, self.support, o.support, self.cloud.period)
+        if o.visibility and self.cloud.facets.count:
+            from .visibility import visible
+
+            nb = visible(nb, points, self.cloud.X, self.cloud)
+        return nb
 
     def _timed_evaluate(self, points, gradients=True, normals=None, stage="shape_functions") -> ShapeFunctions:
         o = self.options
         t0 = time.perf_counter()
-        nb = find_neighbors(points, self.cloud.X, self.support, o.support, self.cloud.period)
+        nb = self.neighbors(points)
         t1 = time.perf_counter()
         sf = self.evaluate(points, gradients=gradients, normals=normals, neighbors=nb)
         t2 = time.perf_counter()

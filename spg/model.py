@@ -41,7 +41,7 @@ class LinearModel:
     cloud : ParticleCloud
     material : LinearElastic (``plane`` set in 2D, None in 3D).
     approximation, dilation, integration, vci, beta, stress_points, stabilization, support,
-    nodal_points : method options; see :class:`spg.Options` for their meaning and
+    nodal_points, visibility : method options; see :class:`spg.Options` for their meaning and
         :data:`spg.options.REASONS` for why the defaults are what they are.
     options : an :class:`spg.Options` instead of the keywords (keywords given as well override it).
 
@@ -57,13 +57,14 @@ class LinearModel:
                  dilation=_D.dilation, integration: str = _D.integration, vci: bool = _D.vci,
                  beta: float = _D.beta, stress_points: str = _D.stress_points,
                  stabilization: str = _D.stabilization, support: str = _D.support,
-                 nodal_points: str = _D.nodal_points, options: Options | None = None):
+                 nodal_points: str = _D.nodal_points, visibility: bool = _D.visibility,
+                 options: Options | None = None):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         instance_of("material", material, LinearElastic, "e.g. spg.LinearElastic(E, nu, plane='strain')")
         given = dict(approximation=approximation, dilation=dilation, integration=integration, vci=vci, beta=beta,
                      stress_points=stress_points, stabilization=stabilization, support=support,
-                     nodal_points=nodal_points)
+                     nodal_points=nodal_points, visibility=visibility)
         if options is None:
             options = Options(**given)
         else:

@@ -41,6 +41,9 @@ REASONS = {
            "irregular particles it restores the patch test but brings locking back at nu -> 0.5",
     "nodal_points": "interior nodal points at the particles, boundary ones at the nodal-domain centroids "
                     "(strictly inside, where the convex approximation has gradients)",
+    "visibility": "off by default (cost: about one more neighbour search; a convex body is unchanged): turn it "
+                  "on for bodies with gaps, slits or re-entrant corners, so that no support reaches across the "
+                  "outside of the body (Organ, Fleming, Terry, Belytschko 1996)",
     "gauss_order": "accurate-quadrature Galerkin reference: Gauss points per source-mesh cell "
                    "(Gauss points per direction on every median-dual sub-cell; 2 gives 12 per triangle)",
 }
@@ -85,6 +88,8 @@ class Options:
     nodal_points : "particle" or "centroid" placement of the nodal points (values for mass and
         body force; the point rules' gradients).
     gauss_order : quadrature order of ``integration="gauss"``.
+    visibility : drop (point, particle) pairs whose segment crosses the outside of the body
+        (:mod:`spg.visibility`), so that kernels do not reach across gaps and slits.
     """
 
     approximation: str = "gmf"
@@ -97,6 +102,7 @@ class Options:
     vci: bool = False
     nodal_points: str = "particle"
     gauss_order: int = 2
+    visibility: bool = False
 
     def __post_init__(self):
         _choice("approximation", self.approximation, APPROXIMATIONS)
@@ -109,6 +115,9 @@ class Options:
         if not isinstance(self.vci, (bool, np.bool_)):
             raise InputTypeError(f"vci must be True or False, got {self.vci!r}")
         object.__setattr__(self, "vci", bool(self.vci))
+        if not isinstance(self.visibility, (bool, np.bool_)):
+            raise InputTypeError(f"visibility must be True or False, got {self.visibility!r}")
+        object.__setattr__(self, "visibility", bool(self.visibility))
         dil = self.dilation
         if isinstance(dil, (list, tuple, np.ndarray)):
             vals = tuple(_real(f"dilation[{k}]", v, 1.0) for k, v in enumerate(np.asarray(dil, dtype=object).ravel()))

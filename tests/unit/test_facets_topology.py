@@ -38,23 +38,6 @@ def test_boundary_normals_on_a_square():
     assert facets.boundary_normals(spg.ParticleCloud.grid((0, 0), (1, 1), (3, 3), periodic=True), pts) is None
 
 
-def test_boundary_normals_match_the_model_helper():
-    model_mod = pytest.importorskip("spg.model")
-    old = getattr(model_mod, "_boundary_normals", None)
-    if old is None:
-        pytest.skip("spg.model._boundary_normals has been replaced")
-    cloud = spg.ParticleCloud.from_mesh(skfem.MeshTri.init_circle(3))
-    rng = np.random.default_rng(0)
-    pts = np.concatenate([cloud.X, cloud.facets.points.reshape(-1, 2), rng.uniform(-1, 1, (40, 2))])
-    a = facets.boundary_normals(cloud, pts)
-    b = old(cloud, pts)
-    on_a = np.any(a != 0, axis=1)
-    assert np.array_equal(on_a, np.any(b != 0, axis=1))
-    # away from facet corners the facet is unique, so the normals agree exactly
-    single = np.diff(facets.point_facets(cloud, pts)[0]) == 1
-    np.testing.assert_allclose(a[single], b[single], atol=1e-15)
-
-
 def test_winding_numbers():
     sq = spg.ParticleCloud.grid((0, 0), (1, 1), (3, 3), jitter=0.2)
     np.testing.assert_allclose(facets.winding_numbers(sq, [[0.5, 0.5], [2.0, 0.5], [0.999, 0.001]]), [1, 0, 1],

@@ -103,13 +103,9 @@ def test_thin_slit_blocks_exactly_the_segments_through_the_notch():
     assert out.indices.size == nb.indices.size - int(inside.sum())
 
 
-def test_gap_model_with_visibility_solves_like_one_square(monkeypatch):
-    """Wiring sketch: filter every neighbour list of LinearModel; two squares 1e-3 apart then
-    decouple exactly (each solves like the single square), which they do not without it."""
-    import spg.model as model_mod
-
-    if not (hasattr(model_mod, "find_neighbors") and hasattr(model_mod, "evaluate")):
-        pytest.skip("spg.model no longer imports find_neighbors / evaluate")
+def test_gap_model_with_visibility_solves_like_one_square():
+    """Two squares 1e-3 apart (less than a support): without the visibility option the kernels
+    couple them; with it (Options.visibility) each solves like the single square, to round-off."""
     gap = 1e-3
     a = spg.ParticleCloud.grid((0, 0), (1, 1), (4, 4))
     both = spg.ParticleCloud.from_arrays(np.concatenate([a.X, a.X + [1 + gap, 0]]),
@@ -118,29 +114,15 @@ def test_gap_model_with_visibility_solves_like_one_square(monkeypatch):
     xb = 1 + gap
     kw = dict(dirichlet=[spg.Dirichlet(lambda X: (X[:, 0] == 0) | (X[:, 0] == xb), 0.0)],
               traction=[spg.Traction(lambda x: np.isclose(x[:, 0], 1) | np.isclose(x[:, 0], xb + 1), (1.0, 0.3))])
-    ref = spg.LinearModel(a, mat).solve(dirichlet=[spg.Dirichlet(lambda X: X[:, 0] == 0, 0.0)],
-                                        traction=[spg.Traction(lambda x: np.isclose(x[:, 0], 1), (1.0, 0.3))])
-    ref = ref.coefficients
-    coupled = spg.LinearModel(both, mat).solve(**kw).coefficients
-    assert np.abs(coupled[a.n:] - ref).max() > 0.1 * np.abs(ref).max()  # the kernel couples the squares
-
-    find, evaluate = model_mod.find_neighbors, model_mod.evaluate
-
-    def find_visible(points, centers, support, shape="box", period=None):
-        return visible(find(points, centers, support, shape, period), points, centers, both)
-
-    def evaluate_visible(points, centers, support, approximation="gmf", shape="box", period=None, normals=None,
-                         gradients=True, neighbors=None):
-        if neighbors is None:
-            neighbors = find_visible(points, centers, support, shape, period)
-        return evaluate(points, centers, support, approximation, shape, period, normals=normals,
-                        gradients=gradients, neighbors=neighbors)
-
-    monkeypatch.setattr(model_mod, "find_neighbors", find_visible)
-    monkeypatch.setattr(model_mod, "evaluate", evaluate_visible)
-    sol = spg.LinearModel(both, mat).solve(**kw).coefficients
-    np.testing.assert_allclose(sol[: a.n], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
-    np.testing.assert_allclose(sol[a.n:], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    for integration in ("scni", "spg"):
+        ref = spg.LinearModel(a, mat, integration=integration).solve(
+            dirichlet=[spg.Dirichlet(lambda X: X[:, 0] == 0, 0.0)],
+            traction=[spg.Traction(lambda x: np.isclose(x[:, 0], 1), (1.0, 0.3))]).coefficients
+        coupled = spg.LinearModel(both, mat, integration=integration).solve(**kw).coefficients
+        assert np.abs(coupled[a.n:] - ref).max() > 0.1 * np.abs(ref).max()  # the kernel couples the squares
+        sol = spg.LinearModel(both, mat, integration=integration, visibility=True).solve(**kw).coefficients
+        np.testing.assert_allclose(sol[: a.n], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+        np.testing.assert_allclose(sol[a.n:], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
 def test_l_shape_re_entrant_corner():
