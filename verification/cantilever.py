@@ -55,16 +55,18 @@ SLAB_LEVELS_QUICK = (1.5, 1.0, 0.75)
 PARTICLE_SETS = {"regular": 0.0, "jitter0.3": 0.3}
 JITTER_SEED = 1
 
-#: SPG scheme name -> LinearModel keyword arguments (library defaults otherwise). The stress
-#: points are pinned to the seed paper's configuration (axis layout, beta 0.5 below) so that this
-#: study's numbers do not move with the library defaults; the ablation study compares those.
+#: SPG scheme name -> LinearModel keyword arguments (library defaults otherwise). ``scni`` is the
+#: library default (stabilized conforming nodal integration, beta 1); the point rules are pinned to
+#: the seed paper's configuration (axis layout, beta 0.5 below) so that their numbers do not move
+#: with the library defaults; the ablation study compares the options.
 SPG_SCHEMES = {
+    "scni": {"integration": "scni", "beta": 1.0},
     "dni": {"integration": "dni", "vci": False},
     "spg": {"integration": "spg", "vci": False, "stress_points": "axis"},
     "spg+vci": {"integration": "spg", "vci": True, "stress_points": "axis"},
 }
 FE_ELEMENTS = ("P1", "Q1", "P2")
-SLAB_SPG = ("spg", "spg+vci")
+SLAB_SPG = ("scni", "spg", "spg+vci")
 SLAB_FE = ("Q1", "P1")
 DILATION = 1.5
 BETA = 0.5
@@ -167,8 +169,8 @@ def _spg_cantilever(scheme: str, h: float, particles: str, quad: dict) -> dict:
     t0 = time.perf_counter()
     cloud = spg.ParticleCloud.grid((0.0, -0.5 * b.D), (b.L, 0.5 * b.D),
                                    (int(round(b.L / h)), int(round(b.D / h))), jitter=jitter, seed=JITTER_SEED)
-    model = spg.LinearModel(cloud, spg.LinearElastic(b.E, b.nu, plane=b.plane), dilation=DILATION, beta=BETA,
-                            **SPG_SCHEMES[scheme])
+    model = spg.LinearModel(cloud, spg.LinearElastic(b.E, b.nu, plane=b.plane), dilation=DILATION,
+                            **{"beta": BETA, **SPG_SCHEMES[scheme]})
     model.shape_functions
     t1 = time.perf_counter()
     model.stiffness()
@@ -259,7 +261,7 @@ def _spg_slab(scheme: str, h: float, quad: dict) -> dict:
     cells = np.rint((up - lo) / h).astype(int)
     cloud = spg.ParticleCloud.grid(lo, up, cells, cell="hex")
     model = spg.LinearModel(cloud, spg.LinearElastic(s.beam.E, s.beam.nu, plane=None), dilation=DILATION,
-                            beta=BETA, **SPG_SCHEMES[scheme])
+                            **{"beta": BETA, **SPG_SCHEMES[scheme]})
     model.shape_functions
     t1 = time.perf_counter()
     model.stiffness()
@@ -419,7 +421,7 @@ def fitted_rates(df: pd.DataFrame, n_finest: int = 3) -> pd.DataFrame:
 
 # -- plots ------------------------------------------------------------------------------------
 
-_STYLE = {"dni": ("C3", "v", "-"), "spg": ("C0", "o", "-"), "spg+vci": ("C2", "s", "-"),
+_STYLE = {"scni": ("C1", "*", "-"), "dni": ("C3", "v", "-"), "spg": ("C0", "o", "-"), "spg+vci": ("C2", "s", "-"),
           "P1": ("0.45", "^", "--"), "Q1": ("k", "D", "--"), "P2": ("C5", "x", ":")}
 
 

@@ -26,7 +26,7 @@ ENERGY_MIN = (1.0 - cant.RATE_BAND) * cant.EXPECTED["energy"]  # 0.9
 TIP_TOL = 0.005
 TIP_EXACT = 0.0089000  # docs/method.md section 10 (Timoshenko & Goodier closed form)
 
-CASES = [("regular", "spg"), ("jitter0.3", "spg+vci")]
+CASES = [("regular", "scni"), ("jitter0.3", "scni"), ("regular", "spg"), ("jitter0.3", "spg+vci")]
 # Measured misses (the rate and tip targets above kept, not loosened): on 30 %-jittered particles spg+vci's
 # L2 error does not converge at rate 2 and its tip deflection stays above 0.5 %; first-order
 # VCI restores the linear patch test but leaves an O(1) integration bias for linearly varying
@@ -34,7 +34,8 @@ CASES = [("regular", "spg"), ("jitter0.3", "spg+vci")]
 _JITTER_MISS = pytest.mark.xfail(
     strict=True, reason="measured miss of the rate / tip target on jittered particles (spg+vci): "
                         "L2 rate < 1.8 and tip error > 0.5 % at h = 0.75; see reports/cantilever")
-CASES_MISS = [("regular", "spg"), pytest.param("jitter0.3", "spg+vci", marks=_JITTER_MISS)]
+CASES_MISS = [("regular", "scni"), ("jitter0.3", "scni"), ("regular", "spg"),
+              pytest.param("jitter0.3", "spg+vci", marks=_JITTER_MISS)]
 
 
 @lru_cache(maxsize=None)

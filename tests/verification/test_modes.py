@@ -97,7 +97,9 @@ def test_free_square_12_dni_intruders(square12, fe_square):
 @pytest.mark.xfail(strict=True, reason=(
     "measured: on 12x12 particles spg (both configurations) has 2 intruders below the 6|7 cut and 1 below 8|9; "
     "they are physical modes with spurious index ~1.1 that are too soft (FE 15.23 pair at 13.9, 20.35 at "
-    "16.0-16.2), not spurious modes; they are gone at 16x16 (next test). Recorded in reports/modes/modes.md."))
+    "16.0-16.2), not spurious modes; they are gone at 16x16 (next test). The scni default likewise: 2 below "
+    "6|7 and 1 below 8|9 (its 7th/8th pair at 14.02 vs FE 15.23, 9th at 17.08 vs 20.35; 0 spurious modes "
+    "among the first 20), none at 16x16. Recorded in reports/modes/modes.md."))
 @pytest.mark.parametrize("scheme", SPG)
 def test_free_square_12_spg_no_intruders_around_pair_7_8(square12, fe_square, scheme):
     # Study plan: no intruders below the cut "between FE eigenvalues 7 and 8" on 12x12 particles. That
