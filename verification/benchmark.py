@@ -33,6 +33,9 @@ CASES = [
 ]
 SCALING = [("2d-scale-1e4", 2, 99), ("2d-scale-1e5", 2, 316), ("2d-scale-1e6", 2, 999)]
 QUICK = [("2d-1e4", 2, 99), ("3d-1e4", 3, 21)]
+#: integration schemes timed per case: the default (stabilized conforming nodal integration) and the
+#: previous default point rule (multiple nodal stress points), so that the cost of the new one is visible
+INTEGRATIONS = ("scni", "spg")
 
 
 def _peak_mb() -> float:
@@ -50,8 +53,9 @@ def _warm_up(dim: int) -> None:
                 traction=[spg.Traction(lambda x: np.isclose(x[:, 0], 1.0), (0.0,) * (dim - 1) + (1e-3,))])
 
 
-def run_spg(dim: int, n: int, solve: bool = True, assemble: bool = True) -> dict:
-    """Time the SPG stages for a unit box with ``n`` cells per axis (in this process)."""
+def run_spg(dim: int, n: int, solve: bool = True, assemble: bool = True, integration: str | None = None) -> dict:
+    """Time the SPG stages for a unit box with ``n`` cells per axis (in this process); ``integration``
+    None is the library default."""
     import spg
 
     _warm_up(dim)
@@ -61,11 +65,15 @@ def run_spg(dim: int, n: int, solve: bool = True, assemble: bool = True) -> dict
     out["particles"] = cloud.n
     out["t_cloud"] = time.perf_counter() - t0
     mat = spg.LinearElastic(1.0, 0.3, plane="stress" if dim == 2 else None)
-    model = spg.LinearModel(cloud, mat)
+    model = spg.LinearModel(cloud, mat, **({} if integration is None else {"integration": integration}))
+    out["integration"] = model.options.integration
     sf = model.shape_functions
     out["points"] = sf.n_points
+    out["eval_points"] = int(model.timings.get("face_points", 0) + cloud.n) if model.options.integration == "scni" \
+        else sf.n_points
     out["t_neighbors"] = model.timings["neighbors"]
     out["t_shape"] = model.timings["shape_functions"]
+    out["t_smoothing"] = model.timings.get("smoothing", 0.0) + model.timings.get("smoothing_geometry", 0.0)
     if assemble:
         t0 = time.perf_counter()
         K = model.stiffness()
@@ -131,12 +139,14 @@ def run(quick: bool = False, progress=print):
     _subprocess("spg", 3, 4)
     rows = []
     for name, dim, n in (QUICK if quick else CASES):
-        progress(f"benchmark: {name} spg ...")
-        r = _subprocess("spg", dim, n)
         progress(f"benchmark: {name} scikit-fem P1 ...")
-        r.update(_subprocess("skfem", dim, n))
-        r["case"] = name
-        rows.append(r)
+        fe = _subprocess("skfem", dim, n)
+        for integration in INTEGRATIONS:
+            progress(f"benchmark: {name} spg integration={integration} ...")
+            r = _subprocess(f"spg:{integration}", dim, n)
+            r.update(fe)
+            r["case"] = f"{name} {integration}"
+            rows.append(r)
         progress(f"benchmark: {name} done: {json.dumps({k: v for k, v in r.items() if k.startswith(('t_', 'nnz_', 'fe_nnz_'))}, default=float)}")
     table = pd.DataFrame(rows).set_index("case")
     table["speedup_vs_skfem"] = table["nnz_per_s"] / table["fe_nnz_per_s"]
@@ -161,8 +171,11 @@ def write_report(table, scale) -> None:
              "warm numba cache; each case in its own process (peak RSS in MB). Throughput = assembled "
              "stiffness nonzeros per second of assembly wall time (SPG: triplet kernel + COO->CSR, after a "
              "warm-up run of every stage on a tiny model in the same process; "
-             "scikit-fem: `asm(linear_elasticity, basis)` on a P1 mesh with the same node count).", ""]
-    cols = [c for c in ["particles", "points", "t_cloud", "t_neighbors", "t_shape", "t_assembly", "nnz",
+             "scikit-fem: `asm(linear_elasticity, basis)` on a P1 mesh with the same node count). `points`: "
+             "integration points of the seam; `eval_points`: points where shape functions are evaluated (scni: "
+             "face points, values only, and nodal points; spg: nodal and stress points, with gradients).", ""]
+    cols = [c for c in ["integration", "particles", "points", "eval_points", "t_cloud", "t_neighbors", "t_shape",
+                        "t_smoothing", "t_assembly", "nnz",
                         "nnz_per_s", "t_solve", "solver", "iterations", "peak_mb", "fe_nodes", "fe_t_assembly",
                         "fe_nnz", "fe_nnz_per_s", "speedup_vs_skfem"] if c in table.columns]
     lines.append(table[cols].to_markdown(floatfmt=".3g"))
@@ -173,7 +186,7 @@ def write_report(table, scale) -> None:
         t = s["t_nb_shape"].to_numpy(float)
         slope = float(np.polyfit(np.log(N), np.log(t), 1)[0])
         s.to_csv(out / "scaling.csv")
-        lines += ["", "## Scaling of neighbour search + shape functions (2D, SPG rule: 5 points per particle)",
+        lines += ["", "## Scaling of neighbour search + shape functions (2D, the library default integration)",
                   "", s[["particles", "points", "t_neighbors", "t_shape", "t_nb_shape"]].to_markdown(floatfmt=".3g"),
                   "", f"Fitted log-log slope of (neighbours + shape functions) time against N: **{slope:.3f}** "
                   "(target <= 1.1).", ""]
@@ -199,6 +212,8 @@ def main(argv=None) -> None:
         kind, dim, n = a.child[0], int(a.child[1]), int(a.child[2])
         if kind == "spg":
             r = run_spg(dim, n)
+        elif kind.startswith("spg:"):
+            r = run_spg(dim, n, integration=kind.split(":", 1)[1])
         elif kind == "spg-noassembly":
             r = run_spg(dim, n, solve=False, assemble=False)
         else:
