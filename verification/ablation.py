@@ -1,7 +1,7 @@
 """Ablation of the SPG options and the evidence for the library defaults (docs/method.md sections 4, 6, 10).
 
 The options of :class:`spg.LinearModel` that the method leaves open are varied one factor at a
-time around the library defaults (read at run time from ``inspect.signature(spg.LinearModel)``),
+time around the library defaults (read at run time from :class:`spg.Options`),
 plus three interaction grids:
 
 * ``beta`` x ``dilation`` x ``stabilization`` (docs/method.md section 10: at D = 2.0, beta = 1/2 lets a
@@ -42,7 +42,6 @@ Run: ``python -m verification --study ablation [--quick]`` (writes ``reports/abl
 """
 from __future__ import annotations
 
-import inspect
 import time
 from pathlib import Path
 from dataclasses import dataclass
@@ -855,12 +854,15 @@ def write_report(R: AblationResults, C: AblationChecks, quick: bool = False) -> 
     # ---------------------------------------------------------------- setup
     dtxt = ", ".join(f"`{k}={v!r}`" for k, v in library_defaults().items())
     body += ["## Setup",
-             f"Library defaults at run time (`inspect.signature(spg.LinearModel)`): {dtxt}. "
+             f"Library defaults at run time (`spg.Options()`): {dtxt}. "
              f"spg sources: {_provenance()}.",
-             "Variants: every level of " + ", ".join(f"`{k}` {list(v)}" for k, v in FACTORS.items())
-             + " one at a time around the defaults (group *one factor*)"
-             + ("" if quick else "; the grids beta x D x stabilization, vci x stabilization x nodal_points, "
-                "stress_points x beta x stabilization (other options at the defaults)")
+             "Variants: every level of " + ", ".join(f"`{k}` {list(v)}" for k, v in SCNI_FACTORS.items())
+             + " one at a time around the defaults (group *one factor*); the point rules (multiple nodal stress "
+             "points, dni) with every level of " + ", ".join(f"`{k}` {list(v)}" for k, v in FACTORS.items())
+             + " one at a time around the previous default point rule `"
+             + ", ".join(f"{k}={v!r}" for k, v in POINT_BASE.items()) + "` (group *point rules*)"
+             + ("" if quick else "; the grids scni beta x D x stabilization, and for the point rules beta x D x "
+                "stabilization, vci x stabilization x nodal_points, stress_points x beta x stabilization")
              + f"; the set recommended by this study (`RECOMMENDED` in `verification/ablation.py`: "
              + ", ".join(f"`{k}={v!r}`" for k, v in RECOMMENDED.items()) + "). A label lists the options that "
              "differ from the library defaults (`D` dilation, `sp` stress points, `stab` stabilization, `np` "
