@@ -188,3 +188,131 @@ def stiffness_triplets(indptr, indices, trial, test, petrov, n_cons, cons_ptr, s
                         data[o] = K[r, b * d + kb]
                         o += 1
     return rows, cols, data
+
+
+# ----------------------------------------------------------------- CSR filled in place
+@njit(cache=True)
+def group_incidence(st_indptr, st_indices, N):
+    """Groups whose stencil contains each particle: ``(gp_ptr (N+1,), gp_idx)``, ascending per particle."""
+    G = st_indptr.shape[0] - 1
+    cnt = np.zeros(N + 1, dtype=np.int64)
+    for q in range(st_indptr[G]):
+        cnt[st_indices[q] + 1] += 1
+    for J in range(N):
+        cnt[J + 1] += cnt[J]
+    fill = cnt[:N].copy()
+    gp_idx = np.empty(cnt[N], dtype=np.int64)
+    for g in range(G):
+        for q in range(st_indptr[g], st_indptr[g + 1]):
+            J = st_indices[q]
+            gp_idx[fill[J]] = g
+            fill[J] += 1
+    return cnt, gp_idx
+
+
+@njit(cache=True, parallel=True)
+def particle_pattern(st_indptr, st_indices, gp_ptr, gp_idx, nchunks):
+    """Particle-level sparsity of the stiffness: for each particle J the sorted union of the
+    stencils of the groups containing J. Each of ``nchunks`` parallel chunks of particles keeps its
+    own marker array, so the union costs O(sum of the stencil sizes) and no sort of long lists."""
+    N = gp_ptr.shape[0] - 1
+    counts = np.zeros(N, dtype=np.int64)
+    bounds = np.linspace(0, N, nchunks + 1).astype(np.int64)
+    for c in prange(nchunks):
+        mark = np.full(N, -1, dtype=np.int64)
+        for J in range(bounds[c], bounds[c + 1]):
+            n = 0
+            for t in range(gp_ptr[J], gp_ptr[J + 1]):
+                g = gp_idx[t]
+                for q in range(st_indptr[g], st_indptr[g + 1]):
+                    K = st_indices[q]
+                    if mark[K] != J:
+                        mark[K] = J
+                        n += 1
+            counts[J] = n
+    ptr = np.zeros(N + 1, dtype=np.int64)
+    for J in range(N):
+        ptr[J + 1] = ptr[J] + counts[J]
+    idx = np.empty(ptr[N], dtype=np.int64)
+    for c in prange(nchunks):
+        mark = np.full(N, -1, dtype=np.int64)
+        for J in range(bounds[c], bounds[c + 1]):
+            o = ptr[J]
+            for t in range(gp_ptr[J], gp_ptr[J + 1]):
+                g = gp_idx[t]
+                for q in range(st_indptr[g], st_indptr[g + 1]):
+                    K = st_indices[q]
+                    if mark[K] != J:
+                        mark[K] = J
+                        idx[o] = K
+                        o += 1
+            idx[ptr[J]:ptr[J + 1]] = np.sort(idx[ptr[J]:ptr[J + 1]])
+    return ptr, idx
+
+
+@njit(cache=True, parallel=True)
+def dof_pattern(pp_ptr, pp_idx, d):
+    """Expand the particle pattern to DOFs ``d*J + k``: CSR ``(indptr, indices)``, sorted rows."""
+    N = pp_ptr.shape[0] - 1
+    indptr = np.zeros(d * N + 1, dtype=np.int64)
+    for J in range(N):
+        n = d * (pp_ptr[J + 1] - pp_ptr[J])
+        for ka in range(d):
+            indptr[d * J + ka + 1] = n
+    for r in range(d * N):
+        indptr[r + 1] += indptr[r]
+    indices = np.empty(indptr[d * N], dtype=np.int32)
+    for J in prange(N):
+        for ka in range(d):
+            o = indptr[d * J + ka]
+            for p in range(pp_ptr[J], pp_ptr[J + 1]):
+                for kb in range(d):
+                    indices[o] = d * pp_idx[p] + kb
+                    o += 1
+    return indptr, indices
+
+
+@njit(cache=True, parallel=True)
+def fill_csr(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
+             beta, C, Cs, st_indptr, st_indices, first, last, gp_ptr, gp_idx, pp_ptr, pp_idx, K_indptr, K_data):
+    """Add the blocks of groups ``first <= g < last`` into ``K_data`` (the known CSR pattern of
+    :func:`dof_pattern`): the blocks are computed in parallel into one buffer, then every particle's
+    rows gather their parts from the blocks of the groups containing it (one writer per row)."""
+    d = trial.shape[1]
+    offs = np.zeros(last - first + 1, dtype=np.int64)
+    for g in range(first, last):
+        m = d * (st_indptr[g + 1] - st_indptr[g])
+        offs[g - first + 1] = offs[g - first] + m * m
+    buf = np.empty(offs[-1])
+    for g in prange(first, last):
+        stencil = st_indices[st_indptr[g]:st_indptr[g + 1]]
+        m = d * stencil.shape[0]
+        K = np.empty((m, m))
+        _group_block(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
+                     beta, C, Cs, g, stencil, K)
+        o = offs[g - first]
+        for r in range(m):
+            for c in range(m):
+                buf[o + r * m + c] = K[r, c]
+    N = gp_ptr.shape[0] - 1
+    for J in prange(N):
+        lo = gp_ptr[J] + np.searchsorted(gp_idx[gp_ptr[J]:gp_ptr[J + 1]], first)
+        hi = gp_ptr[J] + np.searchsorted(gp_idx[gp_ptr[J]:gp_ptr[J + 1]], last)
+        row_p = pp_idx[pp_ptr[J]:pp_ptr[J + 1]]
+        for t in range(lo, hi):
+            g = gp_idx[t]
+            stencil = st_indices[st_indptr[g]:st_indptr[g + 1]]
+            n = stencil.shape[0]
+            m = d * n
+            a = np.searchsorted(stencil, J)
+            o = offs[g - first]
+            for ka in range(d):
+                r = d * J + ka
+                base = K_indptr[r]
+                pos = 0
+                src = o + (a * d + ka) * m
+                for b in range(n):
+                    while row_p[pos] < stencil[b]:
+                        pos += 1
+                    for kb in range(d):
+                        K_data[base + pos * d + kb] += buf[src + b * d + kb]

@@ -32,13 +32,22 @@ def _chunks(sizes: np.ndarray, limit: int):
     return bounds
 
 
+#: Upper bound on block entries held at once by the in-place CSR fill (8 bytes each).
+BLOCK_CHUNK = 40_000_000
+
+
 def stiffness(points: IntegrationPoints, stencils, C: np.ndarray, C_stab: np.ndarray, beta: float,
-              timings: dict | None = None) -> sp.csr_matrix:
+              timings: dict | None = None, method: str = "csr") -> sp.csr_matrix:
     """Global stiffness (d N, d N) CSR, DOF index ``d*J + k``.
 
     ``sum_c w_c Btest_c^T C Btrial_c`` over consistency points plus
     ``beta sum_s w_s (B_s - B_a)^T C_stab (B_s - B_a)`` over stabilization points ``s`` with
     anchors ``a``. ``C``, ``C_stab``: Voigt elasticity (3x3 in 2D, 6x6 in 3D).
+
+    ``method="csr"`` (default) builds the sparsity pattern from the group stencils first and adds
+    the blocks into it in place (chunks of at most :data:`BLOCK_CHUNK` block entries);
+    ``method="coo"`` writes COO triplets and lets scipy sum them (the previous path, kept for
+    comparison). Both give the same matrix up to round-off in the summation order.
     """
     p = points
     st_ptr, st_idx = stencils
@@ -47,14 +56,28 @@ def stiffness(points: IntegrationPoints, stencils, C: np.ndarray, C_stab: np.nda
     Cs = np.ascontiguousarray(C_stab, dtype=float)
     t0 = time.perf_counter()
     per = (d * np.diff(st_ptr)) ** 2
-    K = None
-    for a, b in _chunks(per, TRIPLET_CHUNK):
-        r, c, v = _nb_assembly.stiffness_triplets(
-            p.indptr, p.indices, p.trial, p.test, p.petrov, p.n_consistency, p.cons_ptr, p.stab_ptr, p.anchor,
-            p.weight, float(beta), C, Cs, st_ptr, st_idx, a, b)
-        part = sp.coo_matrix((v, (r, c)), shape=(d * N, d * N)).tocsr()
-        K = part if K is None else K + part
-    K.sum_duplicates()
+    args = (p.indptr, p.indices, p.trial, p.test, p.petrov, p.n_consistency, p.cons_ptr, p.stab_ptr, p.anchor,
+            p.weight, float(beta), C, Cs, st_ptr, st_idx)
+    if method == "coo":
+        K = None
+        for a, b in _chunks(per, TRIPLET_CHUNK):
+            r, c, v = _nb_assembly.stiffness_triplets(*args, a, b)
+            part = sp.coo_matrix((v, (r, c)), shape=(d * N, d * N)).tocsr()
+            K = part if K is None else K + part
+        K.sum_duplicates()
+    elif method == "csr":
+        from numba import get_num_threads
+
+        gp_ptr, gp_idx = _nb_assembly.group_incidence(st_ptr, st_idx, N)
+        pp_ptr, pp_idx = _nb_assembly.particle_pattern(st_ptr, st_idx, gp_ptr, gp_idx, max(1, 4 * get_num_threads()))
+        K_indptr, K_indices = _nb_assembly.dof_pattern(pp_ptr, pp_idx, d)
+        K_data = np.zeros(K_indices.shape[0])
+        for a, b in _chunks(per, BLOCK_CHUNK):
+            _nb_assembly.fill_csr(*args, a, b, gp_ptr, gp_idx, pp_ptr, pp_idx, K_indptr, K_data)
+        K = sp.csr_matrix((K_data, K_indices, K_indptr), shape=(d * N, d * N))
+        K.has_sorted_indices = True
+    else:
+        raise InputError(f"stiffness method must be 'csr' or 'coo', got {method!r}")
     if timings is not None:
         timings["assembly"] = time.perf_counter() - t0
     return K
