@@ -4,7 +4,7 @@ Layers (one module each): particles -> neighbours -> shape functions -> integrat
 assembly -> solvers. See README.md for the architecture.
 """
 from .boundary import Dirichlet, Traction
-from .errors import (InputError, InputTypeError, MeshError, ShapeFunctionError, SingularSystemError,
+from .errors import (InputError, InputTypeError, InvertedCellError, MeshError, ShapeFunctionError, SingularSystemError,
                      SolverError, SPGError)
 from .integration import IntegrationRule, build_rule
 from .materials import EFFECTS, J2Plasticity, JohnsonCook, LinearElastic, von_mises
@@ -20,6 +20,6 @@ __version__ = "0.1.0"
 __all__ = [
     "BoundaryFacets", "EFFECTS", "J2Plasticity", "JohnsonCook", "von_mises", "Dirichlet", "Discretization", "IntegrationPoints", "Options", "IntegrationRule", "LinearElastic", "LinearModel", "ParticleCloud",
     "ShapeFunctionError", "ShapeFunctions", "Solution", "Traction", "build_rule", "evaluate",
-    "find_neighbors", "support_sizes", "SPGError", "InputError", "InputTypeError", "MeshError",
+    "find_neighbors", "support_sizes", "SPGError", "InputError", "InvertedCellError", "InputTypeError", "MeshError",
     "SingularSystemError", "SolverError",
 ]

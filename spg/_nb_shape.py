@@ -8,7 +8,7 @@ found by the neighbour search):
 * ``GMF`` - generalized meshfree convex approximation with the exponential basis
   (Wu, Park, Chen 2011): ``Psi_J = w_J exp(lam . (X_J - x)) / Z`` with ``lam`` solving the
   linear-consistency condition ``sum_J Psi_J (X_J - x) = 0`` (damped Newton on the convex
-  dual ``log Z``). Gradients by implicit differentiation (see METHOD.md section 2).
+  dual ``log Z``). Gradients by implicit differentiation (docs/method.md section 3).
 
 Every point returns a status code (0 = ok); the Python layer turns codes into errors that
 name the point. Coordinates are scaled per axis by the mean support of the neighbours so

@@ -28,6 +28,10 @@ class MeshError(InputError):
     hanging nodes, ...)."""
 
 
+class InvertedCellError(MeshError):
+    """A cell of the mesh is inverted (negative Jacobian) or degenerate."""
+
+
 class ShapeFunctionError(InputError):
     """A shape function could not be evaluated at some point (the message names the point)."""
 
@@ -40,5 +44,5 @@ class SolverError(SPGError, np.linalg.LinAlgError):
     """An iterative solve did not converge or a direct solve left a large residual."""
 
 
-__all__ = ["SPGError", "InputError", "InputTypeError", "MeshError", "ShapeFunctionError",
+__all__ = ["SPGError", "InputError", "InputTypeError", "MeshError", "InvertedCellError", "ShapeFunctionError",
            "SingularSystemError", "SolverError"]

@@ -3,7 +3,7 @@
 For every particle I the nodal point (weight ``V_I``) is the particle ``X_I`` if it is an
 interior particle and the centroid ``c_I`` of its nodal domain if it is a boundary particle
 (``nodal="centroid"``: centroids everywhere). The SPG scheme adds stress points that reproduce the nodal domain's volume, centroid
-and second-moment tensor ``M_I`` (METHOD.md section 4):
+and second-moment tensor ``M_I`` (docs/method.md section 4; Wu, Wu, Liu, Wang 2018):
 
 * ``layout="axis"``: 2d points ``c_I +/- r_k e_k`` along the principal axes ``e_k``
   of ``M_I`` with ``r_k = sqrt(d mu_k / V_I)`` and weight ``V_I / (2d)``;
@@ -164,7 +164,7 @@ def nodal_points(cloud: ParticleCloud, where: str = "particle") -> np.ndarray:
     return pts
 
 
-def build_rule(cloud: ParticleCloud, scheme: str = "spg", layout: str = "axis",
+def build_rule(cloud: ParticleCloud, scheme: str = "spg", layout: str = "corner",
                nodal: str = "particle") -> IntegrationRule:
     """Integration rule of ``scheme`` ("dni" or "spg") for ``cloud``; ``nodal`` places the
     nodal points (see :func:`nodal_points`); stress points are offset from the nodal point."""

@@ -35,7 +35,7 @@ import numpy as np
 
 from . import _dualcell as _dc
 from . import validate as _val
-from .errors import InputError, InputTypeError, MeshError
+from .errors import InputError, InputTypeError, InvertedCellError, MeshError
 
 
 @dataclass(frozen=True, eq=False)
@@ -603,7 +603,7 @@ def _orient(cells: np.ndarray, cell_type: str, jac_min: np.ndarray, jac_max: np.
         if _dc.SIMPLEX[cell_type] or max(abs(jac_min[e]), abs(jac_max[e])) <= tol:
             raise MeshError(f"zero-volume (degenerate) {cell_type} cell {e} (nodes {cells[e].tolist()}): "
                              f"{what} {jac_min[e]:.3g}")
-        raise MeshError(f"inverted or degenerate {cell_type} cell {e} (nodes {cells[e].tolist()}): the {what} "
+        raise InvertedCellError(f"inverted or degenerate {cell_type} cell {e} (nodes {cells[e].tolist()}): the {what} "
                          f"vanishes or changes sign inside the cell (min {jac_min[e]:.3g}, max {jac_max[e]:.3g}); "
                          "check the node order and that the cell is convex")
     if not each:
@@ -612,7 +612,7 @@ def _orient(cells: np.ndarray, cell_type: str, jac_min: np.ndarray, jac_max: np.
         minority = np.flatnonzero(neg if sign_ref_positive else pos)
         if minority.size:
             e = int(minority[0])
-            raise MeshError(f"inverted {cell_type} cell {e} (nodes {cells[e].tolist()}): its {what} "
+            raise InvertedCellError(f"inverted {cell_type} cell {e} (nodes {cells[e].tolist()}): its {what} "
                              f"({jac_min[e]:.3g}) has the opposite sign of the other cells")
     cells = np.array(cells, dtype=np.int64, copy=True)
     if np.any(neg):
@@ -701,7 +701,7 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
                 p = int(np.argmin(pair.min(axis=1)))
                 e1, e2 = sorted(pair[p].tolist())
                 if orient_each:
-                    raise MeshError(f"inverted {cell_type} cell: cells {e1} and {e2} lie on the same side of their "
+                    raise InvertedCellError(f"inverted {cell_type} cell: cells {e1} and {e2} lie on the same side of their "
                                     "shared face (the mesh folds over there)")
                 raise MeshError(f"overlapping {cell_type} cells {e1} and {e2}: they lie on the same side of their "
                                 "shared face, so the mesh covers that region twice; remove the overlapping cells")

@@ -202,7 +202,7 @@ def torus_zero_count(dim: int, n: int, integration: str, dilation: float, stress
         model = _model(cloud, integration=integration, dilation=dilation, stress_points=stress_points,
                        beta=beta, approximation=approximation, stabilization=stabilization)
         K = model.stiffness().toarray()
-    except ValueError as exc:  # support larger than half the period
+    except spg.InputError as exc:  # support larger than half the period
         return {"zeros": -1, "lambda_max": float("nan"), "largest_zero": float("nan"),
                 "next_gap": float("nan"), "dofs": dim * cloud.n, "skipped": str(exc)[:200],
                 "seconds": time.perf_counter() - t0}

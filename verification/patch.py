@@ -116,9 +116,7 @@ def _from_simplex_mesh(mesh, name: str):
 
     try:
         return spg.ParticleCloud.from_mesh(mesh), ""
-    except ValueError as exc:
-        if "inverted" not in str(exc):
-            raise
+    except spg.InvertedCellError:
         p = np.ascontiguousarray(mesh.p.T)
         t, count = _positively_oriented(p, np.ascontiguousarray(mesh.t.T))
         cell = {2: "tri", 3: "tet"}[p.shape[1]]
@@ -270,7 +268,7 @@ def run_case(dim: int, version: str, particle_set: str, cell: str, scheme: str, 
            "err_grad": np.nan, "defect": np.nan, "note": ""}
     try:
         cloud, out["note"] = make_cloud(dim, particle_set, cell, n, seed)
-    except ValueError as exc:
+    except spg.SPGError as exc:
         out["status"] = f"cloud not constructible: {exc}"
         return out
     out["particles"] = cloud.n
