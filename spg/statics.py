@@ -15,6 +15,7 @@ import scipy.sparse as sp
 from . import assembly
 from .boundary import Dirichlet, Traction, as_conditions, check_rigid_modes, dirichlet_dofs, rigid_modes
 from .discretization import Discretization
+from .errors import InputError
 from .facets import boundary_normals
 from .solvers import solve_linear
 from .topology import check_components_constrained
@@ -54,6 +55,14 @@ def solve(disc: Discretization, material, K, dirichlet=(), traction=(), body_for
     N, d = cloud.n, cloud.dim
     dirichlet = as_conditions(dirichlet, Dirichlet, "dirichlet")
     traction = as_conditions(traction, Traction, "traction")
+    if cloud.periodic:
+        raise InputError("a periodic (torus) cloud has no boundary to hold it: every static problem on it is "
+                         "singular (free rigid translations), and spg has no mean-displacement constraint; "
+                         "build the cloud with periodic=False and prescribe displacements on its boundary")
+    if disc.options.approximation == "rk" and not dirichlet:
+        raise InputError("approximation='rk' does not interpolate, so it takes no Dirichlet data, and with "
+                         "tractions alone the rigid-body modes are free: a static RK model cannot be solved; "
+                         "use approximation='gmf' (convex, interpolating on the boundary) for statics")
     dofs, vals = dirichlet_dofs(cloud, dirichlet, disc.options.approximation)
     check_rigid_modes(cloud.X, dofs)
     check_components_constrained(cloud, dofs)

@@ -442,3 +442,14 @@ def test_evaluation_with_a_3d_point_array():
 def test_material_given_as_a_tuple():
     with pytest.raises(InputTypeError, match="material must be a LinearElastic"):
         spg.LinearModel(unit_grid(3), (1.0, 0.3))
+
+
+def test_unsolvable_statics_are_refused_with_what_to_use():
+    """RK takes no Dirichlet data and a torus has no boundary: such static problems are singular, so
+    solve refuses them and names the alternative instead of failing in the linear solver."""
+    mat = strain_material()
+    with pytest.raises(InputError, match="use approximation='gmf'"):
+        spg.LinearModel(unit_grid(3), mat, approximation="rk").solve(traction=[Traction(right_facets, (1.0, 0.0))])
+    torus = spg.ParticleCloud.grid((0, 0), (1, 1), (6, 6), periodic=True)
+    with pytest.raises(InputError, match="periodic=False"):
+        spg.LinearModel(torus, mat).solve()
