@@ -1,0 +1,603 @@
+"""Explicit large-strain finite elements on scikit-fem meshes: the Taylor bar impact reference.
+
+Independent of :mod:`spg` (nothing imported from it). scikit-fem supplies the meshes
+(:meth:`skfem.MeshQuad.init_tensor` in (r, z); an O-grid quarter cylinder of
+:meth:`skfem.MeshHex.init_tensor` blocks) and the element basis functions (``ElementQuad1`` /
+``ElementHex1`` values and reference gradients at the 2x2 / 2x2x2 Gauss points of a
+:class:`skfem.Basis` on the reference mesh). Everything else is written here:
+
+* total-Lagrangian kinematics: reference gradients computed once; ``F = sum_a x_a (x) grad_0 N_a``;
+  axisymmetric: ``F`` in the (r, z) block and the hoop stretch ``F_thth = r / R``
+  (volume weight ``2 pi R dA``); 3D quarter bar: weights times 4 so that masses, forces and
+  energies are those of the full bar;
+* F-bar (de Souza Neto et al. 1996, IJSS 33:3277): ``F_bar = (J_e / J)^(1/3) F`` with the
+  element mean ``J_e = int J dV0 / int dV0``. The internal force is the exact derivative of
+  the discrete stored energy: with ``tau`` the Kirchhoff stress of ``F_bar``, every Gauss point
+  of an element carries ``dev tau + (J / J_e) <p_tau> I`` (``<p_tau>`` the volume mean of the
+  Kirchhoff pressure), and ``P = tau* F^-T`` (a mean-dilatation pressure). Plastic
+  incompressibility then does not lock;
+* J2 / Johnson-Cook Hencky return map :mod:`references.plasticity_nb` (numba, cross-checked
+  against the numpy :mod:`references.plasticity`);
+* lumped (row-sum) mass, central differences, symmetry conditions (axis ``r = 0``; quarter
+  planes ``x = 0`` and ``y = 0``);
+* rigid frictionless wall ``z = 0``: a node that would cross it is put on it (its velocity
+  becomes ``-z_n / dt``, zero once on the wall), the tangential motion is free. The contact
+  work is the work of the wall impulses on the mean of the velocities before and after each
+  step (so that the kinetic-energy change of a step is exactly the work of its impulses);
+* stable step ``0.9 * 2 / sqrt(lambda_max(M^-1 K))``, ``lambda_max`` by power iteration on
+  central differences of the elastic internal force around the current state (elastic
+  tangent: an upper bound of the elasto-plastic one), recomputed every 100 steps;
+* energies: kinetic ``T^{n+1/2}``, stored Hencky elastic energy and plastic work from the
+  return map (mean of steps n and n+1), contact work; balance error
+  ``(T + U_el + W_p + W_contact - T_0) / T_0``.
+
+Case A (Taylor 1948, Proc. R. Soc. A 194:289; the copper bar of Wilkins & Guinan 1973,
+J. Appl. Phys. 44:1200, as used by Kamoulakos 1990 and Zhu & Cescotto 1995; converged Q1/P0
+values of Foulk et al. 2021 as quoted by the Carina.jl benchmark collection): L0 = 32.4 mm,
+R0 = 3.2 mm, v0 = 227 m/s, t_end = 80 us, rho = 8930 kg/m3, E = 117 GPa, nu = 0.35,
+sigma_y = 400 MPa, linear hardening H = 100 MPa. Published converged values: R_f = 7.22 mm;
+L_f = 21.42 mm (TET15-P1, converged), 21.43 mm (composite tetrahedron, h = 0.19 mm).
+
+Regenerate the case-A table ``references/data/taylor_fe_caseA.csv`` with
+``PYTHONPATH=. python -m references.explicit_fe --csv references/data/taylor_fe_caseA.csv``.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import skfem
+from numba import njit, prange
+
+from .plasticity_nb import _inv3, point_update
+
+__all__ = [
+    "Material", "CASE_A", "PUBLISHED_CASE_A", "Model", "TaylorResult", "axisymmetric_mesh",
+    "quarter_cylinder_mesh", "axisymmetric_model", "quarter_model", "simulate", "run_taylor",
+    "richardson",
+]
+
+
+@dataclass(frozen=True)
+class Material:
+    rho: float
+    E: float
+    nu: float
+    A: float           # initial yield stress
+    B: float = 0.0     # hardening modulus (n = 1) or Johnson-Cook B
+    n: float = 1.0
+
+    @property
+    def K(self):
+        return self.E / (3.0 * (1.0 - 2.0 * self.nu))
+
+    @property
+    def G(self):
+        return self.E / (2.0 * (1.0 + self.nu))
+
+
+#: case A: geometry (m), impact speed (m/s), end time (s), copper
+CASE_A = dict(L0=32.4e-3, R0=3.2e-3, v0=227.0, t_end=80e-6,
+              material=Material(rho=8930.0, E=117e9, nu=0.35, A=400e6, B=100e6, n=1.0))
+
+#: published converged values (m): R_f of converged Q1/P0 hexahedra (Foulk et al. 2021); L_f of
+#: converged TET15-P1 (same collection)
+PUBLISHED_CASE_A = dict(R_f=7.22e-3, L_f=21.42e-3)
+
+
+# --------------------------------------------------------------------------------------------
+# meshes
+# --------------------------------------------------------------------------------------------
+def axisymmetric_mesh(nr: int, nz: int, R0: float, L0: float) -> skfem.MeshQuad:
+    """``nr x nz`` Q1 elements on (r, z) in [0, R0] x [0, L0] (impact face z = 0)."""
+    return skfem.MeshQuad.init_tensor(np.linspace(0.0, R0, nr + 1), np.linspace(0.0, L0, nz + 1))
+
+
+def quarter_cylinder_mesh(nc: int, nring: int, nz: int, R0: float, L0: float,
+                          core: float = 0.5) -> skfem.MeshHex:
+    """O-grid quarter cylinder (x, y >= 0, 0 <= z <= L0): a core square of side ``core * R0``
+    with ``nc x nc`` elements and two ring blocks of ``nring x nc`` elements, ``nz`` layers."""
+    a = core * R0
+    z = np.linspace(0.0, L0, nz + 1)
+    u = np.linspace(0.0, 1.0, nc + 1)
+    s = np.linspace(0.0, 1.0, nring + 1)
+    pts, cells, off = [], [], 0
+
+    def add(mesh, fmap):
+        nonlocal off
+        p = mesh.p.copy()
+        x, y = fmap(p[0], p[1])
+        p[0], p[1] = x, y
+        pts.append(p)
+        cells.append(mesh.t + off)
+        off += p.shape[1]
+
+    add(skfem.MeshHex.init_tensor(u, u, z), lambda x, y: (a * x, a * y))
+
+    def ring1(sr, t):  # next to the x axis: s radial, t tangential
+        th = 0.25 * np.pi * t
+        return (1 - sr) * a + sr * R0 * np.cos(th), (1 - sr) * a * t + sr * R0 * np.sin(th)
+
+    def ring2(t, sr):  # next to the y axis: t tangential (towards x), s radial
+        th = 0.5 * np.pi - 0.25 * np.pi * t
+        return (1 - sr) * a * t + sr * R0 * np.cos(th), (1 - sr) * a + sr * R0 * np.sin(th)
+
+    add(skfem.MeshHex.init_tensor(s, u, z), ring1)
+    add(skfem.MeshHex.init_tensor(u, s, z), ring2)
+    p = np.hstack(pts)
+    t = np.hstack(cells)
+    key = np.round(p.T / (1e-9 * max(R0, L0))).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    p = p[:, first]
+    t = inverse.ravel()[t]
+    p[0, np.abs(p[0]) < 1e-12 * R0] = 0.0
+    p[1, np.abs(p[1]) < 1e-12 * R0] = 0.0
+    return skfem.MeshHex(np.ascontiguousarray(p), np.ascontiguousarray(t))
+
+
+# --------------------------------------------------------------------------------------------
+# model: reference gradients, weights, masses, constraints
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Model:
+    kind: str                 # "axisymmetric" or "3d"
+    mesh: skfem.Mesh
+    material: Material
+    X: np.ndarray             # (nn, dim) reference positions
+    conn: np.ndarray          # (ne, nen)
+    N: np.ndarray             # (ne, nq, nen)
+    dNdX: np.ndarray          # (ne, nq, nen, dim)
+    w0: np.ndarray            # (ne, nq) reference volume weights (full bar)
+    Rg: np.ndarray            # (ne, nq) reference radius at Gauss points (axisymmetric)
+    mass: np.ndarray          # (nn,)
+    fixed: np.ndarray         # (nn, dim) bool, symmetry constraints
+    face: np.ndarray          # node indices with reference position on the impact face
+    outer: np.ndarray         # node indices on the reference lateral surface r = R0
+    R0: float
+    L0: float
+
+    @property
+    def nodes(self):
+        return self.X.shape[0]
+
+    @property
+    def elements(self):
+        return self.conn.shape[0]
+
+    @property
+    def axi(self):
+        return self.kind == "axisymmetric"
+
+
+def _model(kind, mesh, element, material, R0, L0, weight_factor):
+    basis = skfem.Basis(mesh, element, intorder=3)  # 2x2 (quad) / 2x2x2 (hex) Gauss
+    conn = np.ascontiguousarray(basis.element_dofs.T.astype(np.int64))
+    nen = conn.shape[1]
+    N = np.ascontiguousarray(np.stack([basis.basis[a][0].value for a in range(nen)], axis=-1))
+    dNdX = np.ascontiguousarray(np.stack([np.moveaxis(basis.basis[a][0].grad, 0, -1)
+                                          for a in range(nen)], axis=2))
+    xq = basis.mapping.F(basis.X)  # (dim, ne, nq)
+    X = np.ascontiguousarray(mesh.p.T)
+    if kind == "axisymmetric":
+        Rg = np.ascontiguousarray(xq[0])
+        w0 = 2.0 * np.pi * Rg * basis.dx
+        rad = X[:, 0]
+    else:
+        Rg = np.ones_like(basis.dx)
+        w0 = weight_factor * basis.dx
+        rad = np.hypot(X[:, 0], X[:, 1])
+    if np.any(basis.dx <= 0):
+        raise ValueError("mesh has inverted elements")
+    mass = np.zeros(X.shape[0])
+    np.add.at(mass, conn, material.rho * np.einsum("eq,eqa->ea", w0, N))
+    dim = X.shape[1]
+    fixed = np.zeros((X.shape[0], dim), dtype=bool)
+    tol = 1e-9 * R0
+    fixed[:, 0] = np.abs(X[:, 0]) < tol
+    if kind == "3d":
+        fixed[:, 1] = np.abs(X[:, 1]) < tol
+    face = np.flatnonzero(np.abs(X[:, -1]) < 1e-9 * L0)
+    outer = np.flatnonzero(np.abs(rad - R0) < 1e-9 * R0)
+    return Model(kind, mesh, material, X, conn, N, dNdX, np.ascontiguousarray(w0), Rg, mass,
+                 fixed, face, outer, R0, L0)
+
+
+def axisymmetric_model(nr, nz, R0=CASE_A["R0"], L0=CASE_A["L0"], material=CASE_A["material"]):
+    return _model("axisymmetric", axisymmetric_mesh(nr, nz, R0, L0), skfem.ElementQuad1(),
+                  material, R0, L0, 1.0)
+
+
+def quarter_model(nc, nring, nz, R0=CASE_A["R0"], L0=CASE_A["L0"], material=CASE_A["material"],
+                  core=0.5):
+    return _model("3d", quarter_cylinder_mesh(nc, nring, nz, R0, L0, core), skfem.ElementHex1(),
+                  material, R0, L0, 4.0)
+
+
+# --------------------------------------------------------------------------------------------
+# numba kernels
+# --------------------------------------------------------------------------------------------
+@njit(cache=True, parallel=True)
+def _element_forces(x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
+                    K, G, A, B, n, fe, Fn, ben, epn, dwe, psie):
+    """Element internal forces ``fe`` (ne, nen, dim), new history, element sums of
+    ``w0 dw`` and ``w0 psi``."""
+    ne, nq, nen = N.shape
+    dim = x.shape[1]
+    for e in prange(ne):
+        Fl = np.zeros((nq, 3, 3))
+        Jl = np.empty(nq)
+        V0 = 0.0
+        VJ = 0.0
+        for g in range(nq):
+            F = Fl[g]
+            for a in range(nen):
+                na = conn[e, a]
+                for i in range(dim):
+                    xi = x[na, i]
+                    for j in range(dim):
+                        F[i, j] += xi * dNdX[e, g, a, j]
+            if axi:
+                r = 0.0
+                for a in range(nen):
+                    r += N[e, g, a] * x[conn[e, a], 0]
+                F[2, 2] = r / Rg[e, g]
+            J = (F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
+                 - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
+                 + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]))
+            Jl[g] = J
+            V0 += w0[e, g]
+            VJ += w0[e, g] * J
+        Je = VJ / V0
+        taul = np.empty((nq, 3, 3))
+        pl = np.empty(nq)
+        psum = 0.0
+        dws = 0.0
+        psis = 0.0
+        for g in range(nq):
+            Fb = Fl[g].copy()
+            if fbar:
+                c = (Je / Jl[g]) ** (1.0 / 3.0)
+                for i in range(3):
+                    for j in range(3):
+                        Fb[i, j] *= c
+            t = np.empty((3, 3))
+            b = np.empty((3, 3))
+            e1, d1, s1 = point_update(Fb, Fo[e, g], beo[e, g], epo[e, g], K, G, A, B, n,
+                                      elastic_only, t, b)
+            taul[g] = t
+            Fn[e, g] = Fb
+            ben[e, g] = b
+            epn[e, g] = e1
+            dws += w0[e, g] * d1
+            psis += w0[e, g] * s1
+            pl[g] = (t[0, 0] + t[1, 1] + t[2, 2]) / 3.0
+            psum += w0[e, g] * pl[g]
+        dwe[e] = dws
+        psie[e] = psis
+        for a in range(nen):
+            for i in range(dim):
+                fe[e, a, i] = 0.0
+        Finv = np.empty((3, 3))
+        for g in range(nq):
+            t = taul[g]
+            if fbar:
+                padd = psum * Jl[g] / VJ - pl[g]
+                for i in range(3):
+                    t[i, i] += padd
+            _inv3(Fl[g], Finv)
+            P = np.zeros((3, 3))
+            for i in range(3):
+                for j in range(3):
+                    for k in range(3):
+                        P[i, j] += t[i, k] * Finv[j, k]
+            wg = w0[e, g]
+            for a in range(nen):
+                for i in range(dim):
+                    s = 0.0
+                    for j in range(dim):
+                        s += P[i, j] * dNdX[e, g, a, j]
+                    fe[e, a, i] += wg * s
+                if axi:
+                    fe[e, a, 0] += wg * P[2, 2] * N[e, g, a] / Rg[e, g]
+
+
+@njit(cache=True)
+def _scatter(conn, fe, f):
+    f[:] = 0.0
+    ne, nen = conn.shape
+    for e in range(ne):
+        for a in range(nen):
+            na = conn[e, a]
+            for i in range(f.shape[1]):
+                f[na, i] += fe[e, a, i]
+
+
+class _Forces:
+    """Internal force evaluation with committed history and scratch buffers."""
+
+    def __init__(self, model: Model, fbar: bool = True):
+        m = model
+        self.m = m
+        self.fbar = fbar
+        ne, nq, nen = m.N.shape
+        dim = m.X.shape[1]
+        self.Fo = np.tile(np.eye(3), (ne, nq, 1, 1))
+        self.beo = self.Fo.copy()
+        self.epo = np.zeros((ne, nq))
+        self.Fn, self.ben, self.epn = self.Fo.copy(), self.Fo.copy(), self.epo.copy()
+        self.fe = np.zeros((ne, nen, dim))
+        self.dwe = np.zeros(ne)
+        self.psie = np.zeros(ne)
+        self.f = np.zeros((m.nodes, dim))
+        self.scratch = (self.Fo.copy(), self.Fo.copy(), self.epo.copy(), np.zeros(ne), np.zeros(ne))
+        mat = m.material
+        self.par = (mat.K, mat.G, mat.A, mat.B, mat.n)
+        self.Wp = 0.0
+        self.calls = 0
+        self.seconds = 0.0
+
+    def trial(self, x, out=None):
+        """Elastic-trial internal force at ``x`` (history untouched)."""
+        out = np.zeros_like(self.f) if out is None else out
+        fe = np.empty_like(self.fe)
+        Fn, ben, epn, dwe, psie = self.scratch
+        _element_forces(x, self.m.conn, self.m.N, self.m.dNdX, self.m.w0, self.m.Rg, self.m.axi,
+                        self.fbar, True, self.Fo, self.beo, self.epo, *self.par, fe, Fn, ben, epn,
+                        dwe, psie)
+        _scatter(self.m.conn, fe, out)
+        return out
+
+    def step(self, x):
+        """Internal force at ``x`` with the return map; commits the history. Returns
+        ``(f, elastic energy, plastic work so far)``."""
+        t0 = time.perf_counter()
+        _element_forces(x, self.m.conn, self.m.N, self.m.dNdX, self.m.w0, self.m.Rg, self.m.axi,
+                        self.fbar, False, self.Fo, self.beo, self.epo, *self.par, self.fe,
+                        self.Fn, self.ben, self.epn, self.dwe, self.psie)
+        _scatter(self.m.conn, self.fe, self.f)
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        self.Fo, self.Fn = self.Fn, self.Fo
+        self.beo, self.ben = self.ben, self.beo
+        self.epo, self.epn = self.epn, self.epo
+        self.Wp += float(self.dwe.sum())
+        return self.f, float(self.psie.sum())
+
+
+def stable_step(forces: _Forces, x, mass, fixed, v0=None, iterations=40, safety=0.9, rng=None):
+    """``safety * 2 / sqrt(lambda_max)`` of ``M^-1 K`` (elastic tangent at ``x``) by power
+    iteration; returns ``(dt, lambda_max, eigenvector)``."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    v = rng.standard_normal(x.shape) if v0 is None else v0.copy()
+    v[fixed] = 0.0
+    scale = 1e-7 * max(forces.m.R0, forces.m.L0)
+    lam = 0.0
+    mm = mass[:, None]
+    for _ in range(iterations):
+        v /= np.abs(v).max()
+        eps = scale
+        Kv = (forces.trial(x + eps * v) - forces.trial(x - eps * v)) / (2.0 * eps)
+        Kv[fixed] = 0.0
+        lam = float(np.sum(v * Kv) / np.sum(mm * v * v))
+        v = Kv / mm
+    return safety * 2.0 / math.sqrt(lam), lam, v
+
+
+# --------------------------------------------------------------------------------------------
+# explicit integration
+# --------------------------------------------------------------------------------------------
+@dataclass
+class TaylorResult:
+    kind: str
+    label: str
+    nodes: int
+    elements: int
+    L_f: float
+    R_f: float
+    peak_eps: float
+    steps: int
+    wall_time: float
+    cost_per_node_step: float          # seconds of internal-force evaluation per node per step
+    energy_error: float                # final |balance| / T0
+    max_energy_error: float            # max over the history
+    T0: float
+    history: dict = field(repr=False, default_factory=dict)   # t, L_f, R_f, T, U_el, W_p, W_c, err, dt
+    profile: np.ndarray = field(repr=False, default=None)     # (k, 2): height z, radius r
+    eps_field: np.ndarray = field(repr=False, default=None)   # (ne*nq, dim + 1): gp position, ep
+    x: np.ndarray = field(repr=False, default=None)           # final positions
+
+
+def _edges(model):
+    """Element edges (pairs of node indices) from scikit-fem's mesh topology."""
+    e = model.mesh.facets if model.axi else model.mesh.edges
+    return np.ascontiguousarray(e.T.astype(np.int64))
+
+
+def _min_edge(x, edges):
+    d = x[edges[:, 0]] - x[edges[:, 1]]
+    return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
+
+
+def _radius(model, x):
+    return x[:, 0] if model.axi else np.hypot(x[:, 0], x[:, 1])
+
+
+def simulate(model: Model, velocity, t_end: float | None = None, nsteps: int | None = None,
+             wall: bool = True, fbar: bool = True, dt_every: int = 100, record_every: int = 10,
+             label: str = "", fixed_dt: float | None = None) -> TaylorResult:
+    """Central-difference run from the reference configuration with initial ``velocity``
+    (nn, dim) up to ``t_end`` or ``nsteps`` steps."""
+    wall_t0 = time.perf_counter()
+    m = model
+    x = m.X.copy()
+    v = np.array(velocity, dtype=float, copy=True)
+    fixed = m.fixed
+    v[fixed] = 0.0
+    mm = m.mass[:, None]
+    forces = _Forces(m, fbar)
+    f, U = forces.step(x)
+    U_prev = U
+    T0 = 0.5 * float(np.sum(mm * v * v))
+    Wc = 0.0
+    t = 0.0
+    hist = {k: [] for k in ("t", "L_f", "R_f", "T", "U_el", "W_p", "W_c", "err", "dt")}
+
+    def record(t, T, Uavg, Wp):
+        hist["t"].append(t)
+        hist["L_f"].append(float(x[:, -1].max()))
+        hist["R_f"].append(float(_radius(m, x[m.face]).max()))
+        hist["T"].append(T)
+        hist["U_el"].append(Uavg)
+        hist["W_p"].append(Wp)
+        hist["W_c"].append(Wc)
+        hist["err"].append((T + Uavg + Wp + Wc - T0) / T0 if T0 > 0 else 0.0)
+        hist["dt"].append(dt)
+
+    dt, lam, evec = (fixed_dt, None, None) if fixed_dt else stable_step(forces, x, m.mass, fixed)
+    edges = _edges(m)
+    dt_meas, h_meas = dt, _min_edge(x, edges)
+    dt_prev = 0.0   # first step is a half step for the velocity
+    record(0.0, T0, U, 0.0)
+    step = 0
+    while True:
+        if nsteps is not None and step >= nsteps:
+            break
+        if t_end is not None:
+            if t >= t_end * (1 - 1e-12):
+                break
+            dt = min(dt, t_end - t)
+        if not fixed_dt:
+            # measured step, every dt_every steps; in between scaled by the shrinking of the
+            # shortest element edge since the measurement
+            h_now = _min_edge(x, edges)
+            if step > 0 and step % dt_every == 0:
+                dt_meas, lam, evec = stable_step(forces, x, m.mass, fixed, v0=evec, iterations=15)
+                h_meas = h_now
+            dt = dt_meas * min(1.0, h_now / h_meas)
+            if t_end is not None:
+                dt = min(dt, t_end - t)
+        h = 0.5 * (dt_prev + dt)
+        a = -f / mm
+        a[fixed] = 0.0
+        v_before = v
+        v = v + h * a
+        Wp_prev = forces.Wp
+        if wall:
+            z = x[:, -1]
+            hit = z + dt * v[:, -1] < 0.0
+            if np.any(hit):
+                vz_pred = v[hit, -1].copy()
+                vz = -z[hit] / dt
+                v[hit, -1] = vz
+                # work of the wall impulses (negative): impulse times the mean velocity
+                Wc -= float(np.sum(m.mass[hit] * (vz - vz_pred) * 0.5 * (vz + v_before[hit, -1])))
+        x = x + dt * v
+        if wall:
+            x[hit, -1] = 0.0
+        f, U = forces.step(x)
+        t += dt
+        step += 1
+        dt_prev = dt
+        if step % record_every == 0 or (t_end is not None and t >= t_end * (1 - 1e-12)) \
+                or (nsteps is not None and step >= nsteps):
+            T = 0.5 * float(np.sum(mm * v * v))
+            record(t, T, 0.5 * (U + U_prev), 0.5 * (Wp_prev + forces.Wp))
+        U_prev = U
+    wall_time = time.perf_counter() - wall_t0
+    hist = {k: np.asarray(val) for k, val in hist.items()}
+    r = _radius(m, x)
+    order = np.argsort(x[m.outer, -1])
+    profile = np.column_stack([x[m.outer[order], -1], r[m.outer[order]]])
+    xq = np.einsum("eqa,eai->eqi", m.N, x[m.conn]).reshape(-1, x.shape[1])
+    eps_field = np.column_stack([xq, forces.epo.ravel()])
+    return TaylorResult(
+        kind=m.kind, label=label, nodes=m.nodes, elements=m.elements,
+        L_f=float(x[:, -1].max()), R_f=float(_radius(m, x[m.face]).max()),
+        peak_eps=float(forces.epo.max()), steps=step, wall_time=wall_time,
+        cost_per_node_step=forces.seconds / (forces.calls * m.nodes),
+        energy_error=float(abs(hist["err"][-1])), max_energy_error=float(np.abs(hist["err"]).max()),
+        T0=T0, history=hist, profile=profile, eps_field=eps_field, x=x)
+
+
+def run_taylor(model: Model, v0=CASE_A["v0"], t_end=CASE_A["t_end"], **kw) -> TaylorResult:
+    """Taylor impact: the bar (z in [0, L0]) moves at ``-v0`` onto the wall ``z = 0``."""
+    vel = np.zeros_like(model.X)
+    vel[:, -1] = -v0
+    return simulate(model, vel, t_end=t_end, wall=True, **kw)
+
+
+def richardson(h, f):
+    """Extrapolation from three results ``f`` on meshes ``h`` with a constant ratio:
+    ``(f_extrapolated, observed order)``. If the differences change sign, returns the finest
+    value and ``nan``."""
+    h = np.asarray(h, float)
+    f = np.asarray(f, float)
+    ratio = h[0] / h[1]
+    d1, d2 = f[0] - f[1], f[1] - f[2]
+    if d1 * d2 <= 0 or d2 == 0:
+        return float(f[2]), float("nan")
+    p = math.log(d1 / d2) / math.log(ratio)
+    return float(f[2] + d2 / (ratio ** p - 1.0)), p
+
+
+# --------------------------------------------------------------------------------------------
+# case A study
+# --------------------------------------------------------------------------------------------
+AXI_MESHES = [(4, 40), (8, 80), (16, 160)]
+HEX_MESHES = [(2, 2, 20), (3, 3, 30)]
+
+FIELDS = ["model", "mesh", "nodes", "elements", "L_f_mm", "R_f_mm", "peak_eps", "energy_error",
+          "max_energy_error", "steps", "wall_time_s", "cost_per_node_step_us"]
+
+
+def _row(res: TaylorResult):
+    return dict(model=res.kind, mesh=res.label, nodes=res.nodes, elements=res.elements,
+                L_f_mm=f"{res.L_f * 1e3:.4f}", R_f_mm=f"{res.R_f * 1e3:.4f}",
+                peak_eps=f"{res.peak_eps:.4f}", energy_error=f"{res.energy_error:.3e}",
+                max_energy_error=f"{res.max_energy_error:.3e}", steps=res.steps,
+                wall_time_s=f"{res.wall_time:.1f}",
+                cost_per_node_step_us=f"{res.cost_per_node_step * 1e6:.3f}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--axi", nargs="*", default=[f"{a}x{b}" for a, b in AXI_MESHES],
+                    help="axisymmetric meshes nr x nz")
+    ap.add_argument("--hex", nargs="*", default=["x".join(map(str, m)) for m in HEX_MESHES],
+                    help="quarter-bar O-grids core x ring x layers")
+    ap.add_argument("--csv", default=None)
+    args = ap.parse_args(argv)
+    rows = []
+    out = None
+    if args.csv:
+        out = open(args.csv, "w", newline="")
+        wr = csv.DictWriter(out, FIELDS)
+        wr.writeheader()
+    runs = [("axi", s) for s in args.axi] + [("hex", s) for s in args.hex]
+    for kind, s in runs:
+        dims = tuple(int(k) for k in s.split("x"))
+        model = axisymmetric_model(*dims) if kind == "axi" else quarter_model(*dims)
+        res = run_taylor(model, label=s)
+        row = _row(res)
+        rows.append((kind, dims, res))
+        print(row, flush=True)
+        if out:
+            wr.writerow(row)
+            out.flush()
+    axi = [(d, r) for k, d, r in rows if k == "axi"]
+    if len(axi) >= 3:
+        h = [1.0 / d[0] for d, _ in axi[-3:]]
+        for q in ("L_f", "R_f"):
+            fx, p = richardson(h, [getattr(r, q) for _, r in axi[-3:]])
+            print(f"{q}: extrapolated {fx * 1e3:.4f} mm, observed order {p:.2f}, "
+                  f"published {PUBLISHED_CASE_A[q] * 1e3:.2f} mm")
+    if out:
+        out.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,222 @@
+"""Vectorized numba J2 return map (Hencky elasticity, isotropic hardening), for the explicit FE reference.
+
+Independent of :mod:`spg`. Same formulation as :mod:`references.plasticity` (Simo 1992, CMAME
+99:61; Simo & Hughes 1998, section 9.2, in the incremental form): history ``F_n``, elastic left
+Cauchy-Green ``be_n`` and equivalent plastic strain ``ep_n`` per point; ``f = F_{n+1} F_n^-1``,
+``be_tr = f be_n f^T``, principal logarithmic elastic strains, radial return of the Kirchhoff
+deviator. The eigen-decomposition is a cyclic Jacobi iteration written here (the numpy module
+uses LAPACK ``eigh``), so the two implementations share no numerical code; the test
+``tests/references/test_explicit_fe.py`` cross-checks them.
+
+Flow stress: ``A + B ep^n`` (Johnson & Cook 1983 without rate and temperature terms; linear
+isotropic hardening is ``n = 1``, solved in closed form; otherwise a safeguarded Newton
+iteration on ``q_tr - 3 G dg = A + B (ep + dg)^n``).
+
+The per-point kernel :func:`point_update` returns the Kirchhoff stress, the new ``be`` and
+``ep``, the plastic work density increment ``dw`` and the Hencky elastic energy density
+``psi = K/2 (tr e)^2 + G |dev e|^2`` of the new elastic log strain.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["point_update", "return_map_batch", "jacobi_eigh3"]
+
+
+@njit(cache=True)
+def jacobi_eigh3(A, lam, Q):
+    """Eigenvalues ``lam`` (3,) and eigenvectors (columns of ``Q``) of a symmetric 3x3 ``A``."""
+    a = A.copy()
+    for i in range(3):
+        for j in range(3):
+            Q[i, j] = 1.0 if i == j else 0.0
+    scale = abs(a[0, 0]) + abs(a[1, 1]) + abs(a[2, 2]) + 1e-300
+    for sweep in range(50):
+        off = abs(a[0, 1]) + abs(a[0, 2]) + abs(a[1, 2])
+        if off <= 1e-17 * scale:
+            break
+        for p in range(2):
+            for q in range(p + 1, 3):
+                apq = a[p, q]
+                if abs(apq) <= 1e-300:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(3):  # columns p, q
+                    akp = a[k, p]
+                    akq = a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(3):  # rows p, q
+                    apk = a[p, k]
+                    aqk = a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+                for k in range(3):
+                    qkp = Q[k, p]
+                    qkq = Q[k, q]
+                    Q[k, p] = c * qkp - s * qkq
+                    Q[k, q] = s * qkp + c * qkq
+    for i in range(3):
+        lam[i] = a[i, i]
+
+
+@njit(cache=True)
+def _inv3(F, out):
+    a, b, c = F[0, 0], F[0, 1], F[0, 2]
+    d, e, f = F[1, 0], F[1, 1], F[1, 2]
+    g, h, i = F[2, 0], F[2, 1], F[2, 2]
+    A = e * i - f * h
+    B = -(d * i - f * g)
+    C = d * h - e * g
+    det = a * A + b * B + c * C
+    out[0, 0] = A / det
+    out[1, 0] = B / det
+    out[2, 0] = C / det
+    out[0, 1] = -(b * i - c * h) / det
+    out[1, 1] = (a * i - c * g) / det
+    out[2, 1] = -(a * h - b * g) / det
+    out[0, 2] = (b * f - c * e) / det
+    out[1, 2] = -(a * f - c * d) / det
+    out[2, 2] = (a * e - b * d) / det
+    return det
+
+
+@njit(cache=True)
+def _flow(A, B, n, ep):
+    if n == 0.0:
+        return A + B
+    if ep <= 0.0:
+        return A
+    return A + B * ep ** n
+
+
+@njit(cache=True)
+def point_update(F_new, F_old, be_old, ep_old, K, G, A, B, n, elastic_only, tau, be_new):
+    """One point: writes ``tau`` and ``be_new`` (3, 3); returns ``(ep_new, dw, psi)``."""
+    Finv = np.empty((3, 3))
+    _inv3(F_old, Finv)
+    f = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            for k in range(3):
+                f[i, j] += F_new[i, k] * Finv[k, j]
+    fb = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            for k in range(3):
+                fb[i, j] += f[i, k] * be_old[k, j]
+    bt = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            s = 0.0
+            for k in range(3):
+                s += fb[i, k] * f[j, k]
+            bt[i, j] = s
+            bt[j, i] = s
+    lam2 = np.empty(3)
+    Q = np.empty((3, 3))
+    jacobi_eigh3(bt, lam2, Q)
+    e = np.empty(3)
+    for a in range(3):
+        e[a] = 0.5 * np.log(lam2[a])
+    vol = e[0] + e[1] + e[2]
+    s_tr = np.empty(3)
+    nrm2 = 0.0
+    for a in range(3):
+        s_tr[a] = 2.0 * G * (e[a] - vol / 3.0)
+        nrm2 += s_tr[a] * s_tr[a]
+    q_tr = np.sqrt(1.5 * nrm2)
+    press = K * vol
+    dg = 0.0
+    if not elastic_only:
+        ftr = q_tr - _flow(A, B, n, ep_old)
+        if ftr > 0.0:
+            if n == 1.0:
+                dg = ftr / (3.0 * G + B)
+            else:
+                lo = 0.0
+                hi = ftr / (3.0 * G)
+                x = 0.5 * hi
+                for it in range(100):
+                    g = q_tr - 3.0 * G * x - _flow(A, B, n, ep_old + x)
+                    if g > 0.0:
+                        lo = x
+                    else:
+                        hi = x
+                    epx = ep_old + x
+                    dh = 0.0
+                    if n != 0.0 and epx > 0.0:
+                        dh = B * n * epx ** (n - 1.0)
+                    xn = x + g / (3.0 * G + dh)
+                    if not (xn > lo and xn < hi):
+                        xn = 0.5 * (lo + hi)
+                    if abs(xn - x) <= 1e-15 * (abs(x) + 1e-300) or hi - lo <= 1e-16 * hi:
+                        x = xn
+                        break
+                    x = xn
+                dg = x
+    scale = 1.0
+    if dg > 0.0:
+        scale = 1.0 - 3.0 * G * dg / q_tr
+    tau_p = np.empty(3)
+    dw = 0.0
+    psi = 0.5 * K * vol * vol
+    eel = np.empty(3)
+    for a in range(3):
+        sa = scale * s_tr[a]
+        tau_p[a] = press + sa
+        deps = 0.0
+        if dg > 0.0:
+            deps = 1.5 * dg * s_tr[a] / q_tr
+        dw += tau_p[a] * deps
+        eel[a] = e[a] - deps
+        psi += sa * sa / (4.0 * G)
+    for i in range(3):
+        for j in range(3):
+            t = 0.0
+            b = 0.0
+            for a in range(3):
+                t += Q[i, a] * tau_p[a] * Q[j, a]
+                b += Q[i, a] * np.exp(2.0 * eel[a]) * Q[j, a]
+            tau[i, j] = t
+            be_new[i, j] = b
+    return ep_old + dg, dw, psi
+
+
+@njit(cache=True, parallel=True)
+def _batch(F_new, F_old, be_old, ep_old, K, G, A, B, n, tau, be_new, ep_new, dw, psi):
+    for p in prange(F_new.shape[0]):
+        t = np.empty((3, 3))
+        b = np.empty((3, 3))
+        e1, d1, s1 = point_update(F_new[p], F_old[p], be_old[p], ep_old[p], K, G, A, B, n, False, t, b)
+        tau[p] = t
+        be_new[p] = b
+        ep_new[p] = e1
+        dw[p] = d1
+        psi[p] = s1
+
+
+def return_map_batch(F_new, F_old, be_old, ep_old, *, E, nu, A, B=0.0, n=1.0):
+    """Vectorized update of ``P`` points: arrays (P, 3, 3), (P, 3, 3), (P, 3, 3), (P,).
+
+    Returns ``(tau, be_new, ep_new, dw, psi)``.
+    """
+    F_new = np.ascontiguousarray(F_new, dtype=float)
+    P = F_new.shape[0]
+    K = E / (3.0 * (1.0 - 2.0 * nu))
+    G = E / (2.0 * (1.0 + nu))
+    tau = np.empty((P, 3, 3))
+    be_new = np.empty((P, 3, 3))
+    ep_new = np.empty(P)
+    dw = np.empty(P)
+    psi = np.empty(P)
+    _batch(F_new, np.ascontiguousarray(F_old, dtype=float), np.ascontiguousarray(be_old, dtype=float),
+           np.ascontiguousarray(ep_old, dtype=float), K, G, float(A), float(B), float(n),
+           tau, be_new, ep_new, dw, psi)
+    return tau, be_new, ep_new, dw, psi
