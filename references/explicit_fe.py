@@ -58,6 +58,7 @@ from .plasticity_nb import _inv3, point_update
 __all__ = [
     "Material", "CASE_A", "PUBLISHED_CASE_A", "Model", "TaylorResult", "axisymmetric_mesh",
     "quarter_cylinder_mesh", "axisymmetric_model", "quarter_model", "simulate", "run_taylor",
+    "elastic_stiffness", "stable_step", "Run", "taylor_run", "extrapolate",
     "richardson",
 ]
 
@@ -368,23 +369,46 @@ class _Forces:
         return self.f, float(self.psie.sum())
 
 
-def stable_step(forces: _Forces, x, mass, fixed, v0=None, iterations=40, safety=0.9, rng=None):
+def stable_step(forces: _Forces, x, mass, fixed, v0=None, iterations=40, safety=0.9, rng=None,
+                f0=None):
     """``safety * 2 / sqrt(lambda_max)`` of ``M^-1 K`` (elastic tangent at ``x``) by power
-    iteration; returns ``(dt, lambda_max, eigenvector)``."""
+    iteration with the Rayleigh quotient; returns ``(dt, lambda_max, eigenvector)``.
+
+    ``K v`` is a difference quotient of the elastic-trial internal force around ``x``: forward
+    from ``f0`` (the committed internal force at ``x``, which the elastic trial reproduces) if
+    given, central otherwise."""
     rng = np.random.default_rng(0) if rng is None else rng
     v = rng.standard_normal(x.shape) if v0 is None else v0.copy()
     v[fixed] = 0.0
-    scale = 1e-7 * max(forces.m.R0, forces.m.L0)
+    eps = 1e-7 * max(forces.m.R0, forces.m.L0)
     lam = 0.0
     mm = mass[:, None]
     for _ in range(iterations):
         v /= np.abs(v).max()
-        eps = scale
-        Kv = (forces.trial(x + eps * v) - forces.trial(x - eps * v)) / (2.0 * eps)
+        if f0 is None:
+            Kv = (forces.trial(x + eps * v) - forces.trial(x - eps * v)) / (2.0 * eps)
+        else:
+            Kv = (forces.trial(x + eps * v) - f0) / eps
         Kv[fixed] = 0.0
         lam = float(np.sum(v * Kv) / np.sum(mm * v * v))
         v = Kv / mm
     return safety * 2.0 / math.sqrt(lam), lam, v
+
+
+def elastic_stiffness(model: Model, x=None, fbar: bool = True, eps: float = 1e-7):
+    """Dense elastic tangent ``K = d f_int / d x`` at ``x`` (reference by default) by central
+    differences of the internal force, over all ``nodes * dim`` components (node-major)."""
+    forces = _Forces(model, fbar)
+    x = model.X.copy() if x is None else np.array(x, dtype=float)
+    h = eps * max(model.R0, model.L0)
+    n = x.size
+    K = np.zeros((n, n))
+    for k in range(n):
+        d = np.zeros(n)
+        d[k] = h
+        d = d.reshape(x.shape)
+        K[:, k] = ((forces.trial(x + d) - forces.trial(x - d)) / (2.0 * h)).ravel()
+    return 0.5 * (K + K.T)
 
 
 # --------------------------------------------------------------------------------------------
@@ -426,101 +450,149 @@ def _radius(model, x):
     return x[:, 0] if model.axi else np.hypot(x[:, 0], x[:, 1])
 
 
+class Run:
+    """State of an explicit run; :meth:`advance` may stop on a wall-clock budget and be resumed
+    (the object pickles), :meth:`result` collects the outputs."""
+
+    def __init__(self, model: Model, velocity, t_end=None, nsteps=None, wall=True, fbar=True,
+                 dt_every=100, record_every=10, label="", fixed_dt=None):
+        m = self.model = model
+        self.t_end, self.nsteps, self.wall, self.label = t_end, nsteps, wall, label
+        self.dt_every, self.record_every, self.fixed_dt = dt_every, record_every, fixed_dt
+        self.x = m.X.copy()
+        self.v = np.array(velocity, dtype=float, copy=True)
+        self.v[m.fixed] = 0.0
+        self.forces = _Forces(m, fbar)
+        self.f, self.U = self.forces.step(self.x)
+        self.f = self.f.copy()
+        self.T0 = 0.5 * float(np.sum(m.mass[:, None] * self.v * self.v))
+        self.Wc = 0.0
+        self.t = 0.0
+        self.step = 0
+        self.wall_time = 0.0
+        self.hist = {k: [] for k in ("t", "L_f", "R_f", "T", "U_el", "W_p", "W_c", "err", "dt")}
+        t0 = time.perf_counter()
+        if fixed_dt:
+            self.dt, self.evec = fixed_dt, None
+        else:
+            self.dt, _, self.evec = stable_step(self.forces, self.x, m.mass, m.fixed,
+                                                iterations=100, f0=self.f)
+        self.wall_time += time.perf_counter() - t0
+        self.edges = _edges(m)
+        self.dt_meas, self.h_meas = self.dt, _min_edge(self.x, self.edges)
+        self.dt_prev = 0.0   # the first velocity update is a half step
+
+    def _record(self, T, Uavg, Wp):
+        """Energies at step n: kinetic ``T_n = 1/2 v^{n-1/2} M v^{n+1/2}`` (the form that the
+        central difference conserves exactly with ``U(x_n)`` for a linear system), stored
+        elastic energy and plastic work at step n, contact work up to step n."""
+        h, m, x = self.hist, self.model, self.x
+        h["t"].append(self.t)
+        h["L_f"].append(float(x[:, -1].max()))
+        h["R_f"].append(float(_radius(m, x[m.face]).max()))
+        h["T"].append(T)
+        h["U_el"].append(Uavg)
+        h["W_p"].append(Wp)
+        h["W_c"].append(self.Wc)
+        h["err"].append((T + Uavg + Wp + self.Wc - self.T0) / self.T0 if self.T0 > 0 else 0.0)
+        h["dt"].append(self.dt)
+
+    @property
+    def done(self):
+        if self.nsteps is not None and self.step >= self.nsteps:
+            return True
+        return self.t_end is not None and self.t >= self.t_end * (1 - 1e-12)
+
+    def advance(self, max_wall: float | None = None):
+        """Step until the end (or until ``max_wall`` seconds have passed); returns ``done``."""
+        t_start = time.perf_counter()
+        m, fixed, forces = self.model, self.model.fixed, self.forces
+        mm = m.mass[:, None]
+        x, v, f = self.x, self.v, self.f
+        while not self.done:
+            if max_wall is not None and time.perf_counter() - t_start > max_wall:
+                break
+            dt = self.dt
+            if not self.fixed_dt:
+                # the measured step every dt_every steps; in between scaled by the shrinking of
+                # the shortest element edge since the measurement
+                h_now = _min_edge(x, self.edges)
+                if self.step > 0 and self.step % self.dt_every == 0:
+                    self.dt_meas, _, self.evec = stable_step(forces, x, m.mass, fixed,
+                                                             v0=self.evec, iterations=12, f0=f)
+                    self.h_meas = h_now
+                dt = self.dt_meas * min(1.0, h_now / self.h_meas)
+            if self.t_end is not None:
+                dt = min(dt, self.t_end - self.t)
+            self.dt = dt
+            a = -f / mm
+            a[fixed] = 0.0
+            v_before = v
+            if self.step == 0:   # v^{-1/2} of the conserved kinetic energy
+                v_before = v - 0.5 * dt * a
+            v = v + 0.5 * (self.dt_prev + dt) * a
+            if self.wall:
+                z = x[:, -1]
+                hit = z + dt * v[:, -1] < 0.0
+                if np.any(hit):
+                    vz_pred = v[hit, -1].copy()
+                    vz = -z[hit] / dt
+                    v[hit, -1] = vz
+                    # work of the wall impulses (negative): impulse times the mean velocity
+                    self.Wc -= float(np.sum(m.mass[hit] * (vz - vz_pred)
+                                            * 0.5 * (vz + v_before[hit, -1])))
+            if self.step % self.record_every == 0:
+                self._record(0.5 * float(np.sum(mm * v_before * v)), self.U, forces.Wp)
+            x = x + dt * v
+            if self.wall:
+                x[hit, -1] = 0.0
+            self.x, self.v = x, v
+            fn, U = forces.step(x)
+            f = fn.copy()
+            self.f = f
+            self.t += dt
+            self.step += 1
+            self.dt_prev = dt
+            self.U = U
+        if self.done and (not self.hist["t"] or self.hist["t"][-1] < self.t):
+            v_next = v - (self.dt_prev * f / mm) * ~fixed     # tentative, for the record only
+            self._record(0.5 * float(np.sum(mm * v * v_next)), self.U, forces.Wp)
+        self.wall_time += time.perf_counter() - t_start
+        return self.done
+
+    def result(self) -> TaylorResult:
+        m, x, forces = self.model, self.x, self.forces
+        hist = {k: np.asarray(val) for k, val in self.hist.items()}
+        r = _radius(m, x)
+        order = np.argsort(x[m.outer, -1])
+        profile = np.column_stack([x[m.outer[order], -1], r[m.outer[order]]])
+        xq = np.einsum("eqa,eai->eqi", m.N, x[m.conn]).reshape(-1, x.shape[1])
+        return TaylorResult(
+            kind=m.kind, label=self.label, nodes=m.nodes, elements=m.elements,
+            L_f=float(x[:, -1].max()), R_f=float(_radius(m, x[m.face]).max()),
+            peak_eps=float(forces.epo.max()), steps=self.step, wall_time=self.wall_time,
+            cost_per_node_step=forces.seconds / (forces.calls * m.nodes),
+            energy_error=float(abs(hist["err"][-1])),
+            max_energy_error=float(np.abs(hist["err"]).max()),
+            T0=self.T0, history=hist, profile=profile,
+            eps_field=np.column_stack([xq, forces.epo.ravel()]), x=x)
+
+
 def simulate(model: Model, velocity, t_end: float | None = None, nsteps: int | None = None,
              wall: bool = True, fbar: bool = True, dt_every: int = 100, record_every: int = 10,
              label: str = "", fixed_dt: float | None = None) -> TaylorResult:
     """Central-difference run from the reference configuration with initial ``velocity``
-    (nn, dim) up to ``t_end`` or ``nsteps`` steps."""
-    wall_t0 = time.perf_counter()
-    m = model
-    x = m.X.copy()
-    v = np.array(velocity, dtype=float, copy=True)
-    fixed = m.fixed
-    v[fixed] = 0.0
-    mm = m.mass[:, None]
-    forces = _Forces(m, fbar)
-    f, U = forces.step(x)
-    U_prev = U
-    T0 = 0.5 * float(np.sum(mm * v * v))
-    Wc = 0.0
-    t = 0.0
-    hist = {k: [] for k in ("t", "L_f", "R_f", "T", "U_el", "W_p", "W_c", "err", "dt")}
+    (nn, dim) up to ``t_end`` or ``nsteps`` steps (see :class:`Run`)."""
+    run = Run(model, velocity, t_end, nsteps, wall, fbar, dt_every, record_every, label, fixed_dt)
+    run.advance()
+    return run.result()
 
-    def record(t, T, Uavg, Wp):
-        hist["t"].append(t)
-        hist["L_f"].append(float(x[:, -1].max()))
-        hist["R_f"].append(float(_radius(m, x[m.face]).max()))
-        hist["T"].append(T)
-        hist["U_el"].append(Uavg)
-        hist["W_p"].append(Wp)
-        hist["W_c"].append(Wc)
-        hist["err"].append((T + Uavg + Wp + Wc - T0) / T0 if T0 > 0 else 0.0)
-        hist["dt"].append(dt)
 
-    dt, lam, evec = (fixed_dt, None, None) if fixed_dt else stable_step(forces, x, m.mass, fixed)
-    edges = _edges(m)
-    dt_meas, h_meas = dt, _min_edge(x, edges)
-    dt_prev = 0.0   # first step is a half step for the velocity
-    record(0.0, T0, U, 0.0)
-    step = 0
-    while True:
-        if nsteps is not None and step >= nsteps:
-            break
-        if t_end is not None:
-            if t >= t_end * (1 - 1e-12):
-                break
-            dt = min(dt, t_end - t)
-        if not fixed_dt:
-            # measured step, every dt_every steps; in between scaled by the shrinking of the
-            # shortest element edge since the measurement
-            h_now = _min_edge(x, edges)
-            if step > 0 and step % dt_every == 0:
-                dt_meas, lam, evec = stable_step(forces, x, m.mass, fixed, v0=evec, iterations=15)
-                h_meas = h_now
-            dt = dt_meas * min(1.0, h_now / h_meas)
-            if t_end is not None:
-                dt = min(dt, t_end - t)
-        h = 0.5 * (dt_prev + dt)
-        a = -f / mm
-        a[fixed] = 0.0
-        v_before = v
-        v = v + h * a
-        Wp_prev = forces.Wp
-        if wall:
-            z = x[:, -1]
-            hit = z + dt * v[:, -1] < 0.0
-            if np.any(hit):
-                vz_pred = v[hit, -1].copy()
-                vz = -z[hit] / dt
-                v[hit, -1] = vz
-                # work of the wall impulses (negative): impulse times the mean velocity
-                Wc -= float(np.sum(m.mass[hit] * (vz - vz_pred) * 0.5 * (vz + v_before[hit, -1])))
-        x = x + dt * v
-        if wall:
-            x[hit, -1] = 0.0
-        f, U = forces.step(x)
-        t += dt
-        step += 1
-        dt_prev = dt
-        if step % record_every == 0 or (t_end is not None and t >= t_end * (1 - 1e-12)) \
-                or (nsteps is not None and step >= nsteps):
-            T = 0.5 * float(np.sum(mm * v * v))
-            record(t, T, 0.5 * (U + U_prev), 0.5 * (Wp_prev + forces.Wp))
-        U_prev = U
-    wall_time = time.perf_counter() - wall_t0
-    hist = {k: np.asarray(val) for k, val in hist.items()}
-    r = _radius(m, x)
-    order = np.argsort(x[m.outer, -1])
-    profile = np.column_stack([x[m.outer[order], -1], r[m.outer[order]]])
-    xq = np.einsum("eqa,eai->eqi", m.N, x[m.conn]).reshape(-1, x.shape[1])
-    eps_field = np.column_stack([xq, forces.epo.ravel()])
-    return TaylorResult(
-        kind=m.kind, label=label, nodes=m.nodes, elements=m.elements,
-        L_f=float(x[:, -1].max()), R_f=float(_radius(m, x[m.face]).max()),
-        peak_eps=float(forces.epo.max()), steps=step, wall_time=wall_time,
-        cost_per_node_step=forces.seconds / (forces.calls * m.nodes),
-        energy_error=float(abs(hist["err"][-1])), max_energy_error=float(np.abs(hist["err"]).max()),
-        T0=T0, history=hist, profile=profile, eps_field=eps_field, x=x)
+def taylor_run(model: Model, v0=CASE_A["v0"], t_end=CASE_A["t_end"], **kw) -> Run:
+    """A :class:`Run` of the Taylor impact (see :func:`run_taylor`)."""
+    vel = np.zeros_like(model.X)
+    vel[:, -1] = -v0
+    return Run(model, vel, t_end=t_end, wall=True, **kw)
 
 
 def run_taylor(model: Model, v0=CASE_A["v0"], t_end=CASE_A["t_end"], **kw) -> TaylorResult:
@@ -541,14 +613,18 @@ def richardson(h, f):
     if d1 * d2 <= 0 or d2 == 0:
         return float(f[2]), float("nan")
     p = math.log(d1 / d2) / math.log(ratio)
-    return float(f[2] + d2 / (ratio ** p - 1.0)), p
+    return float(f[2] - d2 / (ratio ** p - 1.0)), p
 
 
 # --------------------------------------------------------------------------------------------
 # case A study
 # --------------------------------------------------------------------------------------------
-AXI_MESHES = [(4, 40), (8, 80), (16, 160)]
-HEX_MESHES = [(2, 2, 20), (3, 3, 30)]
+#: axisymmetric meshes nr x nz (near-square elements); 4/8/16 is the extrapolation triple, 6 x 60
+#: the comparison for the 3 x 3 x 60 quarter bar
+AXI_MESHES = [(4, 40), (6, 60), (8, 80), (16, 160)]
+#: quarter-bar O-grids: core elements per side, ring elements radially, layers; the radial
+#: resolution (core + ring elements along a symmetry plane) matches the 4 x 40 and 6 x 60 meshes
+HEX_MESHES = [(2, 2, 40), (3, 3, 60)]
 
 FIELDS = ["model", "mesh", "nodes", "elements", "L_f_mm", "R_f_mm", "peak_eps", "energy_error",
           "max_energy_error", "steps", "wall_time_s", "cost_per_node_step_us"]
@@ -563,40 +639,102 @@ def _row(res: TaylorResult):
                 cost_per_node_step_us=f"{res.cost_per_node_step * 1e6:.3f}")
 
 
+def extrapolate(axi_results):
+    """Richardson extrapolation of L_f and R_f from the finest triple of axisymmetric meshes
+    ``n x m``, ``2n x 2m``, ``4n x 4m`` among ``[(spec, TaylorResult)]``:
+    ``{"L_f": (value, order, specs), "R_f": ...}`` (empty without such a triple)."""
+    by = {tuple(int(k) for k in spec.split("x")): (spec, r) for spec, r in axi_results}
+    triples = [d for d in sorted(by) if (2 * d[0], 2 * d[1]) in by and (4 * d[0], 4 * d[1]) in by]
+    if not triples:
+        return {}
+    d = triples[-1]
+    chain = [by[d], by[(2 * d[0], 2 * d[1])], by[(4 * d[0], 4 * d[1])]]
+    h = [1.0, 0.5, 0.25]
+    out = {}
+    for q in ("L_f", "R_f"):
+        fx, p = richardson(h, [getattr(r, q) for _, r in chain])
+        out[q] = (fx, p, [spec for spec, _ in chain])
+    return out
+
+
+def _mesh_model(kind, spec):
+    dims = tuple(int(k) for k in spec.split("x"))
+    return axisymmetric_model(*dims) if kind == "axi" else quarter_model(*dims)
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    """Case-A mesh study, resumable: each call advances the runs for at most ``--budget``
+    seconds, keeps unfinished runs as pickles in ``--work`` and exits with status 3 until all
+    are done; then writes the tables and prints the extrapolation."""
+    import os
+    import pickle
+    import sys
+    ap = argparse.ArgumentParser(description="explicit FE Taylor bar, case A mesh study")
     ap.add_argument("--axi", nargs="*", default=[f"{a}x{b}" for a, b in AXI_MESHES],
-                    help="axisymmetric meshes nr x nz")
+                    help="axisymmetric meshes nr x nz (coarse to fine, ratio 2)")
     ap.add_argument("--hex", nargs="*", default=["x".join(map(str, m)) for m in HEX_MESHES],
                     help="quarter-bar O-grids core x ring x layers")
-    ap.add_argument("--csv", default=None)
+    ap.add_argument("--work", default="taylor_fe_work", help="directory for runs and results")
+    ap.add_argument("--budget", type=float, default=None, help="seconds of stepping per call")
+    ap.add_argument("--csv", default=None, help="summary table (history and profile tables next to it)")
     args = ap.parse_args(argv)
-    rows = []
-    out = None
+    os.makedirs(args.work, exist_ok=True)
+    t_start = time.perf_counter()
+    results = []
+    for kind, spec in [("axi", s_) for s_ in args.axi] + [("hex", s_) for s_ in args.hex]:
+        done_path = os.path.join(args.work, f"{kind}-{spec}.result.pkl")
+        run_path = os.path.join(args.work, f"{kind}-{spec}.run.pkl")
+        if os.path.exists(done_path):
+            with open(done_path, "rb") as fh:
+                results.append((kind, spec, pickle.load(fh)))
+            continue
+        if os.path.exists(run_path):
+            with open(run_path, "rb") as fh:
+                run = pickle.load(fh)
+        else:
+            run = taylor_run(_mesh_model(kind, spec), label=spec)
+        left = None if args.budget is None else args.budget - (time.perf_counter() - t_start)
+        if left is not None and left <= 0 or not run.advance(left):
+            with open(run_path, "wb") as fh:
+                pickle.dump(run, fh)
+            print(f"{kind} {spec}: t = {run.t * 1e6:.2f} us, step {run.step}; call again", flush=True)
+            sys.exit(3)
+        res = run.result()
+        with open(done_path, "wb") as fh:
+            pickle.dump(res, fh)
+        if os.path.exists(run_path):
+            os.remove(run_path)
+        print(_row(res), flush=True)
+        results.append((kind, spec, res))
+    for q, (fx, p, triple) in extrapolate([(spec, r) for k, spec, r in results if k == "axi"]).items():
+        print(f"{q}: extrapolated {fx * 1e3:.4f} mm (observed order {p:.2f}) from {'/'.join(triple)}; "
+              f"published {PUBLISHED_CASE_A[q] * 1e3:.2f} mm")
     if args.csv:
-        out = open(args.csv, "w", newline="")
-        wr = csv.DictWriter(out, FIELDS)
-        wr.writeheader()
-    runs = [("axi", s) for s in args.axi] + [("hex", s) for s in args.hex]
-    for kind, s in runs:
-        dims = tuple(int(k) for k in s.split("x"))
-        model = axisymmetric_model(*dims) if kind == "axi" else quarter_model(*dims)
-        res = run_taylor(model, label=s)
-        row = _row(res)
-        rows.append((kind, dims, res))
-        print(row, flush=True)
-        if out:
-            wr.writerow(row)
-            out.flush()
-    axi = [(d, r) for k, d, r in rows if k == "axi"]
-    if len(axi) >= 3:
-        h = [1.0 / d[0] for d, _ in axi[-3:]]
-        for q in ("L_f", "R_f"):
-            fx, p = richardson(h, [getattr(r, q) for _, r in axi[-3:]])
-            print(f"{q}: extrapolated {fx * 1e3:.4f} mm, observed order {p:.2f}, "
-                  f"published {PUBLISHED_CASE_A[q] * 1e3:.2f} mm")
-    if out:
-        out.close()
+        with open(args.csv, "w", newline="") as fh:
+            wr = csv.DictWriter(fh, FIELDS)
+            wr.writeheader()
+            for _, _, r in results:
+                wr.writerow(_row(r))
+        base = args.csv[:-4] if args.csv.endswith(".csv") else args.csv
+        with open(base + "_history.csv", "w", newline="") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(["model", "mesh", "t_us", "L_f_mm", "R_f_mm", "kinetic_J", "elastic_J",
+                         "plastic_J", "contact_J", "balance_error"])
+            for _, spec, r in results:
+                hh = r.history
+                idx = np.unique(np.r_[np.searchsorted(hh["t"], np.arange(0, 80.01, 1.0) * 1e-6),
+                                      len(hh["t"]) - 1].clip(0, len(hh["t"]) - 1))
+                for k in idx:
+                    wr.writerow([r.kind, spec, f"{hh['t'][k] * 1e6:.3f}", f"{hh['L_f'][k] * 1e3:.4f}",
+                                 f"{hh['R_f'][k] * 1e3:.4f}", f"{hh['T'][k]:.4f}",
+                                 f"{hh['U_el'][k]:.4f}", f"{hh['W_p'][k]:.4f}",
+                                 f"{-hh['W_c'][k]:.4f}", f"{hh['err'][k]:.3e}"])
+        with open(base + "_profile.csv", "w", newline="") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(["model", "mesh", "z_mm", "r_mm"])
+            for _, spec, r in results:
+                for z, rr in r.profile:
+                    wr.writerow([r.kind, spec, f"{z * 1e3:.4f}", f"{rr * 1e3:.4f}"])
 
 
 if __name__ == "__main__":
