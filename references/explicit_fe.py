@@ -24,22 +24,43 @@ Independent of :mod:`spg` (nothing imported from it). scikit-fem supplies the me
   becomes ``-z_n / dt``, zero once on the wall), the tangential motion is free. The contact
   work is the work of the wall impulses on the mean of the velocities before and after each
   step (so that the kinetic-energy change of a step is exactly the work of its impulses);
-* stable step ``0.9 * 2 / sqrt(lambda_max(M^-1 K))``, ``lambda_max`` by power iteration on
-  central differences of the elastic internal force around the current state (elastic
-  tangent: an upper bound of the elasto-plastic one), recomputed every 100 steps;
-* energies: kinetic ``T^{n+1/2}``, stored Hencky elastic energy and plastic work from the
-  return map (mean of steps n and n+1), contact work; balance error
-  ``(T + U_el + W_p + W_contact - T_0) / T_0``.
+* stable step ``0.9 * 2 / sqrt(lambda_max(M^-1 K))``, ``lambda_max`` by power iteration (Rayleigh
+  quotient) on difference quotients of the elastic-trial internal force around the current
+  state (elastic tangent: an upper bound of the elasto-plastic one): 100 iterations at the
+  start, 12 warm-started ones every 100 steps; between two measurements the step is scaled
+  down with the shortest element edge (the elements at the impact face flatten fast);
+* energies: kinetic ``T_n = 1/2 v^{n-1/2} M v^{n+1/2}`` (conserved exactly by the central
+  difference with the stored energy of a linear system), stored Hencky elastic energy and
+  plastic work of the return map at step n, contact work; balance error
+  ``(T + U_el + W_p + W_contact - T_0) / T_0``. In the Taylor impact it is a start-up error of
+  first order in the step (the impact face row is crushed at ``v0 dt / h`` per step in the
+  first steps): 0.38 % on 4 x 40, 0.10 % on 4 x 40 with half the step, 0.11 % on 16 x 160.
+
+Measured quantities (:class:`TaylorResult`): ``L_f`` the largest axial coordinate; ``R_f`` the
+largest radial coordinate of the nodes whose reference position lies on the impact face
+(``R_f_plane``: only those on the symmetry plane y = 0 of the quarter bar); ``R_contact`` the
+largest radius of the nodes on the wall; ``lip`` the height above the wall of the face node
+that defines ``R_f``; the final outer profile (height, radius of the reference lateral
+surface), ``L_f(t)``, ``R_f(t)``, the energy history, the plastic strain at the Gauss points,
+steps, wall time, and the internal-force cost per node and step.
 
 Case A (Taylor 1948, Proc. R. Soc. A 194:289; the copper bar of Wilkins & Guinan 1973,
-J. Appl. Phys. 44:1200, as used by Kamoulakos 1990 and Zhu & Cescotto 1995; converged Q1/P0
-values of Foulk et al. 2021 as quoted by the Carina.jl benchmark collection): L0 = 32.4 mm,
-R0 = 3.2 mm, v0 = 227 m/s, t_end = 80 us, rho = 8930 kg/m3, E = 117 GPa, nu = 0.35,
-sigma_y = 400 MPa, linear hardening H = 100 MPa. Published converged values: R_f = 7.22 mm;
-L_f = 21.42 mm (TET15-P1, converged), 21.43 mm (composite tetrahedron, h = 0.19 mm).
+J. Appl. Phys. 44:1200, as used by Kamoulakos 1990 and Zhu & Cescotto 1995, Int. J. Numer.
+Meth. Engng 38:3697): L0 = 32.4 mm, R0 = 3.2 mm, v0 = 227 m/s, t_end = 80 us, rho = 8930
+kg/m3, E = 117 GPa, nu = 0.35, sigma_y = 400 MPa, linear hardening H = 100 MPa, rigid
+frictionless wall. Published converged values (collected in the Carina.jl benchmark README,
+Cthonios/Carina.jl): R_f = 7.22 mm (Q1/P0 hexahedra, Foulk et al. 2021); L_f = 21.42 mm
+(TET15-P1), 21.43 mm (composite tetrahedron, h = 0.19 mm); Simo 1992 R_f = 7.12 mm,
+Zienkiewicz et al. 1998 R_f = 7.11 mm.
 
-Regenerate the case-A table ``references/data/taylor_fe_caseA.csv`` with
-``PYTHONPATH=. python -m references.explicit_fe --csv references/data/taylor_fe_caseA.csv``.
+RESULTS_PLACEHOLDER
+
+Regenerate the case-A tables (``references/data/taylor_fe_caseA.csv``, ``..._history.csv``,
+``..._profile.csv``; about 15 min of one core in calls of at most ``--budget`` seconds) with::
+
+    rm -rf /tmp/taylor_fe
+    until PYTHONPATH=. NUMBA_NUM_THREADS=1 python -m references.explicit_fe --work /tmp/taylor_fe \
+          --budget 400 --csv references/data/taylor_fe_caseA.csv; [ $? -ne 3 ]; do :; done
 """
 from __future__ import annotations
 
@@ -422,9 +443,12 @@ class TaylorResult:
     elements: int
     L_f: float
     R_f: float
+    R_f_plane: float                   # R_f among face nodes on the plane y = 0 (3D; axi: R_f)
+    R_contact: float                   # largest radius of the nodes on the wall at the end (nan: none)
+    lip: float                         # height above the wall of the face node at R_f
     peak_eps: float
     steps: int
-    wall_time: float
+    wall_time: float                   # seconds of stepping and step measurement (no compilation)
     cost_per_node_step: float          # seconds of internal-force evaluation per node per step
     energy_error: float                # final |balance| / T0
     max_energy_error: float            # max over the history
@@ -465,6 +489,7 @@ class Run:
         self.forces = _Forces(m, fbar)
         self.f, self.U = self.forces.step(self.x)
         self.f = self.f.copy()
+        self.forces.seconds, self.forces.calls = 0.0, 0   # the first call compiles: not timed
         self.T0 = 0.5 * float(np.sum(m.mass[:, None] * self.v * self.v))
         self.Wc = 0.0
         self.t = 0.0
@@ -567,9 +592,14 @@ class Run:
         order = np.argsort(x[m.outer, -1])
         profile = np.column_stack([x[m.outer[order], -1], r[m.outer[order]]])
         xq = np.einsum("eqa,eai->eqi", m.N, x[m.conn]).reshape(-1, x.shape[1])
+        plane = m.face if m.axi else m.face[np.abs(m.X[m.face, 1]) < 1e-9 * m.R0]
+        r_wall = _radius(m, x[x[:, -1] <= 1e-12 * m.L0])
         return TaylorResult(
             kind=m.kind, label=self.label, nodes=m.nodes, elements=m.elements,
             L_f=float(x[:, -1].max()), R_f=float(_radius(m, x[m.face]).max()),
+            R_f_plane=float(_radius(m, x[plane]).max()),
+            R_contact=float(r_wall.max()) if r_wall.size else float("nan"),
+            lip=float(x[m.face[np.argmax(_radius(m, x[m.face]))], -1]),
             peak_eps=float(forces.epo.max()), steps=self.step, wall_time=self.wall_time,
             cost_per_node_step=forces.seconds / (forces.calls * m.nodes),
             energy_error=float(abs(hist["err"][-1])),
@@ -626,13 +656,16 @@ AXI_MESHES = [(4, 40), (6, 60), (8, 80), (16, 160)]
 #: resolution (core + ring elements along a symmetry plane) matches the 4 x 40 and 6 x 60 meshes
 HEX_MESHES = [(2, 2, 40), (3, 3, 60)]
 
-FIELDS = ["model", "mesh", "nodes", "elements", "L_f_mm", "R_f_mm", "peak_eps", "energy_error",
+FIELDS = ["model", "mesh", "nodes", "elements", "L_f_mm", "R_f_mm", "R_f_plane_mm", "R_contact_mm",
+          "lip_mm", "peak_eps", "energy_error",
           "max_energy_error", "steps", "wall_time_s", "cost_per_node_step_us"]
 
 
 def _row(res: TaylorResult):
     return dict(model=res.kind, mesh=res.label, nodes=res.nodes, elements=res.elements,
                 L_f_mm=f"{res.L_f * 1e3:.4f}", R_f_mm=f"{res.R_f * 1e3:.4f}",
+                R_f_plane_mm=f"{res.R_f_plane * 1e3:.4f}", R_contact_mm=f"{res.R_contact * 1e3:.4f}",
+                lip_mm=f"{res.lip * 1e3:.4f}",
                 peak_eps=f"{res.peak_eps:.4f}", energy_error=f"{res.energy_error:.3e}",
                 max_energy_error=f"{res.max_energy_error:.3e}", steps=res.steps,
                 wall_time_s=f"{res.wall_time:.1f}",

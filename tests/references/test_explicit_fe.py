@@ -21,8 +21,8 @@ import skfem
 from scipy.linalg import expm
 
 from references.explicit_fe import (CASE_A, Material, _Forces, _model, axisymmetric_model,
-                                    elastic_stiffness, quarter_model, run_taylor, simulate,
-                                    stable_step)
+                                    elastic_stiffness, quarter_model, richardson, run_taylor,
+                                    simulate, stable_step)
 from references.plasticity import FlowLaw, initial_point, return_map
 from references.plasticity_nb import return_map_batch
 
@@ -197,13 +197,39 @@ def test_free_bar_first_mode_energy_and_bar_speed():
     assert abs(np.sqrt(lam[first]) * L0 / (np.pi * c0) - 1) < 0.02  # the discrete mode itself
 
 
-# bands from the mesh study (references/data/taylor_fe_caseA.csv): see the module docstring of
-# references.explicit_fe; the 4 x 40 mesh lies within these bands of the extrapolated values
+def test_richardson_and_extrapolate():
+    assert richardson([1, 0.5, 0.25], [1.0, 0.5, 0.25]) == pytest.approx((0.0, 1.0))
+    assert richardson([1, 0.5, 0.25], [7.4, 7.3, 7.25])[0] == pytest.approx(7.2)
+    assert np.isnan(richardson([1, 0.5, 0.25], [7.4, 7.2, 7.3])[1])
+
+
+# Case-A mesh study (references/data/taylor_fe_caseA.csv, axisymmetric 4x40 / 8x80 / 16x160):
+# Richardson values L_f = 21.470 mm, R_f = 7.375 mm; the 4 x 40 mesh differs from them by
+# e_L = 0.024 mm and e_R = 0.197 mm. The bands are the extrapolated values +- 1.2 e: the coarse
+# mesh may not be further from the converged value than the mesh study says it is (+20 %).
+L_EXT, E_L = 21.470e-3, 0.024e-3
+R_EXT, E_R = 7.375e-3, 0.197e-3
+
+
 @pytest.mark.slow
 def test_taylor_case_a_coarse_mesh():
     res = run_taylor(axisymmetric_model(4, 40), label="4x40")
     assert res.wall_time < 120.0
-    assert 21.35e-3 < res.L_f < 21.65e-3
-    assert 7.05e-3 < res.R_f < 7.30e-3
-    assert res.peak_eps > 2.5
+    assert abs(res.L_f - L_EXT) <= 1.2 * E_L
+    assert abs(res.R_f - R_EXT) <= 1.2 * E_R
+    assert res.peak_eps > 3.0
     assert res.max_energy_error < 0.01
+    # full integration locks: the footprint is far too small
+    locked = run_taylor(axisymmetric_model(4, 40), label="4x40 full", fbar=False)
+    assert locked.R_f < 0.8 * res.R_f
+
+
+@pytest.mark.slow
+def test_quarter_bar_matches_axisymmetric():
+    """Same radial resolution (4 elements along a symmetry plane, 40 layers): the 3D quarter
+    bar on the symmetry plane agrees with the axisymmetric model."""
+    axi = run_taylor(axisymmetric_model(4, 40))
+    hexa = run_taylor(quarter_model(2, 2, 40))
+    assert abs(hexa.L_f / axi.L_f - 1) < 2e-3
+    assert abs(hexa.R_f_plane / axi.R_f - 1) < 5e-3
+    assert hexa.max_energy_error < 0.01
