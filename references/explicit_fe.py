@@ -53,7 +53,32 @@ Cthonios/Carina.jl): R_f = 7.22 mm (Q1/P0 hexahedra, Foulk et al. 2021); L_f = 2
 (TET15-P1), 21.43 mm (composite tetrahedron, h = 0.19 mm); Simo 1992 R_f = 7.12 mm,
 Zienkiewicz et al. 1998 R_f = 7.11 mm.
 
-RESULTS_PLACEHOLDER
+Case-A results of this module (``references/data/taylor_fe_caseA.csv``; Q1 / hexahedra with
+F-bar, frictionless wall, t = 80 us):
+
+============  ======  =======  =======  ========  =======  ======
+mesh          nodes   L_f mm   R_f mm   peak eps  balance  steps
+============  ======  =======  =======  ========  =======  ======
+axi 4x40         205  21.4937   7.1782      3.31  0.38 %     5104
+axi 6x60         427  21.4806   7.2451      3.73  0.27 %    10019
+axi 8x80         729  21.4758   7.2882      3.96  0.20 %    15075
+axi 16x160      2737  21.4715   7.3368      4.51  0.11 %    34865
+3D 2x2x40        779  21.5013   7.1740*     3.21  0.34 %     4818
+3D 3x3x60       2257  21.4923   7.2489*     3.51  0.19 %     9525
+============  ======  =======  =======  ========  =======  ======
+
+(* on the symmetry plane; over all face nodes 7.2584 / 7.3233 mm, the node on the 45-degree
+line of the O-grid.) Richardson extrapolation from 4x40 / 8x80 / 16x160: L_f = 21.470 mm
+(observed order 2.05), R_f = 7.375 mm (observed order 1.18). L_f agrees with the published
+21.42 mm within 0.24 % (finest and extrapolated). R_f does not reach the published 7.22 mm:
+it grows with refinement (from below, unlike the tetrahedral sequences of the same
+collection), 1.6 % above on 16x160 and 2.1 % after extrapolation. The face node that defines
+R_f belongs to a lip that curls off the wall (0.14 mm high on 4x40, 0.27 mm on 16x160); the
+radius of the nodes still on the wall is 6.0 - 6.5 mm. The quarter bar agrees with the
+axisymmetric model at the same radial resolution (L_f and R_f on the symmetry plane within
+0.06 %), so the difference is not in the axisymmetric kinematics; it is unexplained (R_f
+definition of the published values, wall model). Halving the step changes L_f and R_f of 4x40
+by 0.02 % / 0.06 %. Full 2x2 integration (``fbar=False``) locks: R_f = 4.82 mm on 4x40.
 
 Regenerate the case-A tables (``references/data/taylor_fe_caseA.csv``, ``..._history.csv``,
 ``..._profile.csv``; about 15 min of one core in calls of at most ``--budget`` seconds) with::
@@ -751,8 +776,9 @@ def main(argv=None):
         base = args.csv[:-4] if args.csv.endswith(".csv") else args.csv
         with open(base + "_history.csv", "w", newline="") as fh:
             wr = csv.writer(fh)
+            # wall_work_J: work of the wall impulses on the bar (negative: energy taken out)
             wr.writerow(["model", "mesh", "t_us", "L_f_mm", "R_f_mm", "kinetic_J", "elastic_J",
-                         "plastic_J", "contact_J", "balance_error"])
+                         "plastic_J", "wall_work_J", "balance_error"])
             for _, spec, r in results:
                 hh = r.history
                 idx = np.unique(np.r_[np.searchsorted(hh["t"], np.arange(0, 80.01, 1.0) * 1e-6),
