@@ -105,6 +105,7 @@ __all__ = [
     "Material", "CASE_A", "PUBLISHED_CASE_A", "Model", "TaylorResult", "axisymmetric_mesh",
     "quarter_cylinder_mesh", "axisymmetric_model", "quarter_model", "simulate", "run_taylor",
     "elastic_stiffness", "stable_step", "Run", "taylor_run", "extrapolate",
+    "quarter_dims_for_nodes",
     "richardson",
 ]
 
@@ -224,7 +225,7 @@ def _model(kind, mesh, element, material, R0, L0, weight_factor):
     basis = skfem.Basis(mesh, element, intorder=3)  # 2x2 (quad) / 2x2x2 (hex) Gauss
     conn = np.ascontiguousarray(basis.element_dofs.T.astype(np.int64))
     nen = conn.shape[1]
-    N = np.ascontiguousarray(np.stack([basis.basis[a][0].value for a in range(nen)], axis=-1))
+    N = np.ascontiguousarray(np.stack([np.asarray(basis.basis[a][0]) for a in range(nen)], axis=-1))
     dNdX = np.ascontiguousarray(np.stack([np.moveaxis(basis.basis[a][0].grad, 0, -1)
                                           for a in range(nen)], axis=2))
     xq = basis.mapping.F(basis.X)  # (dim, ne, nq)
@@ -262,6 +263,25 @@ def quarter_model(nc, nring, nz, R0=CASE_A["R0"], L0=CASE_A["L0"], material=CASE
                   core=0.5):
     return _model("3d", quarter_cylinder_mesh(nc, nring, nz, R0, L0, core), skfem.ElementHex1(),
                   material, R0, L0, 4.0)
+
+
+def quarter_dims_for_nodes(n_nodes: int, R0=CASE_A["R0"], L0=CASE_A["L0"]):
+    """O-grid ``(nc, nring, nz)`` of the quarter bar whose node count is closest to
+    ``n_nodes`` (e.g. an spg particle count) with near-cubic elements: ``nc = nring = k``, and
+    ``nz`` chosen for the count among ``k`` with an axial size within a factor 1.5 of the
+    radial one (``R0 / 2k``)."""
+    best = None
+    for k in range(1, 64):
+        layer = (k + 1) ** 2 + 2 * k * (k + 1) - k
+        nz = max(1, int(round(n_nodes / layer)) - 1)
+        aspect = (L0 / nz) / (R0 / (2 * k))
+        if not 1 / 1.5 <= aspect <= 1.5:
+            continue
+        cand = (abs(layer * (nz + 1) - n_nodes), (k, k, nz))
+        best = cand if best is None or cand < best else best
+    if best is None:
+        raise ValueError(f"no near-cubic quarter mesh with about {n_nodes} nodes")
+    return best[1]
 
 
 # --------------------------------------------------------------------------------------------

@@ -21,7 +21,8 @@ import skfem
 from scipy.linalg import expm
 
 from references.explicit_fe import (CASE_A, Material, _Forces, _model, axisymmetric_model,
-                                    elastic_stiffness, quarter_model, richardson, run_taylor,
+                                    elastic_stiffness, quarter_dims_for_nodes, quarter_model,
+                                    richardson, run_taylor,
                                     simulate, stable_step)
 from references.plasticity import FlowLaw, initial_point, return_map
 from references.plasticity_nb import return_map_batch
@@ -195,6 +196,15 @@ def test_free_bar_first_mode_energy_and_bar_speed():
     c0 = np.sqrt(mat.E / mat.rho)
     assert abs(c / c0 - 1) < 0.02
     assert abs(np.sqrt(lam[first]) * L0 / (np.pi * c0) - 1) < 0.02  # the discrete mode itself
+
+
+def test_quarter_mesh_node_count():
+    for target in (779, 2257, 5000):
+        dims = quarter_dims_for_nodes(target)
+        m = quarter_model(*dims)
+        layer = len(m.face)
+        assert abs(m.nodes - target) <= layer  # within one layer of nodes
+    assert quarter_dims_for_nodes(779) == (2, 2, 40)
 
 
 def test_richardson_and_extrapolate():
