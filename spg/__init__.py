@@ -14,6 +14,11 @@ from .model import LinearModel, Solution
 from .neighbors import find_neighbors, support_sizes
 from .particles import BoundaryFacets, ParticleCloud
 from .shape import ShapeFunctions, evaluate
+from .body import Body
+from .dynamics import CentralDifference, EnergyMonitor, ResetTrigger, stable_step
+from .contact import Prescribed, RigidWall
+from .job import Job, RunError, RunResult
+from .scene import Scene
 
 __version__ = "0.1.0"
 
@@ -22,4 +27,6 @@ __all__ = [
     "ShapeFunctionError", "ShapeFunctions", "Solution", "Traction", "build_rule", "evaluate",
     "find_neighbors", "support_sizes", "SPGError", "InputError", "InputTypeError", "MeshError",
     "SingularSystemError", "SolverError",
+    "Body", "CentralDifference", "EnergyMonitor", "ResetTrigger", "stable_step", "Prescribed", "RigidWall",
+    "Job", "RunError", "RunResult", "Scene",
 ]

@@ -1,0 +1,322 @@
+"""Numba kernels of the explicit engine (array code only).
+
+All kernels read the integration seam (:class:`spg.discretization.IntegrationPoints`): CSR
+rows ``indptr``/``indices`` per point with trial and test gradients ``(nnz, d)`` in the
+reference configuration, weights, the consistency / stabilization split ``n_cons`` and the
+``anchor`` of every stabilization point. Nothing here knows which scheme made the points.
+
+* :func:`deformation_gradients`: ``F_p = I + sum_J d_J (x) grad Psi_J(x_p)`` at every point
+  (3x3; plane strain has ``F_33 = 1``);
+* :func:`elastic_stabilization`: co-rotational elastic stabilization stress
+  ``R [C_stab : sym(R^T (F_s - F_a))]`` with ``R`` the rotation of ``F_a`` (polar decomposition);
+* :func:`material_stabilization`: stress difference ``P_s - P_a`` (optionally its deviator);
+* :func:`point_loads` and :func:`gather_forces`: internal force
+  ``f_J = sum_c w_c P_c grad Psi_J(x_c) + beta sum_s w_s Pst_s (grad Psi_J(x_s) - grad Psi_J(x_a))``
+  (SPG with multiple stress points: Wu, Wu, Liu, Wang 2018, FEAD 146), written as per-point
+  loads ``T_p`` gathered column-wise (a transposed CSR), so that no two threads write the same
+  particle;
+* :func:`first_piola`: ``P = tau F^-T`` and the Cauchy stress ``tau / J``.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def deformation_gradients(indptr, indices, trial, d, F):
+    """F (P, 3, 3) at every point from the coefficients d (N, dim)."""
+    P = indptr.shape[0] - 1
+    dim = trial.shape[1]
+    for p in prange(P):
+        for i in range(3):
+            for j in range(3):
+                F[p, i, j] = 1.0 if i == j else 0.0
+        for q in range(indptr[p], indptr[p + 1]):
+            J = indices[q]
+            for i in range(dim):
+                di = d[J, i]
+                for j in range(dim):
+                    F[p, i, j] += di * trial[q, j]
+
+
+@njit(cache=True)
+def first_piola(F, tau, P_out, sigma_out, J_out, bad):
+    """P = tau F^-T (P, 3, 3), Cauchy sigma = tau / J; bad[p] = 1 where J <= 0 or not finite."""
+    n = F.shape[0]
+    for p in prange(n):
+        a = F[p]
+        c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+        c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+        c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+        c10 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
+        c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
+        c12 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
+        c20 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
+        c21 = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
+        c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+        J_out[p] = det
+        if not (det > 0.0) or not np.isfinite(det):
+            bad[p] = 1
+            for i in range(3):
+                for j in range(3):
+                    P_out[p, i, j] = 0.0
+                    sigma_out[p, i, j] = 0.0
+            continue
+        bad[p] = 0
+        # F^-T = cofactor / det
+        inv = 1.0 / det
+        cof = np.empty((3, 3))
+        cof[0, 0] = c00 * inv
+        cof[0, 1] = c01 * inv
+        cof[0, 2] = c02 * inv
+        cof[1, 0] = c10 * inv
+        cof[1, 1] = c11 * inv
+        cof[1, 2] = c12 * inv
+        cof[2, 0] = c20 * inv
+        cof[2, 1] = c21 * inv
+        cof[2, 2] = c22 * inv
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += tau[p, i, k] * cof[k, j]
+                P_out[p, i, j] = acc
+                sigma_out[p, i, j] = tau[p, i, j] * inv
+
+
+@njit(cache=True, inline="always")
+def _rotation(F, dim, R):
+    """Rotation factor of the polar decomposition F = R U (det F > 0).
+
+    2D: closed form from the in-plane block. 3D: scaled Newton iteration
+    ``X <- (g X + X^-T / g) / 2`` with ``g = |det X|^(-1/3)`` (Higham 1986), quadratically
+    convergent; stops at round-off.
+    """
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = 1.0 if i == j else 0.0
+    if dim == 2:
+        th = np.arctan2(F[1, 0] - F[0, 1], F[0, 0] + F[1, 1])
+        c = np.cos(th)
+        s = np.sin(th)
+        R[0, 0] = c
+        R[0, 1] = -s
+        R[1, 0] = s
+        R[1, 1] = c
+        return
+    X = F.copy()
+    Y = np.empty((3, 3))
+    for it in range(30):
+        c00 = X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1]
+        c01 = X[1, 2] * X[2, 0] - X[1, 0] * X[2, 2]
+        c02 = X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]
+        c10 = X[0, 2] * X[2, 1] - X[0, 1] * X[2, 2]
+        c11 = X[0, 0] * X[2, 2] - X[0, 2] * X[2, 0]
+        c12 = X[0, 1] * X[2, 0] - X[0, 0] * X[2, 1]
+        c20 = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
+        c21 = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
+        c22 = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
+        det = X[0, 0] * c00 + X[0, 1] * c01 + X[0, 2] * c02
+        g = np.abs(det) ** (-1.0 / 3.0)
+        h = 1.0 / (g * det)
+        Y[0, 0] = c00 * h
+        Y[0, 1] = c01 * h
+        Y[0, 2] = c02 * h
+        Y[1, 0] = c10 * h
+        Y[1, 1] = c11 * h
+        Y[1, 2] = c12 * h
+        Y[2, 0] = c20 * h
+        Y[2, 1] = c21 * h
+        Y[2, 2] = c22 * h
+        diff = 0.0
+        for i in range(3):
+            for j in range(3):
+                nv = 0.5 * (g * X[i, j] + Y[i, j])
+                diff = max(diff, abs(nv - X[i, j]))
+                X[i, j] = nv
+        if diff < 1e-15:
+            break
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = X[i, j]
+
+
+@njit(cache=True)
+def polar_rotations(F, dim, R_out):
+    """Rotations R (P, 3, 3) of the polar decompositions of F (P, 3, 3)."""
+    for p in prange(F.shape[0]):
+        R = np.empty((3, 3))
+        _rotation(F[p], dim, R)
+        for i in range(3):
+            for j in range(3):
+                R_out[p, i, j] = R[i, j]
+
+
+@njit(cache=True)
+def elastic_stabilization(F, n_cons, anchor, dim, lam_s, mu_s, Pst):
+    """Co-rotational elastic stabilization stress at the stabilization points.
+
+    ``Pst[s - n_cons] = R_a [lam_s tr(E) 1 + 2 mu_s E]``, ``E = sym(R_a^T (F_s - F_a))``
+    (in-plane ``dim x dim``), ``R_a`` the rotation of the anchor's ``F_a``. A deviatoric
+    stabilization has ``lam_s = -2 mu / dim``. Zero for any rigid motion.
+    """
+    S = F.shape[0] - n_cons
+    for k in prange(S):
+        s = n_cons + k
+        a = anchor[s]
+        R = np.empty((3, 3))
+        _rotation(F[a], dim, R)
+        E = np.zeros((3, 3))
+        for i in range(dim):
+            for j in range(dim):
+                acc = 0.0
+                for m in range(dim):
+                    acc += R[m, i] * (F[s, m, j] - F[a, m, j])
+                E[i, j] = acc
+        tr = 0.0
+        for i in range(dim):
+            tr += E[i, i]
+        Sg = np.zeros((3, 3))
+        for i in range(dim):
+            for j in range(dim):
+                Sg[i, j] = mu_s * (E[i, j] + E[j, i])
+            Sg[i, i] += lam_s * tr
+        for i in range(3):
+            for j in range(3):
+                Pst[k, i, j] = 0.0
+        for i in range(dim):
+            for j in range(dim):
+                acc = 0.0
+                for m in range(dim):
+                    acc += R[i, m] * Sg[m, j]
+                Pst[k, i, j] = acc
+
+
+@njit(cache=True)
+def material_stabilization(Pfull, F, n_cons, anchor, dim, deviatoric, Pst):
+    """Stress-difference stabilization ``Pst = P_s - P_a``; deviatoric: its deviator in the
+    co-rotated frame of the anchor, ``dP - tr(R_a^T dP) / dim R_a`` (objective: unchanged by
+    a superposed rotation, unlike the deviator of dP itself)."""
+    S = Pfull.shape[0] - n_cons
+    for k in prange(S):
+        s = n_cons + k
+        a = anchor[s]
+        for i in range(3):
+            for j in range(3):
+                Pst[k, i, j] = 0.0
+        for i in range(dim):
+            for j in range(dim):
+                Pst[k, i, j] = Pfull[s, i, j] - Pfull[a, i, j]
+        if deviatoric:
+            R = np.empty((3, 3))
+            _rotation(F[a], dim, R)
+            tr = 0.0
+            for i in range(dim):
+                for m in range(dim):
+                    tr += R[m, i] * Pst[k, m, i]
+            for i in range(dim):
+                for j in range(dim):
+                    Pst[k, i, j] -= tr / dim * R[i, j]
+
+
+@njit(cache=True)
+def point_loads(P, Pst, weight, n_cons, cons_ptr, stab_ptr, anchor, beta, dim, Tc, Ts):
+    """Per-point loads: consistency part ``Tc`` (with test gradients) and stabilization part
+    ``Ts`` (with trial gradients), both (P_pts, dim, dim).
+
+    ``Tc_c = w_c P_c``; ``Ts_s = beta w_s Pst_s`` and ``Ts_a -= beta w_s Pst_s`` for the
+    anchor ``a`` of ``s`` (groups in parallel: a group owns its anchors, so no races).
+    """
+    G = cons_ptr.shape[0] - 1
+    for g in prange(G):
+        for c in range(cons_ptr[g], cons_ptr[g + 1]):
+            w = weight[c]
+            for i in range(dim):
+                for j in range(dim):
+                    Tc[c, i, j] = w * P[c, i, j]
+                    Ts[c, i, j] = 0.0
+        for s in range(n_cons + stab_ptr[g], n_cons + stab_ptr[g + 1]):
+            a = anchor[s]
+            w = beta * weight[s]
+            k = s - n_cons
+            for i in range(dim):
+                for j in range(dim):
+                    v = w * Pst[k, i, j]
+                    Ts[s, i, j] = v
+                    Tc[s, i, j] = 0.0
+                    Ts[a, i, j] -= v
+
+
+@njit(cache=True)
+def gather_forces(col_ptr, col_entry, row_of, test, trial, Tc, Ts, petrov, f):
+    """``f_J = sum_q Tc_p(q) test_q + Ts_p(q) trial_q`` over the entries q of column J.
+
+    ``col_ptr`` (N+1,), ``col_entry`` (nnz,): CSR entries sorted by particle; ``row_of`` (nnz,):
+    the point of each entry. Without Petrov-Galerkin gradients ``test is trial`` and the two
+    loads are added first.
+    """
+    N = col_ptr.shape[0] - 1
+    dim = trial.shape[1]
+    for J in prange(N):
+        acc = np.zeros(3)
+        for t in range(col_ptr[J], col_ptr[J + 1]):
+            q = col_entry[t]
+            p = row_of[q]
+            if petrov:
+                for i in range(dim):
+                    s = 0.0
+                    for j in range(dim):
+                        s += Tc[p, i, j] * test[q, j] + Ts[p, i, j] * trial[q, j]
+                    acc[i] += s
+            else:
+                for i in range(dim):
+                    s = 0.0
+                    for j in range(dim):
+                        s += (Tc[p, i, j] + Ts[p, i, j]) * trial[q, j]
+                    acc[i] += s
+        for i in range(dim):
+            f[J, i] = acc[i]
+
+
+@njit(cache=True)
+def incremental_stretch(F, dim, out_stretch, out_J):
+    """Smallest and largest principal stretch (square roots of the eigenvalues of C = F^T F)
+    and det F of the deformation F relative to the current reference (the reset trigger)."""
+    for p in prange(F.shape[0]):
+        C = np.zeros((3, 3))
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += F[p, k, i] * F[p, k, j]
+                C[i, j] = acc
+        # eigenvalue bounds of the symmetric in-plane block
+        if dim == 2:
+            tr = C[0, 0] + C[1, 1]
+            det = C[0, 0] * C[1, 1] - C[0, 1] * C[1, 0]
+            disc = max(tr * tr / 4.0 - det, 0.0)
+            lmax = tr / 2.0 + np.sqrt(disc)
+            lmin = tr / 2.0 - np.sqrt(disc)
+        else:
+            w = np.linalg.eigvalsh(C)
+            lmin = w[0]
+            lmax = w[2]
+        out_stretch[p, 0] = np.sqrt(max(lmin, 0.0))
+        out_stretch[p, 1] = np.sqrt(max(lmax, 0.0))
+        out_J[p] = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
+                    - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
+                    + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
+
+
+@njit(cache=True)
+def compose(Finc, Facc, out):
+    """out_p = Finc_p Facc_p (the deformation from the original configuration)."""
+    for p in prange(Finc.shape[0]):
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += Finc[p, i, k] * Facc[p, k, j]
+                out[p, i, j] = acc

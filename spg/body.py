@@ -1,0 +1,295 @@
+"""A deformable body of the explicit engine: discretization + material + density + state.
+
+Total-Lagrangian SPG between reference resets (Wu, Wu, Liu, Wang 2018, FEAD 146): the shape
+functions and their reference gradients come once per reference configuration from the
+integration seam :class:`spg.discretization.IntegrationPoints`, and every step only
+
+    F_p = I + sum_J d_J (x) grad Psi_J(x_p)                     (all points p)
+    tau_p = material.update(F_p F_acc,p)                          (Kirchhoff stress)
+    P_p = tau_p / J_acc,p F_p^-T                                  (first Piola, current reference)
+    f_J = sum_c w_c P_c grad Psi_J(x_c)
+          + beta sum_s w_s Pst_s (grad Psi_J(x_s) - grad Psi_J(x_a(s)))
+
+``F_acc`` is the deformation of the current reference from the original configuration
+(identity until the first reset), so the material always sees the total deformation and
+its history is carried through resets unchanged.
+
+Stabilization (``stabilization_stress``):
+
+* ``"material"`` (reading a): the material runs at every stabilization point with its own
+  history, ``Pst_s = P_s - P_a``; for small strain elasticity this is the linear SPG
+  stabilization with the full C, and in plastic flow it softens with the material;
+* ``"elastic"`` (reading b): co-rotational elastic ``Pst_s = R_a [C_stab : sym(R_a^T (F_s - F_a))]``
+  with ``R_a`` from the polar decomposition of the anchor's F (zero for a rigid motion).
+
+``Options.stabilization`` = "deviatoric" (default) keeps the deviatoric part only (no
+volumetric locking), "full" the whole tensor. Plane strain (``dim = 2``): F is 3x3 with
+``F_33 = 1``; the in-plane block of P makes the force.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from . import _nb_explicit as nbx
+from .assembly import lumped_mass
+from .discretization import Discretization
+from .errors import InputError, InputTypeError
+from .materials import LinearElastic
+from .options import Options
+from .particles import ParticleCloud
+
+STAB_READINGS = ("material", "elastic")
+#: Relative step of the inward nudge of hull particles before evaluating u^h there (GMF
+#: functions have no Newton solution exactly on the convex hull; 1e-7 of the distance to the
+#: nodal-domain centroid moves the value by far less than round-off of the displacement).
+HULL_NUDGE = 1e-7
+
+
+class Body:
+    """One body: reference discretization, material, lumped mass and material state.
+
+    Parameters
+    ----------
+    cloud : ParticleCloud (reference configuration; SI units).
+    material : a finite-strain material of :mod:`spg.materials`.
+    density : mass density (> 0).
+    options : :class:`spg.Options` (integration scheme, beta, stabilization, ...).
+    effects : effects the material must supply (subset of :data:`spg.EFFECTS`).
+    stabilization_stress : "material" (a) or "elastic" (b), see the module docstring.
+    temperature : initial temperature (with ``"thermal_softening"``).
+
+    Attributes
+    ----------
+    mass : (N,) lumped mass ``rho V_I`` (fixed for the whole run, also across resets).
+    state : material history of the material points (consistency points, plus the
+        stabilization points with ``"material"``).
+    timings : accumulated wall times ("kinematics", "material", "force").
+    """
+
+    def __init__(self, cloud: ParticleCloud, material, density: float, options: Options | None = None,
+                 effects=frozenset(), stabilization_stress: str = "material", temperature=None):
+        if not isinstance(cloud, ParticleCloud):
+            raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
+        if stabilization_stress not in STAB_READINGS:
+            raise InputError(f"stabilization_stress must be one of {STAB_READINGS}, got {stabilization_stress!r}")
+        self.options = Options() if options is None else options
+        self.material = material
+        self.effects = frozenset(effects)
+        self.stabilization_stress = stabilization_stress
+        self.dim = cloud.dim
+        self.X0 = cloud.X.copy()
+        self.density = float(density)
+        self.timings = {"kinematics": 0.0, "material": 0.0, "force": 0.0, "setup": 0.0}
+        lam, mu = material.elastic_moduli()
+        self.lam, self.mu = lam, mu
+        if self.options.stabilization == "deviatoric":
+            self.lam_s, self.mu_s = -2.0 * mu / self.dim, mu
+        else:
+            self.lam_s, self.mu_s = lam, mu
+        self._elastic_twin = LinearElastic(material.E, material.nu, plane="strain" if self.dim == 2 else None)
+        self._set_reference(cloud)
+        self.mass = lumped_mass(self.points, self.density)
+        n = self.n_material_points
+        self.state = material.initial_state(n, self.effects, temperature=temperature)
+        self.F_acc = np.tile(np.eye(3), (n, 1, 1))
+        self._pending = None
+        self.last = None  # the committed evaluation (F, P, Pst, tau, J)
+
+    # -- reference configuration --------------------------------------------------------------
+    def _set_reference(self, cloud: ParticleCloud) -> None:
+        t0 = time.perf_counter()
+        self.cloud = cloud
+        self.disc = Discretization(cloud, self.options)
+        p = self.disc.points
+        self.points = p
+        self.n_cons = p.n_consistency
+        nnz = p.indices.shape[0]
+        order = np.argsort(p.indices, kind="stable")
+        self._col_entry = order.astype(np.int64)
+        self._col_ptr = np.zeros(p.n_particles + 1, dtype=np.int64)
+        np.cumsum(np.bincount(p.indices, minlength=p.n_particles), out=self._col_ptr[1:])
+        self._row_of = p.rows().astype(np.int64)
+        assert self._row_of.shape[0] == nnz
+        # values at the particles, for the current positions x_I = X_I + u^h(X_I)
+        X = cloud.X.copy()
+        b = cloud.boundary_particles
+        X[b] += HULL_NUDGE * (cloud.centroid[b] - cloud.X[b])
+        self._Phi = self.disc.evaluate(X, gradients=False).matrix().tocsr()
+        # consistency points of each particle, for particle fields (stress, J, plastic strain)
+        par = p.parent[: self.n_cons]
+        own = par >= 0
+        self._cons_owner = par
+        cnt = np.bincount(par[own], minlength=p.n_particles).astype(float)
+        self._cons_count = np.maximum(cnt, 1.0)
+        self.timings["setup"] = self.timings.get("setup", 0.0) + time.perf_counter() - t0
+
+    @property
+    def n_particles(self) -> int:
+        return self.points.n_particles
+
+    @property
+    def n_material_points(self) -> int:
+        return self.points.n_points if self.stabilization_stress == "material" else self.n_cons
+
+    def positions(self, d: np.ndarray) -> np.ndarray:
+        """Current particle positions ``x_I = X_I + u^h(X_I)`` (N, dim)."""
+        return self.cloud.X + self._Phi @ d
+
+    def displacement(self, d: np.ndarray) -> np.ndarray:
+        """Particle displacements from the original configuration (N, dim)."""
+        return self.positions(d) - self.X0
+
+    # -- forces --------------------------------------------------------------------------------
+    def _kinematics(self, d):
+        p = self.points
+        F = np.empty((p.n_points, 3, 3))
+        nbx.deformation_gradients(p.indptr, p.indices, p.trial, np.ascontiguousarray(d, dtype=float), F)
+        return F
+
+    def _stress(self, F, material, state, dt, effects, F_acc):
+        """Material update at the material points: (P (P_pts,3,3), sigma, J, tau, state, dw, bad)."""
+        nm = F_acc.shape[0]
+        Fm = F[:nm]
+        Ft = np.empty_like(Fm)
+        nbx.compose(Fm, F_acc, Ft)
+        tau, new_state, dw = material.update(Ft, state, dt, effects)
+        J_acc = np.linalg.det(F_acc)
+        tau_ref = tau / J_acc[:, None, None]
+        P = np.empty_like(Fm)
+        sig = np.empty_like(Fm)
+        Jinc = np.empty(nm)
+        bad = np.zeros(nm, dtype=np.int64)
+        nbx.first_piola(Fm, tau_ref, P, sig, Jinc, bad)
+        return P, sig, Jinc * J_acc, new_state, dw / J_acc, bad
+
+    def internal_force(self, d: np.ndarray, dt: float = 0.0):
+        """Internal force (N, dim) at coefficients ``d`` and the evaluation record.
+
+        The new material state is kept pending until :meth:`commit`; a second call before
+        it starts again from the committed state. Returns ``(f, rec)`` where ``rec`` has
+        ``F`` (P,3,3), ``P`` (material points), ``Pst`` (stabilization points), ``sigma``
+        (Cauchy), ``J``, ``dw`` (plastic work per reference volume, material points) and
+        ``bad`` (points with J <= 0 or non-finite).
+        """
+        p = self.points
+        t0 = time.perf_counter()
+        F = self._kinematics(d)
+        t1 = time.perf_counter()
+        Jp = np.linalg.det(F)
+        bad = np.flatnonzero(~(Jp > 0.0) | ~np.isfinite(Jp))
+        if bad.size:
+            q = int(bad[0])
+            raise InputError(f"J = {Jp[q]:.4g} <= 0 (or not finite) at integration point {q} of particle "
+                             f"{int(p.parent[q])} ({bad.size} point(s))")
+        try:
+            P, sig, J, new_state, dw, bad = self._stress(F, self.material, self.state, dt, self.effects, self.F_acc)
+        except InputError as exc:
+            raise _nonadmissible(exc) from None
+        t2 = time.perf_counter()
+        f, Pst = self._assemble(F, P)
+        t3 = time.perf_counter()
+        self.timings["kinematics"] += t1 - t0
+        self.timings["material"] += t2 - t1
+        self.timings["force"] += t3 - t2
+        rec = dict(F=F, P=P, Pst=Pst, sigma=sig, J=J, dw=dw, bad=bad)
+        self._pending = (new_state, rec)
+        return f, rec
+
+    def _assemble(self, F, P):
+        p = self.points
+        nc, dim = self.n_cons, self.dim
+        S = p.n_points - nc
+        Pst = np.zeros((S, 3, 3))
+        if S:
+            if self.stabilization_stress == "material":
+                nbx.material_stabilization(P, F, nc, p.anchor, dim, self.options.stabilization == "deviatoric", Pst)
+            else:
+                nbx.elastic_stabilization(F, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
+        Tc = np.zeros((p.n_points, dim, dim))
+        Ts = np.zeros((p.n_points, dim, dim))
+        Pc = np.ascontiguousarray(P[:, :dim, :dim]) if P.shape[0] == p.n_points else \
+            np.ascontiguousarray(np.concatenate([P[:, :dim, :dim], np.zeros((S, dim, dim))]))
+        nbx.point_loads(Pc, np.ascontiguousarray(Pst[:, :dim, :dim]), p.weight, nc, p.cons_ptr, p.stab_ptr,
+                        p.anchor, float(self.options.beta), dim, Tc, Ts)
+        f = np.empty((p.n_particles, dim))
+        nbx.gather_forces(self._col_ptr, self._col_entry, self._row_of, p.test, p.trial, Tc, Ts, p.petrov, f)
+        return f, Pst
+
+    def commit(self) -> None:
+        """Accept the pending evaluation (its material state becomes the state)."""
+        if self._pending is None:
+            return
+        self.state, self.last = self._pending
+        self._pending = None
+
+    def elastic_force(self, d: np.ndarray) -> np.ndarray:
+        """Internal force of the elastic twin (same E, nu, Hencky, no history) at ``d``:
+        the stiffness seen by the stable-step estimate."""
+        F = self._kinematics(d)
+        P, *_ = self._stress(F, self._elastic_twin, {}, 0.0, frozenset(), self.F_acc)
+        f, _ = self._assemble(F, P)
+        return f
+
+    def energies(self, rec_old, rec_new):
+        """Work increments of one step by the trapezoidal rule on the point stresses:
+        ``(consistency work, stabilization work, plastic work)``."""
+        p = self.points
+        nc, dim = self.n_cons, self.dim
+        w = p.weight
+        dF = rec_new["F"][:, :dim, :dim] - rec_old["F"][:, :dim, :dim]
+        Pm = 0.5 * (rec_new["P"][:nc, :dim, :dim] + rec_old["P"][:nc, :dim, :dim])
+        cons = float(np.einsum("p,pij,pij->", w[:nc], Pm, dF[:nc]))
+        stab = 0.0
+        S = p.n_points - nc
+        if S:
+            a = p.anchor[nc:]
+            dD = dF[nc:] - dF[a]
+            Ps = 0.5 * (rec_new["Pst"][:, :dim, :dim] + rec_old["Pst"][:, :dim, :dim])
+            stab = float(self.options.beta * np.einsum("s,sij,sij->", w[nc:], Ps, dD))
+        plastic = float(w[:nc] @ rec_new["dw"][:nc])
+        return cons, stab, plastic
+
+    # -- particle fields -----------------------------------------------------------------------
+    def particle_average(self, values: np.ndarray) -> np.ndarray:
+        """Mean of per-consistency-point values over each particle's consistency points."""
+        own = self._cons_owner >= 0
+        v = values[: self.n_cons][own]
+        out = np.zeros((self.n_particles,) + v.shape[1:])
+        np.add.at(out, self._cons_owner[own], v)
+        return out / self._cons_count.reshape((-1,) + (1,) * (v.ndim - 1))
+
+    # -- reference reset -----------------------------------------------------------------------
+    def reset(self, d: np.ndarray) -> None:
+        """Make the current configuration the reference (updated Lagrangian kernel).
+
+        The particles move to ``x_I = X_I + u^h(X_I)``; the source mesh keeps its
+        connectivity, so the nodal domains and their sub-cells are rebuilt on the moved
+        vertices (they move with the material) together with volumes, centroids, moments,
+        supports, neighbours and shape functions. The material history is carried over
+        point by point and ``F_acc <- F F_acc``; the lumped mass is kept (mass and the
+        momentum ``sum m v`` are unchanged to round-off). The caller sets d to zero.
+        """
+        if self.last is None:
+            raise InputError("reset needs a committed force evaluation")
+        x = self.positions(d)
+        F = self.last["F"]
+        nm = self.n_material_points
+        Fa = np.empty_like(self.F_acc)
+        nbx.compose(np.ascontiguousarray(F[:nm]), self.F_acc, Fa)
+        old_points = self.points.n_points
+        cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
+        self._set_reference(cloud)
+        if self.points.n_points != old_points:
+            raise InputError(f"reference reset changed the number of integration points "
+                             f"({old_points} -> {self.points.n_points})")
+        self.F_acc = Fa
+        self.last = None
+
+
+def _nonadmissible(exc: InputError) -> InputError:
+    return InputError(f"inadmissible deformation: {exc}")
+
+
+__all__ = ["Body", "STAB_READINGS"]
