@@ -113,10 +113,7 @@ class Body:
         self._row_of = p.rows().astype(np.int64)
         assert self._row_of.shape[0] == nnz
         # values at the particles, for the current positions x_I = X_I + u^h(X_I)
-        X = cloud.X.copy()
-        b = cloud.boundary_particles
-        X[b] += HULL_NUDGE * (cloud.centroid[b] - cloud.X[b])
-        self._Phi = self.disc.evaluate(X, gradients=False).matrix().tocsr()
+        self._Phi = self._particle_values(cloud)
         # consistency points of each particle, for particle fields (stress, J, plastic strain)
         par = p.parent[: self.n_cons]
         own = par >= 0
@@ -124,6 +121,46 @@ class Body:
         cnt = np.bincount(par[own], minlength=p.n_particles).astype(float)
         self._cons_count = np.maximum(cnt, 1.0)
         self.timings["setup"] = self.timings.get("setup", 0.0) + time.perf_counter() - t0
+
+    def _particle_values(self, cloud):
+        """(N, N) CSR matrix of Psi_J(X_I) (the positions x_I = X_I + u^h(X_I)).
+
+        Hull particles are nudged towards their nodal-domain centroid by HULL_NUDGE; a
+        boundary particle where the convex approximation still has no solution (a concave
+        spot of a deformed boundary after a reset) is retried with larger nudges and finally
+        takes its own coefficient (Psi_J(X_I) = delta_IJ, the weak Kronecker value at a hull
+        vertex)."""
+        import scipy.sparse as sp
+
+        from .errors import ShapeFunctionError
+
+        X = cloud.X.copy()
+        b = np.asarray(cloud.boundary_particles, dtype=np.int64)
+        X[b] += HULL_NUDGE * (cloud.centroid[b] - cloud.X[b])
+        try:
+            return self.disc.evaluate(X, gradients=False).matrix().tocsr()
+        except ShapeFunctionError:
+            pass
+        inner = np.ones(cloud.n, dtype=bool)
+        inner[b] = False
+        rows = [None] * cloud.n
+        ii = np.flatnonzero(inner)
+        M = self.disc.evaluate(X[ii], gradients=False).matrix().tocsr()
+        for k, i in enumerate(ii):
+            rows[i] = M[k]
+        for i in b:
+            row = None
+            for nudge in (HULL_NUDGE, 1e-4, 1e-2, 1e-1):
+                xi = cloud.X[i] + nudge * (cloud.centroid[i] - cloud.X[i])
+                try:
+                    row = self.disc.evaluate(xi[None, :], gradients=False).matrix().tocsr()
+                    break
+                except ShapeFunctionError:
+                    continue
+            if row is None:
+                row = sp.csr_matrix(([1.0], ([0], [i])), shape=(1, cloud.n))
+            rows[i] = row
+        return sp.vstack(rows).tocsr()
 
     @property
     def n_particles(self) -> int:

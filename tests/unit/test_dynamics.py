@@ -1,0 +1,312 @@
+"""Explicit dynamics: conservation, objectivity, wave speed, wall rebound, stable step,
+resets, checkpoint/resume, stop conditions.
+
+Quick sizes (a few hundred particles). Where each tolerance comes from is stated at the test.
+"""
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+import spg
+from spg import assembly
+from spg.body import Body
+from spg.contact import RigidWall
+from spg.dynamics import ResetTrigger, stable_step
+from spg.job import Job, RunError
+
+E, NU, RHO = 200e9, 0.3, 8000.0
+
+
+def _cloud(dim, shape, upper=None, jitter=0.2, seed=3):
+    upper = [1.0] * dim if upper is None else upper
+    return spg.ParticleCloud.grid([0.0] * dim, upper, shape, jitter=jitter, seed=seed,
+                                  cell="quad" if dim == 2 else "hex")
+
+
+def _elastic(dim):
+    return spg.LinearElastic(E, NU, plane="strain" if dim == 2 else None)
+
+
+def _body(cloud, integration="scni", reading="material", **kw):
+    return Body(cloud, _elastic(cloud.dim), RHO, spg.Options(integration=integration, **kw),
+                stabilization_stress=reading)
+
+
+def _smooth_velocity(X, amp=2.0):
+    """A smooth field with translation, rotation and stretching (momentum and angular momentum)."""
+    c = X.mean(0)
+    r = X - c
+    v = amp * np.sin(np.pi * X) + 0.5 * amp * np.cos(2.0 * X[:, ::-1])
+    v[:, 0] += -amp * r[:, 1]
+    v[:, 1] += amp * r[:, 0]
+    return v
+
+
+def _run_steps(body, v0, steps, **kw):
+    job = Job(body, v0, end_time=1.0, output_every=1e30, **kw)
+    job._start()
+    job.end_time = steps * job.dt * (1 - 1e-9)
+    return job, job.run(progress=False)
+
+
+VARIANTS = [(2, "scni", "material"), (2, "scni", "elastic"), (2, "spg", "material"), (2, "dni", "material"),
+            (3, "scni", "material"), (3, "spg", "elastic")]
+
+
+@pytest.mark.parametrize("dim,integration,reading", VARIANTS)
+def test_momentum_conserved_to_round_off(dim, integration, reading):
+    # No external force: sum_J f_J = sum_p T_p sum_J grad Psi_J(x_p) = 0 because the gradients of a
+    # partition of unity sum to zero at every point (to round-off, ~1e-14 relative). Tolerance:
+    # 1e-11 of sum m |v| after hundreds of steps (round-off growth ~ sqrt(steps) eps).
+    cloud = _cloud(dim, (8, 6) if dim == 2 else (4, 3, 3))
+    body = _body(cloud, integration, reading)
+    v0 = _smooth_velocity(cloud.X, 5.0)
+    p0 = body.mass @ v0
+    job, res = _run_steps(body, v0, 300 if dim == 2 else 100)
+    p1 = body.mass @ res.final.v
+    scale = float(np.sum(body.mass[:, None] * np.abs(v0)))
+    assert np.abs(p1 - p0).max() / scale < 1e-11
+    assert np.allclose(res.final.mass, body.mass)
+
+
+def _hencky_energy(F, lam, mu):
+    C = np.einsum("pki,pkj->pij", F, F)
+    w, _ = np.linalg.eigh(C)
+    e = 0.5 * np.log(w)
+    return 0.5 * lam * e.sum(1) ** 2 + mu * (e * e).sum(1)
+
+
+@pytest.mark.parametrize("reading", ["material", "elastic"])
+def test_free_elastic_body_energy_1e4_steps(reading):
+    # Free body, 1e4 steps at 0.9 of the estimated stable step: the balance of the central
+    # difference (kinetic 1/2 v^{n-1/2} M v^{n+1/2}, trapezoidal work) holds to round-off for a
+    # conservative force, so the 0.1 % bound of the issue is far from the expected level; a
+    # force/energy inconsistency in the book or an instability exceeds it.
+    cloud = _cloud(2, (8, 8))
+    body = _body(cloud, "scni", reading)
+    v0 = _smooth_velocity(cloud.X, 2.0)
+    nc = body.n_cons
+    seen = {}
+
+    def cb(j):
+        if j.integ.step == 2000:
+            F = j.integ.rec["F"][:nc]
+            seen["W"] = body.points.weight[:nc] @ _hencky_energy(F, body.lam, body.mu)
+            seen["book"] = j.monitor.internal
+
+    job = Job(body, v0, end_time=1.0, output_every=1e30, dt_every=300, callback=cb)
+    job._start()
+    job.end_time = 10_000 * job.dt * (1 - 1e-9)
+    res = job.run(progress=False)
+    assert res.steps >= 10_000
+    assert res.history.energy_error.max() < 1e-3
+    # Independent check of the book: the trapezoidal consistency work equals the Hencky stored
+    # energy sum_c w_c W(F_c) up to the path error of the trapezoidal rule (measured 1e-4
+    # relative after 2000 steps; bound 2e-3). Over 1e4 steps this difference grows to ~2 % of
+    # the internal energy (0.2 % of the total) with the stabilization on, ~0.1 % without it:
+    # see the report.
+    assert seen["book"] > 0.01 * job.monitor.initial_total
+    assert abs(seen["book"] - seen["W"]) < 2e-3 * seen["W"]
+
+
+@pytest.mark.parametrize("dim,integration,reading", VARIANTS)
+def test_rigid_rotation_leaves_no_stress(dim, integration, reading):
+    # d_J = (R - I) X_J gives F = R exactly (the gradients reproduce linear fields); Hencky stress
+    # of a rotation and the co-rotational / objective stabilization vanish. Tolerance: 1e-9 E,
+    # far above round-off (~1e-15 E per entry times the support size), far below any strain.
+    cloud = _cloud(dim, (6, 5) if dim == 2 else (3, 3, 3))
+    body = _body(cloud, integration, reading)
+    X = cloud.X
+    for angle in (0.3, 1.2, 2.5, np.pi):
+        if dim == 2:
+            c, s = np.cos(angle), np.sin(angle)
+            R = np.array([[c, -s], [s, c]])
+        else:
+            axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+            K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+            R = sl.expm(angle * K)
+        d = X @ (R - np.eye(dim)).T + np.array([0.3, -0.2, 0.1][:dim])
+        f, rec = body.internal_force(d)
+        assert np.abs(rec["sigma"]).max() < 1e-9 * E
+        assert rec["Pst"].size == 0 or np.abs(rec["Pst"]).max() < 1e-9 * E
+        assert np.abs(f).max() < 1e-9 * E * float(np.min(cloud.spacing)) ** (dim - 1)
+        assert np.allclose(rec["J"], 1.0, atol=1e-12)
+
+
+def _first_crossing(t, e):
+    """Time of the first + to - zero crossing of e(t) (linear interpolation)."""
+    k = np.flatnonzero((e[:-1] > 0) & (e[1:] <= 0))[0]
+    return t[k] + (t[k + 1] - t[k]) * e[k] / (e[k] - e[k + 1])
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_axial_wave_speed(dim):
+    # First axial mode of a free slender bar, v = v0 cos(pi x / L): the elongation u(L) - u(0)
+    # changes sign after half a period, L / c. 3D: c = sqrt(E / rho) (slender, lateral inertia
+    # correction (nu pi r_g / L)^2 ~ 1e-4); plane strain: c = sqrt(E / ((1 - nu^2) rho)).
+    # The 2 % of the issue bounds the dispersion error of ~20-40 particles per wavelength / 2.
+    L = 1.0
+    if dim == 3:
+        cloud = spg.ParticleCloud.grid([0, 0, 0], [L, 0.1, 0.1], (20, 2, 2), cell="hex")
+        c = np.sqrt(E / RHO)
+    else:
+        cloud = spg.ParticleCloud.grid([0, 0], [L, 0.1], (40, 4))
+        c = np.sqrt(E / ((1 - NU ** 2) * RHO))
+    body = _body(cloud)
+    v0 = np.zeros((cloud.n, dim))
+    v0[:, 0] = 1.0 * np.cos(np.pi * cloud.X[:, 0] / L)
+    left = np.flatnonzero(np.isclose(cloud.X[:, 0], 0.0))
+    right = np.flatnonzero(np.isclose(cloud.X[:, 0], L))
+    t, e = [0.0], [0.0]
+
+    def cb(job):
+        u = job.body.displacement(job.integ.d)[:, 0]
+        t.append(job.integ.time)
+        e.append(u[right].mean() - u[left].mean())
+
+    job = Job(body, v0, end_time=1.3 * L / c, callback=cb, output_every=1e30)
+    job.run(progress=False)
+    t_half = _first_crossing(np.array(t), -np.array(e))  # e starts negative (ends move inwards)
+    c_num = L / t_half
+    assert abs(c_num - c) / c < 0.02, (c_num, c)
+
+
+def test_elastic_bar_rebounds_after_2L_over_c():
+    # Plane-strain bar (L = 0.5 m) at 10 m/s onto a rigid frictionless wall: the contact lasts
+    # 2 L / c, c = sqrt(E / ((1 - nu^2) rho)) (1D bar theory). Contact time = first to last
+    # step with a wall impulse; 3 % (issue) covers the front's dispersion and one step.
+    L = 0.5
+    scene = spg.Scene.from_toml("verification/scenes/elastic_bar_wall.toml")
+    job = scene.build()
+    wall = [c for c in job.conditions if isinstance(c, RigidWall)][0]
+    hits = []
+    job.callback = lambda j: hits.append(j.integ.time) if wall.impulse > 0 else None
+    res = job.run(progress=False)
+    c = np.sqrt(E / ((1 - NU ** 2) * RHO))
+    duration = hits[-1] - hits[0] + res.history.dt.iloc[-1]
+    assert abs(duration - 2 * L / c) / (2 * L / c) < 0.03, (duration, 2 * L / c)
+    # the bar leaves the wall moving away from it with most of its speed (kinematic contact
+    # removes the normal velocity of the particles that touch the wall, ~1 layer)
+    vx = (res.final.mass @ res.final.v)[0] / res.final.mass.sum()
+    assert 8.0 < vx < 10.0
+    assert res.history.energy_error.max() < 1e-6
+
+
+def test_stable_step_matches_the_largest_eigenvalue():
+    # Power iteration on M^-1 K from the elastic-twin force: the Rayleigh quotient approaches
+    # omega_max^2 from below; with tol 1e-4 it is within 2 % of the dense generalized
+    # eigenvalue of the assembled linear stiffness (same scheme, deviatoric stabilization).
+    cloud = _cloud(2, (8, 8))
+    mat = _elastic(2)
+    body = Body(cloud, mat, RHO, spg.Options(), stabilization_stress="elastic")
+    K = assembly.stiffness(body.points, body.disc.stencils, mat.elasticity(2), mat.deviatoric_elasticity(2), 1.0)
+    lam = sl.eigh(K.toarray(), np.diag(np.repeat(body.mass, 2)), eigvals_only=True)[-1]
+    s = stable_step(body, np.zeros((cloud.n, 2)))
+    assert 0.98 * np.sqrt(lam) < s.omega <= np.sqrt(lam) * (1 + 1e-9)
+    assert np.isclose(s.dt, 0.9 * 2 / s.omega)
+
+
+def test_reset_keeps_mass_momentum_and_stress():
+    # Resets every 40 steps of a spinning, stretching body: the lumped mass is kept and the
+    # velocity coefficients are unchanged, so mass and momentum stay at round-off (1e-11 of
+    # sum m |v|); the stress just after a reset equals the one before it at the same instant
+    # up to the change of quadrature of the rebuilt sub-cells (bound 5 % of the peak stress).
+    cloud = _cloud(2, (6, 6))
+    body = _body(cloud)
+    X = cloud.X - 0.5
+    v0 = np.column_stack([-300.0 * X[:, 1] + 50 * X[:, 0], 300.0 * X[:, 0]])
+    p0 = body.mass @ v0
+    m0 = body.mass.copy()
+    job = Job(body, v0, end_time=1.0, output_every=1e30, reset=ResetTrigger(interval=40))
+    job._start()
+    job.end_time = 130 * job.dt
+    res = job.run(progress=False)
+    assert res.resets == 3
+    assert np.array_equal(res.final.mass, m0)
+    scale = float(np.sum(m0[:, None] * np.abs(v0)))
+    assert np.abs(m0 @ res.final.v - p0).max() / scale < 1e-11
+    # the reference moved with the body
+    assert not np.allclose(job.body.cloud.X, cloud.X)
+    x_before = job.body.positions(job.integ.d)
+    before = job.body.particle_average(job.integ.rec["sigma"][: job.body.n_cons])
+    job.body.reset(job.integ.d)
+    job.integ.after_reset()
+    after = job.body.particle_average(job.integ.rec["sigma"][: job.body.n_cons])
+    assert np.allclose(job.body.positions(job.integ.d), x_before, rtol=0, atol=1e-12)
+    assert np.abs(after - before).max() < 0.05 * np.abs(before).max()
+
+
+def test_reset_trigger_on_stretch():
+    # A bar pulled at one end at 50 m/s (strain rate 100 /s) passes an incremental stretch
+    # of 1.05 (trigger set low so the test stays short): at least one reset, by stretch.
+    cloud = spg.ParticleCloud.grid([0, 0], [0.5, 0.05], (20, 2))
+    body = _body(cloud)
+    from spg.contact import Prescribed, select
+
+    conds = [Prescribed(select(cloud.X, 0, 0.0, 1e-9), [0], [0.0, 0.0]),
+             Prescribed(select(cloud.X, 0, 0.5, 1e-9), [0], [50.0, 0.0])]
+    v0 = np.column_stack([100.0 * cloud.X[:, 0], np.zeros(cloud.n)])
+    job = Job(body, v0, end_time=8e-4, conditions=conds, output_every=1e30,
+              reset=ResetTrigger(stretch=1.05, J_min=0.5, J_max=2.0, check_every=1))
+    res = job.run(progress=False)
+    assert res.resets >= 1
+    x = res.final.x
+    assert x[:, 0].max() > 0.5 + 0.9 * 50.0 * 8e-4
+
+
+def test_resume_is_bit_identical(tmp_path):
+    # A run interrupted after a checkpoint and resumed gives the same arrays and history bit
+    # for bit as the uninterrupted run (all kernels are deterministic, serial reductions).
+    d = spg.Scene.from_toml("verification/scenes/elastic_bar_wall.toml").raw
+    d["scene"]["end_time"] = 1.2e-4
+    d["output"] = {"every": 2e-5, "checkpoint_every": 20}
+    full = spg.Scene.from_dict(d).run(progress=False, out=str(tmp_path / "a"))
+    scene = spg.Scene.from_dict(d)
+    part = scene.run(progress=False, out=str(tmp_path / "b"), max_steps=30)
+    assert part.steps == 30
+    resumed = scene.run(progress=False, out=str(tmp_path / "b"), resume=True)
+    assert resumed.steps == full.steps
+    for k in ("x", "u", "v", "stress", "J"):
+        assert np.array_equal(getattr(full.final, k), getattr(resumed.final, k)), k
+    assert full.history.equals(resumed.history)
+    assert (tmp_path / "b" / "history.csv").exists()
+    assert (tmp_path / "b" / "elastic_bar_wall.pvd").exists()
+
+
+def test_instability_stops_with_a_message():
+    # A step above the stability limit (safety 1.6 on 2 / omega) must stop the run with a
+    # message naming the particle, the time and the quantity (J or energy or non-finite).
+    cloud = _cloud(2, (6, 6))
+    body = _body(cloud)
+    job = Job(body, _smooth_velocity(cloud.X, 1.0), end_time=1.0, output_every=1e30, safety=1.6)
+    with pytest.raises(RunError) as exc:
+        job.run(progress=False)
+    msg = str(exc.value)
+    assert "particle" in msg and "t =" in msg
+    assert any(k in msg for k in ("energy balance error", "J =", "non-finite"))
+
+
+def test_only_named_effects_are_built():
+    # An elastic scene has no plastic state, no temperature, no wall search.
+    d = spg.Scene.from_toml("verification/scenes/spinning_body.toml").raw
+    d["scene"]["end_time"] = 1e-4
+    job = spg.Scene.from_dict(d).build()
+    res = job.run(progress=False)
+    assert job.body.state == {}
+    assert not hasattr(res.final, "plastic_strain") and not hasattr(res.final, "temperature")
+    assert not any(isinstance(c, RigidWall) for c in job.conditions)
+    # a J2 scene has plastic state but no temperature
+    d["material"] = {"model": "j2", "density": 1000.0, "E": 1e8, "nu": 0.3, "yield_stress": 1e6, "hardening": 1e6}
+    d["scene"]["effects"] = ["plasticity"]
+    job = spg.Scene.from_dict(d).build()
+    res = job.run(progress=False)
+    assert set(job.body.state) == {"Cp_inv", "plastic_strain"}
+    assert hasattr(res.final, "plastic_strain") and not hasattr(res.final, "temperature")
+    # Johnson-Cook with thermal softening carries a temperature
+    d["material"] = {"model": "johnson_cook", "density": 1000.0, "E": 1e8, "nu": 0.3, "A": 1e6, "B": 1e6,
+                     "n": 0.3, "C": 0.0, "T_room": 293.0, "T_melt": 1300.0, "heat_capacity": 400.0}
+    d["scene"]["effects"] = ["plasticity", "thermal_softening"]
+    job = spg.Scene.from_dict(d).build()
+    res = job.run(progress=False)
+    assert "temperature" in job.body.state
+    assert np.allclose(res.final.temperature, 293.0, atol=50)
