@@ -155,19 +155,19 @@ def polar_rotations(F, dim, R_out):
 
 
 @njit(cache=True)
-def elastic_stabilization(F, n_cons, anchor, dim, lam_s, mu_s, Pst):
+def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
     """Co-rotational elastic stabilization stress at the stabilization points.
 
     ``Pst[s - n_cons] = R_a [lam_s tr(E) 1 + 2 mu_s E]``, ``E = sym(R_a^T (F_s - F_a))``
-    (in-plane ``dim x dim``), ``R_a`` the rotation of the anchor's ``F_a``. A deviatoric
-    stabilization has ``lam_s = -2 mu / dim``. Zero for any rigid motion.
+    (in-plane ``dim x dim``), ``R_a = Ra[a]`` the rotation of the anchor's ``F_a`` (from
+    :func:`polar_rotations` of the consistency points). A deviatoric stabilization has
+    ``lam_s = -2 mu / dim``. Zero for any rigid motion.
     """
     S = F.shape[0] - n_cons
     for k in prange(S):
         s = n_cons + k
         a = anchor[s]
-        R = np.empty((3, 3))
-        _rotation(F[a], dim, R)
+        R = Ra[a]
         E = np.zeros((3, 3))
         for i in range(dim):
             for j in range(dim):
@@ -195,7 +195,7 @@ def elastic_stabilization(F, n_cons, anchor, dim, lam_s, mu_s, Pst):
 
 
 @njit(cache=True)
-def material_stabilization(Pfull, F, n_cons, anchor, dim, deviatoric, Pst):
+def material_stabilization(Pfull, Ra, n_cons, anchor, dim, deviatoric, Pst):
     """Stress-difference stabilization ``Pst = P_s - P_a``; deviatoric: its deviator in the
     co-rotated frame of the anchor, ``dP - tr(R_a^T dP) / dim R_a`` (objective: unchanged by
     a superposed rotation, unlike the deviator of dP itself)."""
@@ -210,8 +210,7 @@ def material_stabilization(Pfull, F, n_cons, anchor, dim, deviatoric, Pst):
             for j in range(dim):
                 Pst[k, i, j] = Pfull[s, i, j] - Pfull[a, i, j]
         if deviatoric:
-            R = np.empty((3, 3))
-            _rotation(F[a], dim, R)
+            R = Ra[a]
             tr = 0.0
             for i in range(dim):
                 for m in range(dim):

@@ -240,10 +240,14 @@ class Body:
         S = p.n_points - nc
         Pst = np.zeros((S, 3, 3))
         if S:
+            dev = self.options.stabilization == "deviatoric"
+            Ra = np.empty((nc, 3, 3))
+            if self.stabilization_stress == "elastic" or dev:
+                nbx.polar_rotations(F[:nc], dim, Ra)
             if self.stabilization_stress == "material":
-                nbx.material_stabilization(P, F, nc, p.anchor, dim, self.options.stabilization == "deviatoric", Pst)
+                nbx.material_stabilization(P, Ra, nc, p.anchor, dim, dev, Pst)
             else:
-                nbx.elastic_stabilization(F, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
+                nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
         Tc = np.zeros((p.n_points, dim, dim))
         Ts = np.zeros((p.n_points, dim, dim))
         Pc = np.ascontiguousarray(P[:, :dim, :dim]) if P.shape[0] == p.n_points else \

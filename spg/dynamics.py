@@ -20,6 +20,7 @@
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -147,6 +148,7 @@ class CentralDifference:
         self.u = u_prev + 0.5 * (self.dt_prev + dt) * self.a
         d_old = self.d
         self.d = d_old + dt * self.u
+        tc = time.perf_counter()
         changes = []
         for c in self.conditions:
             before = self.u.copy()
@@ -154,6 +156,7 @@ class CentralDifference:
             changes.append((c.kind, self.u - before))
         for kind, D in changes:
             work[kind] += float(np.sum(m * D * 0.5 * (self.u + u_prev)))
+        body.timings["contact"] = body.timings.get("contact", 0.0) + time.perf_counter() - tc
         t_new = self.time + dt
         f_ext_old = self.f_ext
         self.f_ext = self._external(t_new)
