@@ -29,15 +29,47 @@ def deformation_gradients(indptr, indices, trial, d, F):
     P = indptr.shape[0] - 1
     dim = trial.shape[1]
     for p in prange(P):
-        for i in range(3):
-            for j in range(3):
-                F[p, i, j] = 1.0 if i == j else 0.0
-        for q in range(indptr[p], indptr[p + 1]):
-            J = indices[q]
-            for i in range(dim):
-                di = d[J, i]
-                for j in range(dim):
-                    F[p, i, j] += di * trial[q, j]
+        h = np.zeros((3, 3))
+        if dim == 2:
+            h00 = 0.0
+            h01 = 0.0
+            h10 = 0.0
+            h11 = 0.0
+            for q in range(indptr[p], indptr[p + 1]):
+                J = indices[q]
+                d0 = d[J, 0]
+                d1 = d[J, 1]
+                g0 = trial[q, 0]
+                g1 = trial[q, 1]
+                h00 += d0 * g0
+                h01 += d0 * g1
+                h10 += d1 * g0
+                h11 += d1 * g1
+            h[0, 0] = h00
+            h[0, 1] = h01
+            h[1, 0] = h10
+            h[1, 1] = h11
+        else:
+            for q in range(indptr[p], indptr[p + 1]):
+                J = indices[q]
+                d0 = d[J, 0]
+                d1 = d[J, 1]
+                d2 = d[J, 2]
+                g0 = trial[q, 0]
+                g1 = trial[q, 1]
+                g2 = trial[q, 2]
+                h[0, 0] += d0 * g0
+                h[0, 1] += d0 * g1
+                h[0, 2] += d0 * g2
+                h[1, 0] += d1 * g0
+                h[1, 1] += d1 * g1
+                h[1, 2] += d1 * g2
+                h[2, 0] += d2 * g0
+                h[2, 1] += d2 * g1
+                h[2, 2] += d2 * g2
+        for a in range(3):
+            for b in range(3):
+                F[p, a, b] = h[a, b] + (1.0 if a == b else 0.0)
 
 
 @njit(cache=True)
@@ -249,34 +281,38 @@ def point_loads(P, Pst, weight, n_cons, cons_ptr, stab_ptr, anchor, beta, dim, T
 
 
 @njit(cache=True)
-def gather_forces(col_ptr, col_entry, row_of, test, trial, Tc, Ts, petrov, f):
-    """``f_J = sum_q Tc_p(q) test_q + Ts_p(q) trial_q`` over the entries q of column J.
+def gather_forces(col_ptr, col_row, col_grad, T, f):
+    """``f_J = sum_t T_{p(t)} g_t`` over the entries t of column J (one gradient family).
 
-    ``col_ptr`` (N+1,), ``col_entry`` (nnz,): CSR entries sorted by particle; ``row_of`` (nnz,):
-    the point of each entry. Without Petrov-Galerkin gradients ``test is trial`` and the two
-    loads are added first.
+    ``col_ptr`` (N+1,), and per entry in column order: ``col_row`` (nnz,) the point and
+    ``col_grad`` (nnz, d) the gradient (a column-ordered copy of the CSR gradients, so the
+    loop streams through memory and reads only the per-point loads at random).
+    Called once with ``Tc + Ts`` and the trial gradients, or (Petrov-Galerkin) twice.
     """
     N = col_ptr.shape[0] - 1
-    dim = trial.shape[1]
+    dim = col_grad.shape[1]
     for J in prange(N):
-        acc = np.zeros(3)
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
         for t in range(col_ptr[J], col_ptr[J + 1]):
-            q = col_entry[t]
-            p = row_of[q]
-            if petrov:
-                for i in range(dim):
-                    s = 0.0
-                    for j in range(dim):
-                        s += Tc[p, i, j] * test[q, j] + Ts[p, i, j] * trial[q, j]
-                    acc[i] += s
+            p = col_row[t]
+            if dim == 2:
+                g0 = col_grad[t, 0]
+                g1 = col_grad[t, 1]
+                a0 += T[p, 0, 0] * g0 + T[p, 0, 1] * g1
+                a1 += T[p, 1, 0] * g0 + T[p, 1, 1] * g1
             else:
-                for i in range(dim):
-                    s = 0.0
-                    for j in range(dim):
-                        s += (Tc[p, i, j] + Ts[p, i, j]) * trial[q, j]
-                    acc[i] += s
-        for i in range(dim):
-            f[J, i] = acc[i]
+                g0 = col_grad[t, 0]
+                g1 = col_grad[t, 1]
+                g2 = col_grad[t, 2]
+                a0 += T[p, 0, 0] * g0 + T[p, 0, 1] * g1 + T[p, 0, 2] * g2
+                a1 += T[p, 1, 0] * g0 + T[p, 1, 1] * g1 + T[p, 1, 2] * g2
+                a2 += T[p, 2, 0] * g0 + T[p, 2, 1] * g1 + T[p, 2, 2] * g2
+        f[J, 0] += a0
+        f[J, 1] += a1
+        if dim == 3:
+            f[J, 2] += a2
 
 
 @njit(cache=True)

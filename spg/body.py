@@ -112,6 +112,9 @@ class Body:
         np.cumsum(np.bincount(p.indices, minlength=p.n_particles), out=self._col_ptr[1:])
         self._row_of = p.rows().astype(np.int64)
         assert self._row_of.shape[0] == nnz
+        self._col_row = np.ascontiguousarray(self._row_of[order])
+        self._col_trial = np.ascontiguousarray(p.trial[order])
+        self._col_test = np.ascontiguousarray(p.test[order]) if p.petrov else self._col_trial
         # values at the particles, for the current positions x_I = X_I + u^h(X_I)
         self._Phi = self._particle_values(cloud)
         # consistency points of each particle, for particle fields (stress, J, plastic strain)
@@ -254,8 +257,13 @@ class Body:
             np.ascontiguousarray(np.concatenate([P[:, :dim, :dim], np.zeros((S, dim, dim))]))
         nbx.point_loads(Pc, np.ascontiguousarray(Pst[:, :dim, :dim]), p.weight, nc, p.cons_ptr, p.stab_ptr,
                         p.anchor, float(self.options.beta), dim, Tc, Ts)
-        f = np.empty((p.n_particles, dim))
-        nbx.gather_forces(self._col_ptr, self._col_entry, self._row_of, p.test, p.trial, Tc, Ts, p.petrov, f)
+        f = np.zeros((p.n_particles, dim))
+        if p.petrov:
+            nbx.gather_forces(self._col_ptr, self._col_row, self._col_test, Tc, f)
+            nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Ts, f)
+        else:
+            Tc += Ts
+            nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Tc, f)
         return f, Pst
 
     def commit(self) -> None:

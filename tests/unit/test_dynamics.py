@@ -310,3 +310,41 @@ def test_only_named_effects_are_built():
     res = job.run(progress=False)
     assert "temperature" in job.body.state
     assert np.allclose(res.final.temperature, 293.0, atol=50)
+
+
+def test_progress_lines_and_energy_warning(capsys):
+    # progress=True prints step, time, dt, energy error, steps/s and ETA to stderr (lines are
+    # throttled to one per 2 s, so force one by a long enough run); progress=None under pytest
+    # stays quiet. A warning level below the measured error must warn (RuntimeWarning).
+    d = spg.Scene.from_toml("verification/scenes/elastic_bar_wall.toml").raw
+    d["scene"]["end_time"] = 2e-5
+    res = spg.Scene.from_dict(d).run(progress=None)
+    assert capsys.readouterr().err == ""
+    job = spg.Scene.from_dict(d).build()
+    job.energy_warning = 1e-300
+    job.energy_limit = 1.0
+    job.end_time = 1.0
+    import time as _time
+
+    t0 = _time.perf_counter()
+    job.callback = lambda j: _time.sleep(0.3) if _time.perf_counter() - t0 < 2.5 else None
+    with pytest.warns(RuntimeWarning, match="energy balance error"):
+        job.run(progress=True, max_steps=12)
+    err = capsys.readouterr().err
+    for word in ("step", "t =", "dt =", "energy error", "steps/s", "ETA"):
+        assert word in err, (word, err)
+    assert res.steps > 0
+
+
+def test_elastic_wave_scene_front_speed():
+    # The shipped wave scene: pushing the end x = 0 at 1 m/s for 1.6e-4 s sends a front to
+    # x = c t = 0.8 m (c = sqrt(E / rho), slender bar). Where the particle velocity has dropped
+    # to half the imposed one is the front (1D theory); the 5 % bound is the smearing of a
+    # step front over a few particle spacings (h = 0.025 m, 3 % of the travel).
+    res = spg.Scene.from_toml("verification/scenes/elastic_wave.toml").run(progress=False)
+    f = res.final
+    c = np.sqrt(E / RHO)
+    xs = np.linspace(0.05, 0.95, 181)
+    vx = np.array([f.v[np.abs(f.X[:, 0] - x) < 0.0126, 0].mean() for x in xs])
+    front = xs[np.flatnonzero(vx < 0.5)[0]]
+    assert abs(front - c * res.final.time) < 0.05 * c * res.final.time, (front, c * res.final.time)
