@@ -172,23 +172,35 @@ def test_axial_wave_speed(dim):
 
 
 def test_elastic_bar_rebounds_after_2L_over_c():
-    # Plane-strain bar (L = 0.5 m) at 10 m/s onto a rigid frictionless wall: the contact lasts
-    # 2 L / c, c = sqrt(E / ((1 - nu^2) rho)) (1D bar theory). Contact time = first to last
-    # step with a wall impulse; 3 % (issue) covers the front's dispersion and one step.
-    L = 0.5
+    # Plane-strain bar (L = 0.5 m, height H = 0.05 m) at v0 = 10 m/s onto a rigid frictionless
+    # wall, touching it at t = 0: 1D bar theory gives a constant wall force rho c H v0 for
+    # 2 L / c, c = sqrt(E / ((1 - nu^2) rho)), then the bar leaves. The unloading front is
+    # smeared by dispersion over a few steps, so the end of contact is where the wall force
+    # falls through half the 1D force (the middle of the smeared front). 3 % (issue) bounds
+    # the duration; the plateau force is checked against 1D theory within 5 % (the kinematic
+    # wall makes it oscillate by about 10 % from step to step; the mean is what 1D theory gives).
+    L, H, v0 = 0.5, 0.05, 10.0
     scene = spg.Scene.from_toml("verification/scenes/elastic_bar_wall.toml")
     job = scene.build()
     wall = [c for c in job.conditions if isinstance(c, RigidWall)][0]
-    hits = []
-    job.callback = lambda j: hits.append(j.integ.time) if wall.impulse > 0 else None
+    rows = []
+    job.callback = lambda j: rows.append((j.integ.time - 0.5 * j.dt, wall.force))
     res = job.run(progress=False)
+    t, f = np.array(rows).T  # impulse of a step over its length, at the middle of the step
     c = np.sqrt(E / ((1 - NU ** 2) * RHO))
-    duration = hits[-1] - hits[0] + res.history.dt.iloc[-1]
-    assert abs(duration - 2 * L / c) / (2 * L / c) < 0.03, (duration, 2 * L / c)
-    # the bar leaves the wall moving away from it with most of its speed (kinematic contact
-    # removes the normal velocity of the particles that touch the wall, ~1 layer)
+    T = 2 * L / c
+    F1 = RHO * c * H * v0
+    k = np.flatnonzero(f > 0.5 * F1)[-1]
+    t_end = t[k] + (t[k + 1] - t[k]) * (f[k] - 0.5 * F1) / (f[k] - f[k + 1])
+    assert abs(t_end - T) / T < 0.03, (t_end, T)
+    plateau = f[(t > 0.2 * T) & (t < 0.8 * T)].mean()
+    assert abs(plateau - F1) / F1 < 0.05, (plateau, F1)
+    assert np.all(f[t > 1.1 * T] == 0.0)  # it has left the wall
+    # the bar leaves with most of its speed (the kinematic contact stops the particles that
+    # touch the wall: about one layer's kinetic energy, 1/40 here, is the contact work)
     vx = (res.final.mass @ res.final.v)[0] / res.final.mass.sum()
     assert 8.0 < vx < 10.0
+    assert res.history.contact_work.iloc[-1] < 0
     assert res.history.energy_error.max() < 1e-6
 
 
