@@ -107,7 +107,6 @@ class Body:
         self.n_cons = p.n_consistency
         nnz = p.indices.shape[0]
         order = np.argsort(p.indices, kind="stable")
-        self._col_entry = order.astype(np.int64)
         self._col_ptr = np.zeros(p.n_particles + 1, dtype=np.int64)
         np.cumsum(np.bincount(p.indices, minlength=p.n_particles), out=self._col_ptr[1:])
         self._row_of = p.rows().astype(np.int64)

@@ -70,8 +70,5 @@ class SeriesWriter:
         """Write the history CSV."""
         history.to_csv(os.path.join(self.directory, "history.csv"), index=False)
 
-    def __getstate__(self):
-        return self.__dict__.copy()
-
 
 __all__ = ["FIELDS", "SeriesWriter"]

@@ -514,8 +514,6 @@ class Scene:
         self.energy_warning = _real("control.energy_warning", ctl.get("energy_warning", 0.02), 0.0, lo_open=True)
         self.dt_every = _int("control.dt_every", ctl.get("dt_every", 300), 0)
         self.safety = _real("control.safety", ctl.get("safety", 0.9), 0.0, lo_open=True, hi=1.0)
-        if "contact" in self.effects and not any(b["type"] == "rigid_wall" for b in self.boundary):
-            pass  # naming an effect that is not used is allowed (nothing is built for it)
 
     # -- build and run ---------------------------------------------------------------------------
     def build(self, out_dir: str | None = None) -> Job:
