@@ -318,6 +318,10 @@ class Body:
         supports, neighbours and shape functions. The material history is carried over
         point by point and ``F_acc <- F F_acc``; the lumped mass is kept (mass and the
         momentum ``sum m v`` are unchanged to round-off). The caller sets d to zero.
+
+        If the new reference cannot be built (an inverted or degenerate deformed mesh, or
+        shape functions that fail where the deformed boundary is no longer convex) the body
+        is left unchanged and the error (``InputError`` / ``ValueError``) is raised.
         """
         if self.last is None:
             raise InputError("reset needs a committed force evaluation")
@@ -327,11 +331,17 @@ class Body:
         Fa = np.empty_like(self.F_acc)
         nbx.compose(np.ascontiguousarray(F[:nm]), self.F_acc, Fa)
         old_points = self.points.n_points
-        cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
-        self._set_reference(cloud)
-        if self.points.n_points != old_points:
-            raise InputError(f"reference reset changed the number of integration points "
-                             f"({old_points} -> {self.points.n_points})")
+        saved = dict(self.__dict__)
+        try:
+            cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
+            self._set_reference(cloud)
+            if self.points.n_points != old_points:
+                raise InputError(f"reference reset changed the number of integration points "
+                                 f"({old_points} -> {self.points.n_points})")
+        except (InputError, ValueError):
+            self.__dict__.clear()
+            self.__dict__.update(saved)  # the body is unchanged when a reset fails
+            raise
         self.F_acc = Fa
         self.last = None
 

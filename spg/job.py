@@ -33,6 +33,8 @@ from .errors import InputError, SolverError
 HISTORY_COLUMNS = ("time", "dt", "kinetic", "internal", "plastic_work", "stabilization", "external_work",
                    "contact_work", "energy_error")
 CHECKPOINT_NAME = "checkpoint.pkl"
+#: Steps before a failed reference reset is tried again.
+RESET_RETRY = 200
 
 
 class RunError(SolverError):
@@ -117,6 +119,8 @@ class Job:
         self.next_output = 0.0
         self.frame = 0
         self.warned = False
+        self.reset_failures = 0
+        self.reset_blocked_until = 0
         self.wall_before = 0.0
         self._record()
         self._started = True
@@ -157,7 +161,8 @@ class Job:
         data = dict(body=self.body, integ=self.integ, monitor=self.monitor, stable=self.stable, dt=self.dt,
                     dt_estimates=self.dt_estimates, rows=self.rows, resets=self.resets,
                     steps_since_reset=self.steps_since_reset, next_output=self.next_output, frame=self.frame,
-                    warned=self.warned, wall=wall, frames=None if self.writer is None else list(self.writer.frames))
+                    warned=self.warned, reset_failures=self.reset_failures,
+                    reset_blocked_until=self.reset_blocked_until, wall=wall, frames=None if self.writer is None else list(self.writer.frames))
         with open(tmp, "wb") as fh:
             pickle.dump(data, fh, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, self._checkpoint_path())
@@ -173,7 +178,7 @@ class Job:
         self.integ.conditions = self.conditions = list(self.integ.conditions)
         self.integ.external = self.external
         for k in ("monitor", "stable", "dt", "dt_estimates", "rows", "resets", "steps_since_reset", "next_output",
-                  "frame", "warned"):
+                  "frame", "warned", "reset_failures", "reset_blocked_until"):
             setattr(self, k, data[k])
         self.wall_before = data["wall"]
         if self.writer is not None and data.get("frames") is not None:
@@ -249,8 +254,22 @@ class Job:
             if self.callback is not None:
                 self.callback(self)
             reason = self.reset_trigger.due(integ.step, self.steps_since_reset, rec_new["F"], body.dim)
+            if reason is not None and integ.step < self.reset_blocked_until:
+                reason = None
+            reset_done = False
             if reason is not None:
-                body.reset(integ.d)
+                try:
+                    body.reset(integ.d)
+                    reset_done = True
+                except (InputError, ValueError) as exc:
+                    # keep going Total Lagrangian; retry only after RESET_RETRY steps
+                    self.reset_failures += 1
+                    self.reset_blocked_until = integ.step + RESET_RETRY
+                    if self.reset_failures == 1:
+                        warnings.warn(f"{self.name}: reference reset at t = {integ.time:.6g} s ({reason}) "
+                                      f"failed, continuing in the old reference: {str(exc)[:300]}",
+                                      RuntimeWarning, stacklevel=3)
+            if reset_done:
                 integ.after_reset()
                 self.resets += 1
                 self.steps_since_reset = 0
@@ -281,7 +300,8 @@ class Job:
         return RunResult(history=pd.DataFrame(self.rows, columns=list(HISTORY_COLUMNS)), final=self.final(),
                          wall_time=wall, steps=integ.step, resets=self.resets,
                          info=dict(dt_estimates=list(self.dt_estimates), timings=dict(body.timings),
-                                   completed=integ.time >= self.end_time - eps_t))
+                                   completed=integ.time >= self.end_time - eps_t,
+                                   reset_failures=self.reset_failures))
 
     def final(self) -> SimpleNamespace:
         body, integ = self.body, self.integ

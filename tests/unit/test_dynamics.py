@@ -360,3 +360,35 @@ def test_elastic_wave_scene_front_speed():
     vx = np.array([f.v[np.abs(f.X[:, 0] - x) < 0.0126, 0].mean() for x in xs])
     front = xs[np.flatnonzero(vx < 0.5)[0]]
     assert abs(front - c * res.final.time) < 0.05 * c * res.final.time, (front, c * res.final.time)
+
+
+def test_failed_reset_keeps_the_old_reference():
+    # A reference that cannot be rebuilt (here: forced) must leave the body unchanged, warn
+    # once, and let the run go on in the old reference; the retry waits RESET_RETRY steps.
+    from spg.errors import ShapeFunctionError
+    from spg.job import RESET_RETRY
+
+    cloud = _cloud(2, (5, 5))
+    body = _body(cloud)
+    calls = []
+    real = Body._set_reference
+
+    def failing(self, c):
+        if calls is not None and self.last is not None:
+            calls.append(1)
+            self.cloud = None  # a half-done rebuild that the body must undo
+            raise ShapeFunctionError("forced failure")
+        return real(self, c)
+
+    job = Job(body, _smooth_velocity(cloud.X, 1.0), end_time=1.0, output_every=1e30,
+              reset=ResetTrigger(interval=5))
+    job._start()
+    job.end_time = (RESET_RETRY + 50) * job.dt
+    Body._set_reference = failing
+    try:
+        with pytest.warns(RuntimeWarning, match="reference reset"):
+            res = job.run(progress=False)
+    finally:
+        Body._set_reference = real
+    assert res.resets == 0 and len(calls) == 2 and res.info["reset_failures"] == 2
+    assert job.body.cloud is cloud and np.isfinite(res.final.x).all()
