@@ -392,3 +392,28 @@ def test_failed_reset_keeps_the_old_reference():
         Body._set_reference = real
     assert res.resets == 0 and len(calls) == 2 and res.info["reset_failures"] == 2
     assert job.body.cloud is cloud and np.isfinite(res.final.x).all()
+
+
+def test_taylor_scene_first_microseconds():
+    # The shipped Taylor scene for 6 us: plastic flow starts at the impact face (J2 state is
+    # built), the symmetry planes hold the particles on x = 0 and y = 0, no coefficient ends
+    # behind the wall, and the energy book balances (bound 1e-3: plastic dissipation and the
+    # kinematic wall are booked, measured ~1e-5). Between resets the conditions hold the
+    # coefficients exactly; a reset moves the reference to x = X + u^h(X), evaluated 1e-7 of
+    # the way towards the nodal-domain centroid on the hull, so a plane drifts by ~1e-9 h per
+    # reset: bound 1e-7 h.
+    d = spg.Scene.from_toml("verification/scenes/taylor_bar_quarter.toml").raw
+    d["scene"]["end_time"] = 6e-6
+    job = spg.Scene.from_dict(d).build()
+    res = job.run(progress=False)
+    f = res.final
+    X0 = job.body.X0
+    on_x = np.abs(X0[:, 0]) < 1e-12
+    on_y = np.abs(X0[:, 1]) < 1e-12
+    d_total = job.body.cloud.X + job.integ.d - X0  # coefficient displacement from the start
+    h = 0.8e-3
+    assert np.abs(d_total[on_x, 0]).max() < 1e-7 * h and np.abs(d_total[on_y, 1]).max() < 1e-7 * h
+    assert (job.body.cloud.X + job.integ.d)[:, 2].min() >= -1e-7 * h
+    assert f.plastic_strain.max() > 0.1 and f.plastic_strain[X0[:, 2] > 0.02].max() == 0.0
+    assert res.history.plastic_work.iloc[-1] > 0
+    assert res.history.energy_error.max() < 1e-3
