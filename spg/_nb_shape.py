@@ -419,13 +419,14 @@ def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, gra
 def shape_functions(indptr, indices, dx, support, shape, approximation, normals, want_grad):
     """Shape functions at all points of a neighbour CSR.
 
-    Returns ``values`` (nnz,), ``gradients`` (nnz, d) (zeros when ``want_grad`` is False) and
-    ``status`` (P,) int64 codes.
+    Returns ``values`` (nnz,), ``gradients`` (nnz, d) (an empty (0, d) array when ``want_grad``
+    is False: values-only evaluations, e.g. at the smoothing face points, do not hold d zeros per
+    entry) and ``status`` (P,) int64 codes.
     """
     npts = indptr.shape[0] - 1
     nnz, d = dx.shape
     vals = np.zeros(nnz)
-    grads = np.zeros((nnz, d))
+    grads = np.zeros((nnz if want_grad else 0, d))
     status = np.zeros(npts, dtype=np.int64)
     for p in prange(npts):
         lo = indptr[p]
@@ -433,10 +434,11 @@ def shape_functions(indptr, indices, dx, support, shape, approximation, normals,
         if hi == lo:
             status[p] = NO_NEIGHBOURS
             continue
+        g = grads[lo:hi] if want_grad else np.zeros((hi - lo, d))
         if approximation == RK:
             status[p] = _rk_point(dx[lo:hi], indices[lo:hi], support, shape, want_grad,
-                                  vals[lo:hi], grads[lo:hi])
+                                  vals[lo:hi], g)
         else:
             status[p] = _gmf_point(dx[lo:hi], indices[lo:hi], support, shape, normals[p],
-                                   want_grad, vals[lo:hi], grads[lo:hi])
+                                   want_grad, vals[lo:hi], g)
     return vals, grads, status

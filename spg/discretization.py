@@ -31,6 +31,8 @@ from .options import Options
 from .particles import ParticleCloud
 from .shape import ShapeFunctions, evaluate
 
+#: points per chunk of a large shape-function evaluation (bounds the neighbour-search memory)
+EVAL_CHUNK = 200_000
 CONSISTENCY = 0  # role of a point that integrates the energy (nodal point, smoothing domain, Gauss point)
 STABILIZATION = 1  # role of a point that enters only the stabilization term
 
@@ -193,15 +195,30 @@ class Discretization:
         return nb
 
     def _timed_evaluate(self, points, gradients=True, normals=None, stage="shape_functions") -> ShapeFunctions:
-        o = self.options
-        t0 = time.perf_counter()
-        nb = self.neighbors(points)
-        t1 = time.perf_counter()
-        sf = self.evaluate(points, gradients=gradients, normals=normals, neighbors=nb)
-        t2 = time.perf_counter()
-        self.timings["neighbors"] = self.timings.get("neighbors", 0.0) + t1 - t0
-        self.timings[stage] = self.timings.get(stage, 0.0) + t2 - t1
-        return sf
+        """Shape functions at many points, evaluated in chunks of :data:`EVAL_CHUNK` points so that
+        the neighbour offsets (``dx``, d floats per entry) of only one chunk are held at a time;
+        the result is one CSR table, the same as a single evaluation."""
+        points = np.ascontiguousarray(points, dtype=float)
+        P = points.shape[0]
+        parts = []
+        for a in range(0, max(P, 1), EVAL_CHUNK):
+            b = min(P, a + EVAL_CHUNK)
+            t0 = time.perf_counter()
+            nb = self.neighbors(points[a:b])
+            t1 = time.perf_counter()
+            parts.append(self.evaluate(points[a:b], gradients=gradients,
+                                       normals=None if normals is None else normals[a:b], neighbors=nb))
+            del nb
+            t2 = time.perf_counter()
+            self.timings["neighbors"] = self.timings.get("neighbors", 0.0) + t1 - t0
+            self.timings[stage] = self.timings.get(stage, 0.0) + t2 - t1
+        if len(parts) == 1:
+            return parts[0]
+        offs = np.cumsum([0] + [p.indices.shape[0] for p in parts])
+        indptr = np.concatenate([parts[0].indptr[:1]] + [p.indptr[1:] + o for p, o in zip(parts, offs[:-1])])
+        return ShapeFunctions(indptr, np.concatenate([p.indices for p in parts]),
+                              np.concatenate([p.values for p in parts]),
+                              np.concatenate([p.gradients for p in parts]), parts[0].n_particles)
 
     @cached_property
     def facet_shape_functions(self) -> ShapeFunctions:

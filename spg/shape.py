@@ -38,7 +38,7 @@ class ShapeFunctions:
     indptr : (P+1,) int64
     indices : (nnz,) int64     particle index J of each entry (sorted per row)
     values : (nnz,) float64    Psi_J(x_p)
-    gradients : (nnz, d)       d Psi_J / dX (reference configuration); zeros if not requested
+    gradients : (nnz, d)       d Psi_J / dX (reference configuration); (0, d) if not requested
     """
 
     indptr: np.ndarray

@@ -468,7 +468,7 @@ def test_precomputed_neighbours_and_gradients_flag(approximation):
     np.testing.assert_array_equal(s1.values, s2.values)
     np.testing.assert_array_equal(s1.gradients, s2.gradients)
     np.testing.assert_array_equal(s1.values, s3.values)
-    assert np.all(s3.gradients == 0)
+    assert s3.gradients.shape == (0, 2)  # no gradient storage for a values-only evaluation
 
 
 @pytest.mark.parametrize("approximation", APPROX)
