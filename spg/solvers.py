@@ -56,7 +56,8 @@ def _check_system(A, b):
 
 
 def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: float = 1e-10,
-                 symmetric: bool = True, near_null: np.ndarray | None = None, dim: int = 2):
+                 symmetric: bool = True, near_null: np.ndarray | None = None, dim: int = 2,
+                 overwrite_a: bool = False):
     """Solve ``A x = b``; returns ``(x, info)`` with info = {"method", "iterations", "residual"}.
 
     ``solver="amg"`` uses pyamg smoothed aggregation (near-null space = ``near_null``, the
@@ -66,6 +67,8 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: flo
     Parameters
     ----------
     tol : relative residual of the iterative solver, ``0 < tol < 1`` (checked for every solver).
+    overwrite_a : scale ``A`` in place (the caller's matrix is then divided by ``max |A_ij|``)
+        instead of scaling a copy: saves one copy of the matrix for large 3D systems.
 
     Raises
     ------
@@ -94,7 +97,11 @@ def solve_linear(A: sp.csr_matrix, b: np.ndarray, solver: str = "auto", tol: flo
     beta = float(np.abs(b).max())
     if beta == 0.0:
         return np.zeros(n), {"method": solver, "iterations": 0, "residual": 0.0}
-    As = (A * (1.0 / s)).tocsr()
+    if overwrite_a and sp.isspmatrix_csr(A):
+        As = A
+        As.data *= 1.0 / s
+    else:
+        As = (A * (1.0 / s)).tocsr()
     bs = b / beta
 
     def residual(y):

@@ -75,7 +75,9 @@ def solve(disc: Discretization, material, K, dirichlet=(), traction=(), body_for
     Kff, rhs, free = condense(K, f, dofs, vals)
     t0 = time.perf_counter()
     B = rigid_modes(cloud.X)[0][free]
-    u[free], info = solve_linear(Kff, rhs, solver, tol, symmetric=not disc.points.petrov, near_null=B, dim=d)
+    # Kff is this function's own copy: let the solver scale it in place
+    u[free], info = solve_linear(Kff, rhs, solver, tol, symmetric=not disc.points.petrov, near_null=B, dim=d,
+                                 overwrite_a=True)
     disc.timings["solve"] = time.perf_counter() - t0
     return Solution(Problem(disc, material), u.reshape(N, d), info)
 
