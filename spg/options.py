@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 
 from .errors import InputError, InputTypeError
+from .validate import choice, positive_float
 
 APPROXIMATIONS = ("gmf", "rk")
 SUPPORTS = ("box", "sphere")
@@ -50,20 +51,11 @@ REASONS = {
 
 
 def _choice(name: str, value, allowed) -> str:
-    if not isinstance(value, str):
-        raise InputTypeError(f"{name} must be one of {allowed} (a string), got {value!r}")
-    if value not in allowed:
-        raise InputError(f"{name} must be one of {allowed}, got {value!r}")
-    return value
+    return choice(name, value, allowed)
 
 
-def _real(name: str, value, lo: float, lo_open: bool = False) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise InputTypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
-    v = float(value)
-    if not np.isfinite(v) or v < lo or (lo_open and v == lo):
-        raise InputError(f"{name} must be a finite number {'>' if lo_open else '>='} {lo}, got {value!r}")
-    return v
+def _real(name: str, value, lo: float) -> float:
+    return positive_float(name, value, min_value=lo, inclusive_min=True)
 
 
 @dataclass(frozen=True)
