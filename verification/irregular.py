@@ -267,6 +267,21 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         f"L2 rate >= {ACCEPT['l2_rate']}, energy rate >= {ACCEPT['energy_rate']}, l2_vs_fe <= {ACCEPT['l2_vs_fe']}.",
         "## Rates and finest errors", markdown_table(r, index=False),
         f"Default scheme (scni) accepted on {int(default['accepted'].sum())} of {len(default)} cases.",
+        "## Why the default does not lock",
+        "Count the constraints that near incompressibility imposes. Fully integrated elements (and the "
+        "Gauss-quadrature reference `gauss`) ask for zero volumetric strain at every quadrature point: on the "
+        "quad meshes here 4 points per cell against 2 unknowns per node, about 4 constraints per node for 2 "
+        "unknowns, so the discrete displacement is over-constrained and the error stays O(1) (rows "
+        "`cylinder-nu0.4999`, methods `fe` and `gauss`). Smoothed nodal integration constrains one smoothed "
+        "volumetric strain per nodal domain: N constraints for d N unknowns (ratio 1/2 in 2D, 1/3 in 3D), "
+        "the ratio of a stable mixed method; the sub-cell stabilization uses the deviatoric part of C only, "
+        "so it adds no volumetric constraint. The measured L2 error at nu = 0.4999 therefore falls at the same "
+        "rate as at nu = 0.3. The energy norm at nu = 0.4999 weighs the volumetric strain with the bulk "
+        "modulus (1.7e3 times the shear modulus) and is dominated by the pressure error; it is reported, not "
+        "used to judge locking.",
+        "## What each scheme costs",
+        "Wall times of the cases are in `irregular.csv` (`t_points`: neighbours, shape functions and smoothing; "
+        "`t_assembly`; `t_solve`); FE `t_total` is scikit-fem's assembly and solve on the same mesh.",
         "## All cases", markdown_table(df[["case", "method", "level", "n", "l2", "energy"]], index=False),
         "## Plots", *[f"![{p}]({p})" for p in plots],
     ]
