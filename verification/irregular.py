@@ -145,7 +145,14 @@ def _spg(case: str, level, method: str) -> dict:
     model.stiffness()
     t2 = time.perf_counter()
     dirichlet, traction = _spg_conditions(pb)
-    sol = model.solve(dirichlet=dirichlet, traction=traction)
+    note = ""
+    try:
+        sol = model.solve(dirichlet=dirichlet, traction=traction)
+    except spg.SolverError as exc:
+        # measured: pyamg GMRES on the non-symmetric VCI stiffness (3D, 3e4 DOFs) can stop at a true
+        # relative residual of a few 1e-8, above spg's acceptance; ask for a tighter tolerance once
+        note = f"retried with tol=1e-13 after: {exc}"
+        sol = model.solve(dirichlet=dirichlet, traction=traction, tol=1e-13)
     t3 = time.perf_counter()
     err = relative_errors(sol.displacement, sol.strain, pb.exact, mat.elasticity(pb.cloud.dim), *pb.quad,
                           chunk=32768)
@@ -154,7 +161,7 @@ def _spg(case: str, level, method: str) -> dict:
             "t_points": tm.get("neighbors", 0) + tm.get("shape_functions", 0) + tm.get("smoothing", 0)
             + tm.get("smoothing_geometry", 0), "t_assembly": tm.get("assembly"), "t_solve": tm.get("solve"),
             "t_total": t3 - t0 - (t1 - t0 - 0.0) + (t1 - t0), "t_build": t1 - t0, "t_stiffness": t2 - t1,
-            "solver": str(sol.info.get("method"))}
+            "solver": str(sol.info.get("method")), "solver_note": note}
 
 
 def _fe(case: str, level) -> dict:
