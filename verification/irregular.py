@@ -253,7 +253,7 @@ def _plot(df: pd.DataFrame, out: str) -> list[str]:
             ax.grid(True, which="both", alpha=0.3)
         axes[0].legend(fontsize=8)
         fig.suptitle(c)
-        names.append(save_figure(fig, out, f"convergence_{c}"))
+        names.append(save_figure(fig, out, f"convergence_{c.replace('.', 'p')}.png"))
     return names
 
 
