@@ -263,8 +263,8 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     out = STUDY
     df = table(quick=quick, progress=progress)
     r = rates(df)
-    write_csv(df, out, STUDY, index=False)
-    write_csv(r, out, "rates", index=False)
+    write_csv(df, out, f"{STUDY}.csv", index=False)
+    write_csv(r, out, "rates.csv", index=False)
     plots = _plot(df, out)
     default = r[r["method"] == "scni"]
     body = [
