@@ -146,7 +146,7 @@ def test_rayleigh_torus(torus_rq, dim):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured: with the deviatoric stabilization (spg's default) the longitudinal saw-tooth ((-1)^i in u_x "
+    "measured: with the deviatoric stabilization (the multiple-stress-point rule, b = 0.5, axis) the longitudinal saw-tooth ((-1)^i in u_x "
     "and its rotations) keeps only 8.3 % (2D torus) / 6.3 % (3D torus) of the Q1/H8 quotient; its strain "
     "gradient is largely volumetric, which the deviatoric C does not penalize. Recorded in "
     "reports/modes/modes.md."))
@@ -154,6 +154,15 @@ def test_rayleigh_torus(torus_rq, dim):
 def test_rayleigh_torus_deviatoric_sawtooth(torus_rq, dim):
     # The same 10 % requirement for every pattern with the deviatoric stabilization.
     for r in torus_rq[(dim, "spg b=0.5 D=1.5 axis dev")]:
+        assert r["ratio"] >= 0.1, r
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_rayleigh_torus_default_keeps_every_pattern(torus_rq, dim):
+    # The library default (smoothed strains on sub-cells, deviatoric stabilization) must keep at least
+    # 10 % of the fully integrated Q1/H8 quotient for every checkerboard and saw-tooth pattern: the
+    # sub-cell gradients of a saw-tooth are not purely volumetric, unlike the stress-point differences.
+    for r in torus_rq[(dim, modes.DEFAULT_SPG)]:
         assert r["ratio"] >= 0.1, r
 
 
