@@ -1,7 +1,7 @@
 """Generate the verification reports: ``python -m verification [--quick] [--study NAME ...] [--fresh]``.
 
-Studies: patch, cantilever, modes, ablation, cost, benchmark. A full run (all studies at the
-full levels; about 30 minutes on 2 cores) writes ``reports/<study>/`` and ``reports/index.md``,
+Studies: patch, cantilever, irregular, modes, ablation, cost, benchmark. A full run (all studies at the
+full levels; about 80 minutes on 2 cores, measured 2026-12-16) writes ``reports/<study>/`` and ``reports/index.md``,
 the committed reports. ``--quick`` runs small levels in a few minutes and writes the same files
 under ``reports/quick/`` (git-ignored), never over the committed reports. The first line of
 every page states the command, mode, levels and git commit that produced it.
@@ -25,7 +25,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m verification", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true",
-                   help="small levels only (minutes instead of about 30); writes reports/quick/")
+                   help="small levels only (minutes instead of about 80); writes reports/quick/")
     p.add_argument("--study", action="append", choices=STUDIES, help="run only this study (repeatable)")
     p.add_argument("--fresh", action="store_true", help="discard cached cases first")
     args = sys.argv[1:] if argv is None else list(argv)
