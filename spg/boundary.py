@@ -300,8 +300,8 @@ def rigid_modes(X: np.ndarray):
     return np.stack(cols, axis=1), names
 
 
-def check_rigid_modes(X: np.ndarray, dofs: np.ndarray) -> None:
-    """Raise ValueError naming the rigid-body modes that the constrained DOFs leave free.
+def free_rigid_modes(X: np.ndarray, dofs: np.ndarray) -> list[str]:
+    """Names of the rigid-body modes of particles X (N, d) that the constrained DOFs leave free.
 
     Valid for linearly reproducing approximations: a rigid motion is represented exactly by
     coefficients equal to the motion at the particles.
@@ -310,17 +310,30 @@ def check_rigid_modes(X: np.ndarray, dofs: np.ndarray) -> None:
     R = R / np.linalg.norm(R, axis=0)
     Rc = R[dofs]
     if Rc.shape[0] == 0:
-        free = names
-    else:
-        _, s, vt = np.linalg.svd(Rc, full_matrices=True)
-        rank = int(np.sum(s > 1e-9 * s[0]))
-        free = []
-        for v in vt[rank:]:
-            big = np.flatnonzero(np.abs(v) > 0.3)
-            free.append(names[big[0]] if big.size == 1 else "combination of " + ", ".join(names[j] for j in big))
+        return list(names)
+    _, s, vt = np.linalg.svd(Rc, full_matrices=True)
+    rank = int(np.sum(s > 1e-9 * s[0])) if s.size else 0
+    free = []
+    for v in vt[rank:]:
+        big = np.flatnonzero(np.abs(v) > 0.3)
+        free.append(names[big[0]] if big.size == 1 else "combination of " + ", ".join(names[j] for j in big))
+    return free
+
+
+def check_rigid_modes(X: np.ndarray, dofs: np.ndarray) -> None:
+    """Raise InputError naming the rigid-body modes that the constrained DOFs leave free."""
+    free = free_rigid_modes(X, dofs)
     if free:
         raise InputError("the system is singular: the Dirichlet data leaves rigid-body modes free ("
                          + "; ".join(free) + "); constrain more displacement components")
+
+
+def facet_rule(cloud: ParticleCloud):
+    """The facets' Gauss rule as a boundary quadrature ``(facet (Q,), x (Q, d), n (Q, d), w (Q,))``."""
+    F = cloud.facets
+    q = F.points.shape[1]
+    return (np.repeat(np.arange(F.count), q), F.points.reshape(-1, cloud.dim), np.repeat(F.normal, q, axis=0),
+            F.weights.reshape(-1))
 
 
 def traction_points(cloud: ParticleCloud, conditions, rule=None):
@@ -332,9 +345,7 @@ def traction_points(cloud: ParticleCloud, conditions, rule=None):
     F = cloud.facets
     d = cloud.dim
     if rule is None and F.count:
-        q = F.points.shape[1]
-        rule = (np.repeat(np.arange(F.count), q), F.points.reshape(-1, d), np.repeat(F.normal, q, axis=0),
-                F.weights.reshape(-1))
+        rule = facet_rule(cloud)
     conditions = as_conditions(conditions, Traction, "traction")
     pts, nrm, tw = [], [], []
     for i, tr in enumerate(conditions):

@@ -24,6 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _nb_assembly
+from .boundary import facet_rule
+from .diagnostics import boundary_integral
 from .errors import InputTypeError
 from .integration import build_rule
 from .neighbors import dilation_vector, find_neighbors, support_sizes
@@ -245,10 +247,7 @@ class Discretization:
             from .smoothing import boundary_rule
 
             return boundary_rule(self)
-        F = self.cloud.facets
-        q = F.points.shape[1]
-        return (np.repeat(np.arange(F.count), q), F.points.reshape(-1, self.cloud.dim),
-                np.repeat(F.normal, q, axis=0), F.weights.reshape(-1))
+        return facet_rule(self.cloud)
 
     # -- the integration seam --------------------------------------------------------------------
     @cached_property
@@ -310,13 +309,5 @@ def vci_correction(disc: Discretization, sf: ShapeFunctions) -> np.ndarray:
     psi_sum = np.bincount(cols, weights=wv * sf.values[:end], minlength=N)
     grad_sum = np.stack([np.bincount(cols, weights=wv * sf.gradients[:end, k], minlength=N)
                          for k in range(d)], axis=1)
-    boundary = np.zeros((N, d))
-    F = cloud.facets
-    if F.count:
-        fs = disc.facet_shape_functions
-        q = F.points.shape[1]
-        wn = F.weights.reshape(-1)[:, None] * np.repeat(F.normal, q, axis=0)  # (F*q, d)
-        rows = np.repeat(np.arange(fs.n_points), np.diff(fs.indptr))
-        for k in range(d):
-            boundary[:, k] = np.bincount(fs.indices, weights=fs.values * wn[rows, k], minlength=N)
+    boundary = boundary_integral(disc)
     return (boundary - grad_sum) / psi_sum[:, None]

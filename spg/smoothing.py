@@ -114,9 +114,9 @@ def _face_points(Xsub: np.ndarray, k: int, side: int):
     return x, (2 * side - 1) * cof * w[None, :, None]
 
 
-def _planar_faces(Xsub: np.ndarray, k: int, side: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For 3D sub-cell faces: which are planar (E,), and for those the area centroid (E, d)
-    and the total area vector (from the exact bilinear rule). On a planar face one point at
+def _planar_faces(Xsub: np.ndarray, k: int, side: int) -> tuple[np.ndarray, np.ndarray]:
+    """For 3D sub-cell faces: which are planar (E,), and the area centroid (E, d) (the caller
+    sums the exact bilinear rule's area vectors for those). On a planar face one point at
     the area centroid integrates linear functions times n dA exactly."""
     R = _BOX[3]
     u, v = (k + 1) % 3, (k + 2) % 3
@@ -148,7 +148,7 @@ class _Records:
     """Face records with a variable number of points each (flat arrays + offsets)."""
 
     def __init__(self):
-        self.x, self.nda, self.boundary, self.count = [], [], [], 0
+        self.x, self.nda, self.boundary, self.length, self.count = [], [], [], [], 0
 
     def add(self, x: np.ndarray, nda: np.ndarray, Xsub: np.ndarray, k: int, side: int, boundary) -> np.ndarray:
         """Add E faces (points x, area vectors nda, (E, q, d)); planar 3D faces get one point.
@@ -166,7 +166,7 @@ class _Records:
         self.x.append(x[keep])
         self.nda.append(nda[keep])
         self.boundary.append(np.repeat(np.broadcast_to(boundary, (E,)), length))
-        self.length = getattr(self, "length", []) + [length]
+        self.length.append(length)
         ids = self.count + np.arange(E)
         self.count += E
         return ids

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from .boundary import free_rigid_modes
 from .errors import SingularSystemError
 
 
@@ -35,23 +36,6 @@ def components(cloud) -> np.ndarray:
     remap = np.empty(order.size, dtype=np.int64)
     remap[order] = np.arange(order.size)
     return remap[labels]
-
-
-def _free_modes(X: np.ndarray, dofs: np.ndarray) -> list[str]:
-    from .boundary import rigid_modes
-
-    R, names = rigid_modes(X)
-    R = R / np.linalg.norm(R, axis=0)
-    Rc = R[dofs]
-    if Rc.shape[0] == 0:
-        return list(names)
-    _, s, vt = np.linalg.svd(Rc, full_matrices=True)
-    rank = int(np.sum(s > 1e-9 * s[0])) if s.size else 0
-    free = []
-    for v in vt[rank:]:
-        big = np.flatnonzero(np.abs(v) > 0.3)
-        free.append(names[big[0]] if big.size == 1 else "combination of " + ", ".join(names[j] for j in big))
-    return free
 
 
 def check_components_constrained(cloud, constrained_dofs) -> None:
@@ -85,7 +69,7 @@ def check_components_constrained(cloud, constrained_dofs) -> None:
         local[idx] = np.arange(idx.size)
         mine = dofs[owner == part]
         ldofs = d * local[mine // d] + mine % d
-        free = _free_modes(cloud.X[idx], ldofs)
+        free = free_rigid_modes(cloud.X[idx], ldofs)
         if free:
             lo, hi = cloud.X[idx].min(axis=0), cloud.X[idx].max(axis=0)
             raise SingularSystemError(
