@@ -2,8 +2,9 @@
 
 With the convex (GMF) approximation the weak Kronecker property holds on boundary faces,
 so prescribing the coefficients of the boundary particles prescribes the displacement on
-the face (exactly for data that is linear along the face). The reproducing kernel (RK) is
-not interpolating; Dirichlet data with RK is refused.
+the face (exactly for data that is linear along the face). Where that is not exact (concave
+faces; the reproducing kernel, which interpolates nowhere) :mod:`spg.nitsche` imposes the data
+weakly (``Options.essential = "auto"``).
 """
 from __future__ import annotations
 
@@ -247,19 +248,16 @@ def _values(value, coords: np.ndarray, d: int, *extra, what: str = "prescribed v
     return v
 
 
-def dirichlet_dofs(cloud: ParticleCloud, conditions, approximation: str):
-    """Constrained DOF indices (sorted, unique) and their values (later conditions win).
-
-    ``conditions`` is a list of :class:`Dirichlet`, a single one, or None.
-    """
+def dirichlet_table(cloud: ParticleCloud, conditions):
+    """Prescribed values (N, d) (NaN where free) and the index of the condition that set each
+    one (N, d) (-1 where free); later conditions win. ``conditions``: a list of
+    :class:`Dirichlet`, a single one, or None."""
     d = cloud.dim
     conditions = as_conditions(conditions, Dirichlet, "dirichlet")
-    if conditions and approximation != "gmf":
-        raise InputError(f"Dirichlet data cannot be imposed on coefficients with the {approximation!r} "
-                         "approximation (it does not interpolate); use approximation='gmf'")
     boundary = np.zeros(cloud.n, dtype=bool)
     boundary[cloud.boundary_particles] = True
-    values = np.full(d * cloud.n, np.nan)
+    values = np.full((cloud.n, d), np.nan)
+    source = np.full((cloud.n, d), -1, dtype=np.int64)
     for i, bc in enumerate(conditions):
         mask = _mask(bc.where, cloud.X, f"dirichlet[{i}]")
         if not mask.any():
@@ -275,9 +273,43 @@ def dirichlet_dofs(cloud: ParticleCloud, conditions, approximation: str):
         sel = np.flatnonzero(mask)
         v = _values(bc.value, cloud.X[sel], d, what=f"dirichlet[{i}].value")
         for c in comps:
-            values[d * sel + c] = v[:, c]
+            values[sel, c] = v[:, c]
+            source[sel, c] = i
+    return values, source
+
+
+def dirichlet_dofs(cloud: ParticleCloud, conditions, approximation: str = "gmf", essential: str = "strong"):
+    """Constrained DOF indices (sorted, unique) and their values (later conditions win).
+
+    ``conditions`` is a list of :class:`Dirichlet`, a single one, or None. With
+    ``essential="strong"`` (data on coefficients only) a non-interpolating approximation is
+    refused; with ``"auto"`` the caller imposes the data weakly where needed
+    (:mod:`spg.nitsche`).
+    """
+    conditions = as_conditions(conditions, Dirichlet, "dirichlet")
+    if conditions and approximation != "gmf" and essential == "strong":
+        raise InputError(f"Dirichlet data cannot be imposed on coefficients with the {approximation!r} "
+                         "approximation (it does not interpolate); use approximation='gmf', or "
+                         "essential='auto' (Nitsche's method where coefficients do not interpolate)")
+    values, _ = dirichlet_table(cloud, conditions)
+    values = values.reshape(-1)
     dofs = np.flatnonzero(~np.isnan(values))
     return dofs, values[dofs]
+
+
+def condition_values(conditions, x: np.ndarray, source: np.ndarray) -> np.ndarray:
+    """Prescribed values (Q, d) at points x (Q, d), component c from condition ``source[q, c]``
+    (NaN where -1). A callable value is evaluated at the points themselves."""
+    conditions = as_conditions(conditions, Dirichlet, "dirichlet")
+    Q, d = source.shape
+    out = np.full((Q, d), np.nan)
+    for i, bc in enumerate(conditions):
+        rows = np.flatnonzero((source == i).any(axis=1))
+        if rows.size == 0:
+            continue
+        v = _values(bc.value, x[rows], d, what=f"dirichlet[{i}].value (at boundary quadrature points)")
+        out[rows] = np.where(source[rows] == i, v, out[rows])
+    return out
 
 
 def rigid_modes(X: np.ndarray):

@@ -41,7 +41,7 @@ class LinearModel:
     cloud : ParticleCloud
     material : LinearElastic (``plane`` set in 2D, None in 3D).
     approximation, dilation, integration, vci, beta, stress_points, stabilization, support,
-    nodal_points, visibility : method options; see :class:`spg.Options` for their meaning and
+    nodal_points, visibility, essential : method options; see :class:`spg.Options` for their meaning and
         :data:`spg.options.REASONS` for why the defaults are what they are.
     options : an :class:`spg.Options` instead of the keywords (keywords given as well override it).
 
@@ -58,13 +58,13 @@ class LinearModel:
                  beta: float = _D.beta, stress_points: str = _D.stress_points,
                  stabilization: str = _D.stabilization, support: str = _D.support,
                  nodal_points: str = _D.nodal_points, visibility: bool = _D.visibility,
-                 options: Options | None = None):
+                 essential: str = _D.essential, options: Options | None = None):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         instance_of("material", material, LinearElastic, "e.g. spg.LinearElastic(E, nu, plane='strain')")
         given = dict(approximation=approximation, dilation=dilation, integration=integration, vci=vci, beta=beta,
                      stress_points=stress_points, stabilization=stabilization, support=support,
-                     nodal_points=nodal_points, visibility=visibility)
+                     nodal_points=nodal_points, visibility=visibility, essential=essential)
         if options is None:
             options = Options(**given)
         else:

@@ -21,6 +21,7 @@ INTEGRATIONS = ("scni", "spg", "dni", "gauss")
 STRESS_POINTS = ("corner", "axis")
 STABILIZATIONS = ("deviatoric", "full")
 NODAL_POINTS = ("particle", "centroid")
+ESSENTIALS = ("auto", "strong")
 
 REASONS = {
     "approximation": "convex GMF functions have the weak Kronecker property on hull faces, so essential "
@@ -45,6 +46,10 @@ REASONS = {
     "visibility": "off by default (cost: about one more neighbour search; a convex body is unchanged): turn it "
                   "on for bodies with gaps, slits or re-entrant corners, so that no support reaches across the "
                   "outside of the body (Organ, Fleming, Terry, Belytschko 1996)",
+    "essential": "auto: Dirichlet data goes on coefficients where the approximation interpolates (GMF on "
+                 "convex faces, unchanged there) and is imposed by Nitsche's method elsewhere (concave faces, "
+                 "RK), with the penalty from a local eigenvalue bound, so no parameter is tuned; 'strong' "
+                 "imposes on coefficients only (wrong on concave faces: reports/patch)",
     "gauss_order": "accurate-quadrature Galerkin reference: Gauss points per source-mesh cell "
                    "(Gauss points per direction on every median-dual sub-cell; 2 gives 12 per triangle)",
 }
@@ -82,6 +87,8 @@ class Options:
     gauss_order : quadrature order of ``integration="gauss"``.
     visibility : drop (point, particle) pairs whose segment crosses the outside of the body
         (:mod:`spg.visibility`), so that kernels do not reach across gaps and slits.
+    essential : "auto" (coefficients where the approximation interpolates, Nitsche's method
+        where it does not: :mod:`spg.nitsche`) or "strong" (coefficients only; GMF only).
     """
 
     approximation: str = "gmf"
@@ -95,6 +102,7 @@ class Options:
     nodal_points: str = "particle"
     gauss_order: int = 2
     visibility: bool = False
+    essential: str = "auto"
 
     def __post_init__(self):
         _choice("approximation", self.approximation, APPROXIMATIONS)
@@ -103,6 +111,7 @@ class Options:
         _choice("stress_points", self.stress_points, STRESS_POINTS)
         _choice("stabilization", self.stabilization, STABILIZATIONS)
         _choice("nodal_points", self.nodal_points, NODAL_POINTS)
+        _choice("essential", self.essential, ESSENTIALS)
         object.__setattr__(self, "beta", _real("beta", self.beta, 0.0))
         if not isinstance(self.vci, (bool, np.bool_)):
             raise InputTypeError(f"vci must be True or False, got {self.vci!r}")

@@ -13,7 +13,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import assembly
-from .boundary import Dirichlet, Traction, as_conditions, check_rigid_modes, dirichlet_dofs, rigid_modes
+from . import nitsche
+from .boundary import (Dirichlet, Traction, as_conditions, check_rigid_modes, condition_values, dirichlet_dofs,
+                       dirichlet_table, rigid_modes)
 from .discretization import Discretization
 from .errors import InputError
 from .facets import boundary_normals
@@ -59,17 +61,30 @@ def solve(disc: Discretization, material, K, dirichlet=(), traction=(), body_for
         raise InputError("a periodic (torus) cloud has no boundary to hold it: every static problem on it is "
                          "singular (free rigid translations), and spg has no mean-displacement constraint; "
                          "build the cloud with periodic=False and prescribe displacements on its boundary")
+    essential = disc.options.essential
     if disc.options.approximation == "rk" and not dirichlet:
-        raise InputError("approximation='rk' does not interpolate, so it takes no Dirichlet data, and with "
-                         "tractions alone the rigid-body modes are free: a static RK model cannot be solved; "
-                         "use approximation='gmf' (convex, interpolating on the boundary) for statics")
-    dofs, vals = dirichlet_dofs(cloud, dirichlet, disc.options.approximation)
+        raise InputError("approximation='rk' with tractions alone leaves the rigid-body modes free, and spg has no "
+                         "mean-displacement constraint: give Dirichlet data (imposed by Nitsche's method with "
+                         "essential='auto'), or use approximation='gmf'")
+    dofs, vals = dirichlet_dofs(cloud, dirichlet, disc.options.approximation, essential)
     check_rigid_modes(cloud.X, dofs)
     check_components_constrained(cloud, dofs)
     f = assembly.traction_vector(disc, traction)
     if body_force is not None:
         f = f + assembly.body_force_vector(disc.points, body_force)
     K = K() if callable(K) else K
+    pl = None
+    if essential == "auto" and dofs.size:
+        table, source = dirichlet_table(cloud, dirichlet)
+        pl = nitsche.plan(disc, ~np.isnan(table), source)
+    if pl is not None:
+        g = condition_values(dirichlet, pl.x, pl.source)
+        KN, fN = nitsche.terms(disc, material.elasticity(d), pl, g)
+        K = (K + KN).tocsr()
+        f = f + fN
+        keep = pl.strong[dofs]
+        dofs, vals = dofs[keep], vals[keep]
+        disc.timings["nitsche_points"] = pl.count
     u = np.zeros(d * N)
     u[dofs] = vals
     Kff, rhs, free = condense(K, f, dofs, vals)

@@ -1,6 +1,6 @@
 """Generate the verification reports: ``python -m verification [--quick] [--study NAME ...] [--fresh]``.
 
-Studies: patch, cantilever, irregular, modes, ablation, cost, benchmark. A full run (all studies at the
+Studies: patch, geometry, cantilever, irregular, modes, ablation, cost, benchmark. A full run (all studies at the
 full levels; about 80 minutes on 2 cores, measured 2026-12-16) writes ``reports/<study>/`` and ``reports/index.md``,
 the committed reports. ``--quick`` runs small levels in a few minutes and writes the same files
 under ``reports/quick/`` (git-ignored), never over the committed reports. The first line of
@@ -18,7 +18,7 @@ import sys
 from .common import CACHE, Progress, command_line, report_root, set_command, write_index
 
 # Order matters: "cost" reads the cantilever cases; it reuses the cache when run after it.
-STUDIES = ["patch", "cantilever", "irregular", "modes", "ablation", "cost", "benchmark"]
+STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", "cost", "benchmark"]
 
 
 def main(argv=None) -> int:

@@ -38,7 +38,9 @@ from .common import begin_study, cached, markdown_table, new_figure, save_figure
 STUDY = "patch"
 SCHEMES = ("scni", "dni", "spg", "dni+vci", "spg+vci")
 GRID_SETS = ("uniform", "jitter0.2", "jitter0.45", "graded")
-CURVED_SETS = ("disk", "annulus", "ball", "ball2")
+CURVED_SETS = ("disk", "annulus", "ball", "ball2", "beams")
+#: scikit-fem's example mesh (BSD-3-Clause, tests/data/meshes/LICENSE-scikit-fem): a non-convex tetrahedral body
+BEAMS_MESH = "tests/data/meshes/beams.msh"
 CELLS = {2: ("quad", "tri"), 3: ("hex", "tet")}
 SEEDS = (0, 1, 2)
 GRADING_RATIO = 4.0  # largest / smallest cell on every axis of the "graded" set
@@ -137,7 +139,8 @@ def make_cloud(dim: int, particle_set: str, cell: str, n: int, seed: int = 0):
         curved body: "disk" (``skfem.MeshTri.init_circle(3)``), "annulus" (graded quarter
         annulus ``references.cylinder.annulus_mesh(8, 12, grading=3.0)``), "ball"
         (``skfem.MeshTet.init_ball(nrefs=1)``, 25 particles of which 7 interior), "ball2"
-        (``nrefs=2``, 129 particles); ``n`` is ignored for curved bodies.
+        (``nrefs=2``, 129 particles), "beams" (scikit-fem's non-convex ``beams.msh``, 289
+        particles, tets); ``n`` is ignored for curved bodies.
     cell : str
         Source cell type ("tri", "quad", "tet", "hex").
     n : int
@@ -172,6 +175,11 @@ def make_cloud(dim: int, particle_set: str, cell: str, n: int, seed: int = 0):
         from references.cylinder import annulus_mesh
 
         return spg.ParticleCloud.from_mesh(annulus_mesh(8, 12, grading=3.0, cell=cell)), ""
+    if particle_set == "beams":
+        import meshio
+        from pathlib import Path
+
+        return spg.ParticleCloud.from_mesh(meshio.read(Path(__file__).resolve().parents[1] / BEAMS_MESH)), ""
     if particle_set in ("ball", "ball2"):
         nrefs = 1 if particle_set == "ball" else 2
         return _from_simplex_mesh(skfem.MeshTet.init_ball(nrefs=nrefs), f"MeshTet.init_ball(nrefs={nrefs})")
@@ -192,17 +200,26 @@ def interior_points(cloud, count: int = N_POINTS, seed: int = 5) -> np.ndarray:
 def hull_pins(cloud, u):
     """Dirichlet data u on d(d+1)/2 DOFs of extreme particles that remove the rigid modes.
 
-    The particle of minimum x gets all components, the one of maximum x components 1..d-1,
-    and (3D) the one of maximum y component 2. Extreme points of the particle set are
-    vertices of its convex hull.
+    P0 and P1 are the particles of minimum and maximum coordinate along the longest axis of
+    the body (extreme points of the particle set are vertices of its convex hull): P0 gets
+    all components, P1 the components normal to that axis. In 3D the remaining rotation
+    about the line P0-P1 is removed at the boundary particle P2 farthest from that line, in
+    the component of largest magnitude of ``(P1 - P0) x (P2 - P0)``. Long lever arms keep the
+    pinned system well conditioned (on beams.msh, 0.1 x 2.4 x 1, pins along x alone amplified
+    round-off to 4e-10).
     """
     import spg
 
     X, d = cloud.X, cloud.dim
     b = cloud.boundary_particles
-    picks = [(b[np.argmin(X[b, 0])], list(range(d))), (b[np.argmax(X[b, 0])], list(range(1, d)))]
+    a0 = int(np.argmax(X.max(axis=0) - X.min(axis=0)))
+    p0, p1 = b[np.argmin(X[b, a0])], b[np.argmax(X[b, a0])]
+    picks = [(p0, list(range(d))), (p1, [k for k in range(d) if k != a0])]
     if d == 3:
-        picks.append((b[np.argmax(X[b, 1])], [2]))
+        e = (X[p1] - X[p0]) / np.linalg.norm(X[p1] - X[p0])
+        r = X[b] - X[p0]
+        p2 = b[np.argmax(np.linalg.norm(r - np.outer(r @ e, e), axis=1))]
+        picks.append((p2, [int(np.argmax(np.abs(np.cross(X[p1] - X[p0], X[p2] - X[p0]))))]))
 
     def select(i):
         return lambda Y: np.arange(len(Y)) == i
@@ -239,7 +256,7 @@ def constraint_defect(model, equations=None) -> float:
 # -- one case ---------------------------------------------------------------------------------
 
 def run_case(dim: int, version: str, particle_set: str, cell: str, scheme: str, n: int,
-             seed: int = 0, n_points: int = N_POINTS, dilation: float = DILATION) -> dict:
+             seed: int = 0, n_points: int = N_POINTS, dilation: float = DILATION, essential: str = "auto") -> dict:
     """Run one patch test.
 
     Parameters
@@ -254,6 +271,9 @@ def run_case(dim: int, version: str, particle_set: str, cell: str, scheme: str, 
         Random interior evaluation points.
     dilation : float
         Normalised kernel support.
+    essential : {"auto", "strong"}
+        Imposition of the Dirichlet data (:class:`spg.Options`): "strong" puts it on the
+        coefficients only, which is exact on convex faces but not on concave ones.
 
     Returns
     -------
@@ -279,7 +299,8 @@ def run_case(dim: int, version: str, particle_set: str, cell: str, scheme: str, 
 
     mat = material(dim)
     integration, _, vci = scheme.partition("+")
-    model = spg.LinearModel(cloud, mat, integration=integration, vci=bool(vci), dilation=dilation)
+    model = spg.LinearModel(cloud, mat, integration=integration, vci=bool(vci), dilation=dilation,
+                            essential=essential)
     if version == "dirichlet":
         mask = np.zeros(cloud.n, dtype=bool)
         mask[cloud.boundary_particles] = True
@@ -336,7 +357,15 @@ def level_summary(quick: bool = False) -> str:
     """The case sizes of a run, for the provenance line of the report."""
     n = box_cells(quick)
     return (f"box sets {n[2]}x{n[2]} (2D) and {n[3]}x{n[3]}x{n[3]} (3D) cells, {len(SEEDS)} seeds per jitter "
-            f"set, fixed curved meshes (disk, annulus, ball, ball2)")
+            f"set, fixed curved meshes (disk, annulus, ball, ball2, beams.msh)")
+
+
+#: curved bodies and both versions; the annulus (concave inner arc) and beams.msh are not convex
+CURVED = [(2, "dirichlet", "disk", "tri"), (2, "dirichlet", "annulus", "quad"), (2, "traction", "annulus", "quad"),
+          (3, "dirichlet", "ball", "tet"), (3, "traction", "ball", "tet"),
+          (3, "dirichlet", "ball2", "tet"), (3, "traction", "ball2", "tet"),
+          (3, "dirichlet", "beams", "tet"), (3, "traction", "beams", "tet")]
+CONCAVE_DIRICHLET = [(2, "dirichlet", "annulus", "quad"), (3, "dirichlet", "beams", "tet")]
 
 
 def case_list(quick: bool = False) -> list[dict]:
@@ -350,12 +379,13 @@ def case_list(quick: bool = False) -> list[dict]:
                     for seed in (SEEDS if pset.startswith("jitter") else (0,)):
                         cases += [dict(dim=dim, version=version, particle_set=pset, cell=cell, seed=seed,
                                        n=sizes[dim], scheme=s) for s in SCHEMES]
-    curved = [(2, "dirichlet", "disk", "tri"), (2, "traction", "annulus", "quad"),
-              (3, "dirichlet", "ball", "tet"), (3, "traction", "ball", "tet"),
-              (3, "dirichlet", "ball2", "tet"), (3, "traction", "ball2", "tet")]
-    for dim, version, pset, cell in curved:
+    for dim, version, pset, cell in CURVED:
         cases += [dict(dim=dim, version=version, particle_set=pset, cell=cell, seed=0, n=0, scheme=s)
                   for s in SCHEMES]
+    # the same concave Dirichlet cases with the data on coefficients only (the pre-Nitsche behaviour)
+    for dim, version, pset, cell in CONCAVE_DIRICHLET:
+        cases += [dict(dim=dim, version=version, particle_set=pset, cell=cell, seed=0, n=0, scheme=s,
+                       essential="strong") for s in SCHEMES]
     return cases
 
 
@@ -391,14 +421,19 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     with numba_threads(1):
         rows = _run_cases(case_list(quick), progress)
     df = pd.DataFrame(rows)
+    if "essential" not in df:
+        df["essential"] = "auto"
+    df["essential"] = df["essential"].fillna("auto")
     df["err_max"] = df[["err_nodal", "err_points"]].max(axis=1, skipna=False)
     df["passes"] = (df["err_max"] <= PASS_TOL) & (df["status"] == "ok")
-    cols = ["dim", "version", "particle_set", "cell", "seed", "n", "particles", "scheme", "err_nodal",
+    cols = ["dim", "version", "particle_set", "cell", "seed", "n", "particles", "scheme", "essential", "err_nodal",
             "err_points", "err_grad", "err_max", "passes", "defect", "status", "note"]
     df = df[cols]
     write_csv(df, STUDY, "patch.csv", index=False)
+    strong = df[df.essential == "strong"]
+    df = df[df.essential == "auto"]
     _plot(df)
-    _report(df, quick)
+    _report(df, quick, strong)
     return df
 
 
@@ -438,7 +473,21 @@ def _fmt(x: float) -> str:
     return "n/a" if not np.isfinite(x) else f"{x:.1e}"
 
 
-def _report(df: pd.DataFrame, quick: bool) -> None:
+def _concave_table(df: pd.DataFrame, strong: pd.DataFrame) -> str:
+    """Concave Dirichlet cases: data on coefficients only against the default (Nitsche where needed)."""
+    rows = []
+    for dim, version, pset, cell in CONCAVE_DIRICHLET:
+        for scheme in SCHEMES:
+            pick = lambda t: t[(t.dim == dim) & (t.version == version) & (t.particle_set == pset)  # noqa: E731
+                               & (t.cell == cell) & (t.scheme == scheme)]
+            a, b = pick(strong), pick(df)
+            if len(a) and len(b):
+                rows.append({"body": f"{dim}D {pset}/{cell}", "scheme": scheme,
+                             "coefficients only": _fmt(a.err_max.max()), "default (auto)": _fmt(b.err_max.max())})
+    return markdown_table(pd.DataFrame(rows), floatfmt="s", index=False) if rows else ""
+
+
+def _report(df: pd.DataFrame, quick: bool, strong: pd.DataFrame | None = None) -> None:
     n = box_cells(quick)
     sizes = f"{n[2]}x{n[2]} / {n[3]}x{n[3]}x{n[3]}"
     ok = df[df.status == "ok"]
@@ -459,10 +508,10 @@ def _report(df: pd.DataFrame, quick: bool) -> None:
         f"Box sets on the unit square/cube with {sizes} cells; jitter sets: 3 seeds each "
         f"(tables show the max over seeds); graded: geometric spacing, largest/smallest cell = "
         f"{GRADING_RATIO:g} on every axis. Curved: disk (MeshTri.init_circle(3), dirichlet), graded "
-        "quarter annulus (annulus_mesh(8, 12, grading=3.0), traction; the inner arc is concave, so "
-        "Dirichlet data is not exact there), tetrahedral balls (MeshTet.init_ball(nrefs=1): "
+        "quarter annulus (annulus_mesh(8, 12, grading=3.0), both versions; the inner arc is concave), "
+        "tetrahedral balls (MeshTet.init_ball(nrefs=1): "
         "25 particles, 7 interior; 'ball2': nrefs=2, 129 particles; both versions; the polyhedral hull "
-        "is convex). " + tet_note + f" GMF approximation, dilation {DILATION}, E = 1, nu = 0.3 (plane stress in 2D). "
+        "is convex), and scikit-fem's non-convex beams.msh (289 particles, both versions). " + tet_note + f" GMF approximation, dilation {DILATION}, E = 1, nu = 0.3 (plane stress in 2D). "
         f"Errors are relative to max|u| over the particles; 'passes' means max(nodal, point) error "
         f"<= {PASS_TOL:g}.",
     ]
@@ -492,6 +541,13 @@ def _report(df: pd.DataFrame, quick: bool) -> None:
                              f"{_fmt(q.err_max.min())} .. {_fmt(q.err_max.max())} (median {_fmt(q.err_max.median())}), "
                              f"gradient error {_fmt(q.err_grad.min())} .. {_fmt(q.err_grad.max())}.")
     body.append("\n".join(lines))
+    if strong is not None and len(strong):
+        body.append("## Dirichlet data on concave faces\n\nOn a concave face the convex approximation does "
+                    "not interpolate (interior particles' functions do not vanish there), so data put on the "
+                    "boundary coefficients alone is wrong along the face. The default (`essential='auto'`, "
+                    "spg.nitsche) keeps coefficient imposition where it is exact and uses Nitsche's method on "
+                    "the other Dirichlet facets, with the penalty from a local eigenvalue bound. Max relative "
+                    "error of the dirichlet version:\n\n" + _concave_table(df, strong))
     bad = df[df.status != "ok"]
     if len(bad):
         body.append("**Cases not run:**\n\n" + "\n".join(

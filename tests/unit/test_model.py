@@ -260,7 +260,7 @@ def test_errors():
         spg.LinearModel(cloud, spg.LinearElastic(1.0, 0.3))
     with pytest.raises(ValueError, match="integration"):
         spg.LinearModel(cloud, mat, integration="nodal")
-    rk = spg.LinearModel(cloud, mat, approximation="rk")
+    rk = spg.LinearModel(cloud, mat, approximation="rk", essential="strong")
     with pytest.raises(ValueError, match="does not interpolate"):
         rk.solve(dirichlet=[spg.Dirichlet(lambda X: X[:, 0] == 0, 0.0)])
     model = spg.LinearModel(cloud, mat)

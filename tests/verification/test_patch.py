@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import pytest
 
-from verification.patch import CELLS, GRID_SETS, SEEDS, run_case
+from verification.patch import CELLS, CONCAVE_DIRICHLET, CURVED, GRID_SETS, SEEDS, run_case
 
 # tiny models: numba's parallel launch overhead would dominate (see tests/conftest.py)
 pytestmark = [pytest.mark.verification, pytest.mark.usefixtures("single_thread")]
@@ -33,8 +33,8 @@ SMALL = {2: 6, 3: 3}
 
 
 
-def _run(dim, version, pset, cell, scheme, seed=0):
-    res = run_case(dim, version, pset, cell, scheme, n=SMALL[dim], seed=seed)
+def _run(dim, version, pset, cell, scheme, seed=0, essential="auto"):
+    res = run_case(dim, version, pset, cell, scheme, n=SMALL[dim], seed=seed, essential=essential)
     if res["status"].startswith("cloud not constructible"):
         pytest.skip(f"{dim}D {pset}/{cell} seed {seed}: {res['status']}")
     assert res["status"] == "ok", res["status"]
@@ -59,11 +59,10 @@ def test_uncorrected_pass_dirichlet_on_uniform_grids(dim, cell, scheme):
 BOX_CASES = [(dim, version, pset, cell, seed) for dim in (2, 3) for version in ("dirichlet", "traction")
              for pset in GRID_SETS for cell in CELLS[dim]
              for seed in (SEEDS if pset.startswith("jitter") else (0,))]
-# curved bodies: the disk and balls are convex (Dirichlet data exact on the hull); the annulus
-# has a concave inner arc, so it is loaded by tractions only
-CURVED_CASES = [(2, "dirichlet", "disk", "tri", 0), (2, "traction", "annulus", "quad", 0),
-                (3, "dirichlet", "ball", "tet", 0), (3, "traction", "ball", "tet", 0),
-                (3, "dirichlet", "ball2", "tet", 0), (3, "traction", "ball2", "tet", 0)]
+# curved bodies: the disk and balls are convex (Dirichlet data exact on the hull on coefficients);
+# the annulus (concave inner arc) and scikit-fem's beams.msh are not, and their Dirichlet data is
+# imposed by Nitsche's method on the facets where the approximation does not interpolate
+CURVED_CASES = [(dim, version, pset, cell, 0) for dim, version, pset, cell in CURVED]
 
 
 @pytest.mark.parametrize("dim,version,pset,cell,seed", BOX_CASES + CURVED_CASES)
@@ -90,3 +89,14 @@ def test_uncorrected_fail_on_jittered_sets(dim, cell, pset, version):
         label = f"{dim}D {version} {pset}/{cell} {scheme}"
         assert res["defect"] > FAIL_MIN, f"{label}: integration-constraint defect {res['defect']:.3g}"
         assert res["err_nodal"] > FAIL_MIN, f"{label}: nodal error {res['err_nodal']:.3g}"
+
+
+@pytest.mark.parametrize("dim,version,pset,cell", CONCAVE_DIRICHLET)
+def test_coefficient_imposition_fails_on_concave_faces(dim, version, pset, cell):
+    # the reason for spg.nitsche: on a concave face interior particles' convex functions do not
+    # vanish, so the exact data on the boundary coefficients alone does not give the exact field
+    # (measured 7e-5 .. 1e-1); with essential="auto" the same cases pass (test_*_passes_everywhere)
+    for scheme in ("scni", "spg+vci"):
+        res = _run(dim, version, pset, cell, scheme, essential="strong")
+        err = max(res["err_nodal"], res["err_points"])
+        assert err > FAIL_MIN, f"{dim}D {pset}/{cell} {scheme} on coefficients only: error {err:.3g}"
