@@ -224,11 +224,25 @@ def cached(study: str, params: dict, compute: Callable[[], dict], use_cache: boo
         return json.loads(path.read_text())
     result = json_round_trip({**params, **compute()})
     if write:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(result))
-        os.replace(tmp, path)
+        if CAPTURE is not None:  # a worker of verification.parallel: the client writes the entry
+            CAPTURE[f"{study}/{path.name}"] = result
+        else:
+            store(f"{study}/{path.name}", result)
     return result
+
+
+#: set by :func:`verification.parallel.capture_call` in a worker: cache entries computed there
+#: are collected in this dict (relative path -> result) instead of being written
+CAPTURE: dict | None = None
+
+
+def store(relative: str, result: dict) -> None:
+    """Write one cache entry ``reports/.cache/<relative>`` atomically."""
+    path = CACHE / relative
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(result))
+    os.replace(tmp, path)
 
 
 def _json_default(o):

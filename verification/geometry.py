@@ -226,13 +226,24 @@ def run_case(case: str, level, levels) -> dict:
     return out
 
 
+def case_result(case: str, level, levels) -> dict:
+    """One cached case."""
+    key = {"study": STUDY, "case": case, "level": level, "levels": list(levels)}
+    return cached(STUDY, key, lambda: run_case(case, level, levels))
+
+
+def case_calls(quick: bool = False) -> list:
+    """Every case as a call for verification.parallel."""
+    levels = LEVELS_QUICK if quick else LEVELS
+    return [(case_result, (case, lv, tuple(levels[fam])), {}) for case, fam in CASES.items() for lv in levels[fam]]
+
+
 def table(quick: bool = False, progress=print) -> pd.DataFrame:
     levels = LEVELS_QUICK if quick else LEVELS
     rows = []
     for case, family in CASES.items():
         for level in levels[family]:
-            key = {"study": STUDY, "case": case, "level": level, "levels": list(levels[family])}
-            res = cached(STUDY, key, lambda: run_case(case, level, levels[family]))
+            res = case_result(case, level, tuple(levels[family]))
             progress(f"geometry {case} level {level}: fe {res['fe']:.3g} "
                      + " ".join(f"{m} {res[m]:.3g}" for m in METHODS))
             rows.append(res)

@@ -201,17 +201,23 @@ def case(case: str, level, method: str, use_cache: bool = True) -> dict:
 
 # -- tables -----------------------------------------------------------------------------------
 
+def _case_args(cases=CASES, methods=tuple(METHODS) + ("fe",), quick: bool = False):
+    levels = LEVELS_QUICK if quick else LEVELS
+    return [(c, lv, m) for c in cases for m in methods if m in METHODS_OF.get(family(c), (m,))
+            for lv in levels[family(c)]]
+
+
+def case_calls(quick: bool = False) -> list:
+    """Every case of the study as a call for verification.parallel."""
+    return [(case, args, {}) for args in _case_args(quick=quick)]
+
+
 def table(cases=CASES, methods=tuple(METHODS) + ("fe",), quick: bool = False, progress=print,
           use_cache: bool = True) -> pd.DataFrame:
-    levels = LEVELS_QUICK if quick else LEVELS
     rows = []
-    for c in cases:
-        for m in methods:
-            if m not in METHODS_OF.get(family(c), (m,)):
-                continue
-            for lv in levels[family(c)]:
-                progress(f"{STUDY}: {c} {m} level {lv}")
-                rows.append(case(c, lv, m, use_cache))
+    for c, lv, m in _case_args(cases, methods, quick):
+        progress(f"{STUDY}: {c} {m} level {lv}")
+        rows.append(case(c, lv, m, use_cache))
     return pd.DataFrame(rows)
 
 

@@ -389,13 +389,23 @@ def case_list(quick: bool = False) -> list[dict]:
     return cases
 
 
+def case_result(params: dict) -> dict:
+    """One cached case of :func:`case_list`."""
+    return cached(STUDY, {"study": STUDY, **params, "dilation": DILATION, "n_points": N_POINTS},
+                  lambda: run_case(**params))
+
+
+def case_calls(quick: bool = False) -> list:
+    """Every case as a call for verification.parallel."""
+    return [(case_result, (params,), {}) for params in case_list(quick)]
+
+
 def _run_cases(cases: list[dict], progress) -> list[dict]:
     rows = []
     for k, params in enumerate(cases):
         label = (f"{params['dim']}D {params['version']} {params['particle_set']}/{params['cell']} "
                  f"seed {params['seed']} {params['scheme']}")
-        res = cached(STUDY, {"study": STUDY, **params, "dilation": DILATION, "n_points": N_POINTS},
-                     lambda: run_case(**params))
+        res = case_result(params)
         progress(f"patch [{k + 1}/{len(cases)}] {label}: nodal {res['err_nodal']:.3g} points "
                  f"{res['err_points']:.3g} grad {res['err_grad']:.3g} ({res['status'][:60]})")
         rows.append(res)
