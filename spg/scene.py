@@ -264,13 +264,43 @@ def build_cloud(geo: dict, dim: int) -> ParticleCloud:
 
 
 def _jitter_interior(P, cells, cell_type, jitter, seed, h):
+    """Move the interior particles by up to ``jitter`` times their local spacing per axis (the
+    shortest distance to another node of their cells, which on an O-grid is smaller than the
+    nominal ``h`` near the axis). Particles of cells that become inverted or flat (quality below
+    1e-3 of the undistorted cell's) are redrawn from the same generator, and after 20 rounds
+    their amplitude shrinks, as in :meth:`spg.ParticleCloud.grid`; deterministic for a seed."""
+    from .particles import _QUALITY_MIN, _REDRAW_ROUNDS, _RESAMPLE_ROUNDS, _SHRINK, _cell_quality
+
     cloud = ParticleCloud.from_arrays(P, cells, cell_type, orientation="any")
-    inner = np.ones(P.shape[0], dtype=bool)
+    N, d = P.shape
+    inner = np.ones(N, dtype=bool)
     inner[cloud.boundary_particles] = False
+    cells = np.asarray(cells)
+    dist = np.linalg.norm(P[cells][:, :, None, :] - P[cells][:, None, :, :], axis=-1)
+    dist[dist == 0.0] = np.inf
+    hloc = np.full(N, np.inf)
+    np.minimum.at(hloc, cells.reshape(-1), dist.min(axis=2).reshape(-1))
     rng = np.random.default_rng(seed)
-    P = P.copy()
-    P[inner] += rng.uniform(-jitter * h, jitter * h, size=(int(inner.sum()), P.shape[1]))
-    return P
+    amplitude = np.where(inner, jitter, 0.0)
+    off = rng.uniform(-1.0, 1.0, size=(N, d)) * (amplitude * hloc)[:, None]
+    q0 = _cell_quality(P, cells, cell_type)
+    sign = np.sign(q0)
+    q = sign * _cell_quality(P + off, cells, cell_type)
+    bad = np.flatnonzero(q < _QUALITY_MIN * np.abs(q0))
+    rounds = 0
+    while bad.size:
+        nodes = np.unique(cells[bad])
+        nodes = nodes[inner[nodes]]
+        if rounds == _RESAMPLE_ROUNDS or nodes.size == 0:
+            raise InputError(f"geometry.jitter = {jitter} keeps producing inverted or flat {cell_type} cells "
+                             f"(e.g. cell {int(bad[0])}); use a smaller jitter")
+        if rounds >= _REDRAW_ROUNDS:
+            amplitude[nodes] *= _SHRINK
+        off[nodes] = rng.uniform(-1.0, 1.0, size=(nodes.size, d)) * (amplitude[nodes] * hloc[nodes])[:, None]
+        q = sign * _cell_quality(P + off, cells, cell_type)
+        bad = np.flatnonzero(q < _QUALITY_MIN * np.abs(q0))
+        rounds += 1
+    return P + off
 
 
 # -- the scene -----------------------------------------------------------------------------------

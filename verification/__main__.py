@@ -1,13 +1,13 @@
 """Generate the verification reports: ``python -m verification [--quick] [--study NAME ...] [--fresh]``.
 
-Studies: patch, geometry, cantilever, irregular, modes, ablation, cost, benchmark. A full run (all studies at the
+Studies: patch, geometry, cantilever, irregular, modes, ablation, cost, stability, benchmark. A full run (all studies at the
 full levels; about 80 minutes on 2 cores, measured 2026-12-16) writes ``reports/<study>/`` and ``reports/index.md``,
 the committed reports. ``--quick`` runs small levels in a few minutes and writes the same files
 under ``reports/quick/`` (git-ignored), never over the committed reports. The first line of
 every page states the command, mode, levels and git commit that produced it.
 Cases are cached under ``reports/.cache`` (shared by both modes) so an interrupted run resumes;
 ``--fresh`` clears the cache. ``--workers N`` computes the cases of the studies that can be spread
-out (patch, geometry, irregular) in N local Dask worker processes first, ``--scheduler ADDRESS``
+out (patch, geometry, irregular, stability) in N local Dask worker processes first, ``--scheduler ADDRESS``
 on an existing Dask cluster (see verification/parallel.py); the pages are then written exactly
 as by a serial run. The other studies run serially: cantilever, cost and benchmark measure wall
 times, which concurrent cases would distort; modes and ablation share state between cases.
@@ -22,7 +22,7 @@ import sys
 from .common import CACHE, Progress, command_line, report_root, set_command, write_index
 
 # Order matters: "cost" reads the cantilever cases; it reuses the cache when run after it.
-STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", "cost", "benchmark"]
+STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", "cost", "stability", "benchmark"]
 
 
 def main(argv=None) -> int:
@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     p.add_argument("--study", action="append", choices=STUDIES, help="run only this study (repeatable)")
     p.add_argument("--fresh", action="store_true", help="discard cached cases first")
     p.add_argument("--workers", type=int, metavar="N",
-                   help="compute the cases of patch, geometry and irregular in N local Dask processes")
+                   help="compute the cases of patch, geometry, irregular and stability in N local Dask processes")
     p.add_argument("--scheduler", metavar="ADDRESS", help="send those cases to an existing Dask cluster")
     args = sys.argv[1:] if argv is None else list(argv)
     a = p.parse_args(args)

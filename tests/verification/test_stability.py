@@ -1,0 +1,37 @@
+"""Verification: hard explicit-dynamics cases stay numerically stable with the shipped scheme.
+
+Cases and the pass criterion: ``verification.stability`` (quick sizes here: Taylor bar at
+1.6 mm spacing, 2e4 steps of free vibration). A passing run reaches its end time with finite
+values and J > 0 at every integration point in every step (the engine stops the run
+otherwise) and keeps the energy balance error at or below 2 % (the engine's warning level)
+at every output step. Direct nodal integration is run beside it in the report only: it is
+allowed to fail there (reports/stability).
+"""
+from __future__ import annotations
+
+import pytest
+
+from verification.stability import CASES, ENERGY_BOUND, run_case
+
+pytestmark = [pytest.mark.verification, pytest.mark.usefixtures("single_thread"),
+              pytest.mark.filterwarnings("ignore::RuntimeWarning")]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_spg_stays_stable(case):
+    r = run_case(case, "spg", quick=True)
+    assert r["status"] == "completed", r["message"]
+    assert r["J_min"] > 0.0
+    assert r["energy_error_max"] <= ENERGY_BOUND, f"energy balance error {r['energy_error_max']:.3g}"
+    if case.startswith("taylor-") and case != "taylor-jitter0.45":
+        assert r["resets"] >= 1  # the high-velocity impacts need reference resets (counted)
+
+
+def test_long_vibration_keeps_the_soft_pattern_bounded():
+    """The pattern is the softest non-rigid mode of DNI on the particles, given 1e-3 m/s. A
+    bounded oscillation of stiffness k has amplitude v / sqrt(k) (0.1 um here for spg); the
+    largest amplitude over the run must stay within 3x of the largest amplitude in its first
+    tenth (no secular growth)."""
+    r = run_case("vibration-1e5", "spg", quick=True)
+    assert r["cb_stiffness"] > 0
+    assert r["cb_amplitude_max"] <= 3.0 * r["cb_amplitude_first_tenth"]
