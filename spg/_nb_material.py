@@ -194,9 +194,12 @@ def hencky_update(F, Cp_inv, ep, T, dt, lam, mu, A, B, nexp, C, epsdot0, mexp, T
                 if Ts > 1.0:
                     Ts = 1.0
                 soft = 1.0 - Ts ** mexp
-            sig0, dsig0 = _flow(ep[p], 0.0, dt, A, B, nexp, C, epsdot0, rate, soft)
+            # with a rate term, a zero time step admits no plastic increment (unbounded rate
+            # factor): the elastic trial with the committed history (start, reference reset)
+            rate_on = rate and dt > 0.0
+            sig0, dsig0 = _flow(ep[p], 0.0, dt, A, B, nexp, C, epsdot0, rate_on, soft)
             f = q_tr - sig0
-            if f > 0.0:
+            if f > 0.0 and not (rate and not rate_on):
                 yielded = True
                 if linear:
                     dg = f / (3.0 * mu + B * soft)
@@ -206,7 +209,7 @@ def hencky_update(F, Cp_inv, ep, T, dt, lam, mu, A, B, nexp, C, epsdot0, mexp, T
                     x = hi
                     conv = False
                     for it in range(maxit):
-                        sig, dsig = _flow(ep[p] + x, x, dt, A, B, nexp, C, epsdot0, rate, soft)
+                        sig, dsig = _flow(ep[p] + x, x, dt, A, B, nexp, C, epsdot0, rate_on, soft)
                         r = q_tr - 3.0 * mu * x - sig
                         if abs(r) <= tol * q_tr:
                             conv = True

@@ -46,7 +46,9 @@ Every material has
   F[:, 2, 0:2] = 0``). Returns the Kirchhoff stress ``tau = J sigma`` (P, 3, 3), a *new* state
   dict (new arrays; the input state is never modified, so a rejected step or a restart just
   reuses the old dict) and the plastic work increment per unit reference volume ``dw`` (P,)
-  (zeros for elastic points). ``dt > 0`` is required with ``"rate_dependence"``.
+  (zeros for elastic points). With ``"rate_dependence"`` a step ``dt = 0`` admits no plastic increment (the
+  rate factor is unbounded): it returns the elastic trial with the committed history (the
+  explicit engine's zero-time evaluations at the start and after a reference reset).
 
 Kinematics and return map (Simo 1992, CMAME 99:61; Simo & Hughes 1998, *Computational
 Inelasticity*, ch. 9): multiplicative split ``F = Fe Fp``, trial elastic left Cauchy-Green
@@ -284,8 +286,6 @@ class _Hencky:
         plastic = "plasticity" in eff
         rate = "rate_dependence" in eff
         thermal = "thermal_softening" in eff
-        if rate and dt <= 0.0:
-            raise InputError(f"'rate_dependence' needs a positive time step dt, got dt={dt}")
         if not isinstance(state, dict):
             raise InputTypeError(f"state must be a dict from initial_state, got {type(state).__name__}")
 

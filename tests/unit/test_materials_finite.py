@@ -414,7 +414,15 @@ def test_unsupported_effects_are_refused():
         jc.initial_state(2, {"plastisity"})
     eff = {"plasticity", "rate_dependence"}
     with pytest.raises(InputError, match="dt"):
-        jc.update(np.eye(3)[None], jc.initial_state(1, eff), 0.0, eff)
+        jc.update(np.eye(3)[None], jc.initial_state(1, eff), -1.0, eff)
+    # dt = 0 with a rate term: no plastic increment in zero time (unbounded rate factor), so the
+    # elastic trial with the committed history, far beyond the yield stress, state unchanged
+    st = jc.initial_state(1, eff)
+    F = np.diag([1.05, 1.0 / 1.05, 1.0])[None]
+    tau, new, dw = jc.update(F, st, 0.0, eff)
+    tau_el, _, _ = LinearElastic(E, NU).update(F, {}, 0.0)
+    assert np.allclose(tau, tau_el, rtol=1e-13, atol=0) and dw[0] == 0.0
+    assert new["plastic_strain"][0] == 0.0 and np.array_equal(new["Cp_inv"], st["Cp_inv"])
     with pytest.raises(InputError, match="Cp_inv"):
         jc.update(np.eye(3)[None], {}, 1.0, eff)
 
