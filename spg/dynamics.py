@@ -28,8 +28,25 @@ import numpy as np
 from . import _nb_explicit as nbx
 from .errors import InputError, SolverError
 
-#: Safety factor on the stable step 2 / omega_max.
-SAFETY = 0.9
+#: Safety factor on the stable step 2 / omega_max (default of :func:`stable_step`, :class:`spg.job.Job`
+#: and the scenes' ``control.safety``).
+#:
+#: Why 0.8 and not the customary 0.9: ``omega_max`` here is the power-iteration estimate of the
+#: assembled ``M^-1 K`` (within 0.1 % of the dense eigenvalue on the test bodies), not an
+#: element-by-element bound that overestimates it, so ``safety`` is the real fraction of the
+#: limit. The central difference conserves ``1/2 v^{n-1/2} M v^{n+1/2} + U`` exactly only for a
+#: quadratic ``U``; with a nonlinear force (Hencky, finite rotation) the highest modes interact.
+#: A mode of phase ``theta = 2 asin(omega dt / 2)`` per step and its products alias back into the
+#: resolved band once ``3 theta_max > 2 pi`` (three-wave numerical resonance), i.e. for
+#: ``omega_max dt > sqrt 3``, safety > 0.866. Measured on a free, jittered 8x8 plane-strain body
+#: (tests/unit/test_dynamics.py::test_free_elastic_body_energy_1e4_steps, physical energy:
+#: kinetic at the mid-step product plus the Hencky and stabilization energy of the state):
+#: safety 0.9 drifts secularly (+0.21 % after 1e4 steps, linear in the step count, amplitude-
+#: dependent: 0.2 % at 2 m/s, 0.06 % at 4 m/s, none at 1 m/s); 0.88 and below stays within
+#: 2e-4 over 1e4 steps and 0.8 within 2e-4 over 1e5 steps, with no growth. 0.8 leaves margin
+#: for the estimate's tolerance and for the step going stale between refreshes (``dt_every``).
+#: The cost is 12 % more steps than 0.9.
+SAFETY = 0.8
 
 
 @dataclass

@@ -27,7 +27,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
-from .dynamics import CentralDifference, EnergyMonitor, ResetTrigger, stable_step
+from .dynamics import SAFETY, CentralDifference, EnergyMonitor, ResetTrigger, stable_step
 from .errors import InputError, SolverError
 
 HISTORY_COLUMNS = ("time", "dt", "kinetic", "internal", "plastic_work", "stabilization", "external_work",
@@ -84,7 +84,7 @@ class Job:
     def __init__(self, body, velocity, end_time: float, conditions=(), external=None, reset=None,
                  output_every: float | None = None, writer=None, checkpoint_every: int = 0,
                  checkpoint_dir: str | None = None, dt_every: int = 300, energy_limit: float = 0.05,
-                 energy_warning: float = 0.02, callback=None, name: str = "run", safety: float = 0.9,
+                 energy_warning: float = 0.02, callback=None, name: str = "run", safety: float = SAFETY,
                  threads: int | None = None):
         self.body = body
         self.end_time = float(end_time)

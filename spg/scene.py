@@ -38,7 +38,7 @@ j2: ``yield_stress``, ``hardening``; johnson_cook: ``A``, ``B``, ``n``, ``C``, `
 ``checkpoint_every`` (steps).
 
 ``[control]``: ``energy_limit`` (0.05), ``energy_warning`` (0.02), ``dt_every`` (300),
-``safety`` (0.9).
+``safety`` (:data:`spg.dynamics.SAFETY`, 0.8: why in its docstring).
 
 Effects: ``elasticity`` (implied), ``plasticity``, ``rate_dependence``,
 ``thermal_softening``, ``contact``, ``friction``, ``symmetry``, ``body_force``. Only what a
@@ -59,7 +59,7 @@ import numpy as np
 
 from .body import Body, STAB_READINGS
 from .contact import Prescribed, RigidWall, select
-from .dynamics import ResetTrigger
+from .dynamics import SAFETY, ResetTrigger
 from .errors import InputError, InputTypeError
 from .job import Job
 from .materials import EFFECTS as MATERIAL_EFFECTS, J2Plasticity, JohnsonCook, LinearElastic
@@ -513,7 +513,7 @@ class Scene:
         self.energy_limit = _real("control.energy_limit", ctl.get("energy_limit", 0.05), 0.0, lo_open=True)
         self.energy_warning = _real("control.energy_warning", ctl.get("energy_warning", 0.02), 0.0, lo_open=True)
         self.dt_every = _int("control.dt_every", ctl.get("dt_every", 300), 0)
-        self.safety = _real("control.safety", ctl.get("safety", 0.9), 0.0, lo_open=True, hi=1.0)
+        self.safety = _real("control.safety", ctl.get("safety", SAFETY), 0.0, lo_open=True, hi=1.0)
 
     # -- build and run ---------------------------------------------------------------------------
     def build(self, out_dir: str | None = None) -> Job:

@@ -11,7 +11,7 @@ import spg
 from spg import assembly
 from spg.body import Body
 from spg.contact import RigidWall
-from spg.dynamics import ResetTrigger, stable_step
+from spg.dynamics import SAFETY, ResetTrigger, stable_step
 from spg.job import Job, RunError
 
 E, NU, RHO = 200e9, 0.3, 8000.0
@@ -76,37 +76,68 @@ def _hencky_energy(F, lam, mu):
     return 0.5 * lam * e.sum(1) ** 2 + mu * (e * e).sum(1)
 
 
+def _stabilization_energy(body, F):
+    """beta sum_s w_s [lam_s tr(E)^2 / 2 + mu_s E:E], E = sym(R_a^T (F_s - F_a)) (2D; R_a the
+    polar rotation of the anchor's F by its closed form): the stored energy of the elastic
+    reading, and the small-strain energy of the material reading (they differ by O(strain))."""
+    p, nc = body.points, body.n_cons
+    a = p.anchor[nc:]
+    Fa = F[a, :2, :2]
+    th = np.arctan2(Fa[:, 1, 0] - Fa[:, 0, 1], Fa[:, 0, 0] + Fa[:, 1, 1])
+    c, s = np.cos(th), np.sin(th)
+    R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+    D = np.einsum("smi,smj->sij", R, F[nc:, :2, :2] - Fa)
+    Es = 0.5 * (D + D.transpose(0, 2, 1))
+    tr = np.trace(Es, axis1=1, axis2=2)
+    W = 0.5 * body.lam_s * tr ** 2 + body.mu_s * np.einsum("sij,sij->s", Es, Es)
+    return float(body.options.beta * p.weight[nc:] @ W)
+
+
 @pytest.mark.parametrize("reading", ["material", "elastic"])
 def test_free_elastic_body_energy_1e4_steps(reading):
-    # Free body, 1e4 steps at 0.9 of the estimated stable step: the balance of the central
-    # difference (kinetic 1/2 v^{n-1/2} M v^{n+1/2}, trapezoidal work) holds to round-off for a
-    # conservative force, so the 0.1 % bound of the issue is far from the expected level; a
-    # force/energy inconsistency in the book or an instability exceeds it.
+    # Free body, 1e4 steps at the default safety (with the default stable-step refresh): the
+    # physical total energy stays within 0.1 % (issue 7). Measured independently of the work book:
+    # kinetic energy 1/2 u^{n-1/2} M u^{n+1/2} from the mid-step velocities of two consecutive
+    # steps (the measure the central difference conserves exactly for a quadratic energy; the
+    # velocity-Verlet output v^n adds dt^2/8 |a|_M^2, a bounded oscillation of 2 % here, not a
+    # drift) plus the stored energy of the state: Hencky sum_c w_c W(F_c) at the consistency
+    # points and the stabilization energy. Measured: |error| <= 2e-4 at safety 0.8 (1e5 steps
+    # too); at safety 0.9 this body drifts secularly to 2.2e-3 (the three-wave numerical
+    # resonance of spg.dynamics.SAFETY), so the test fails if the default goes back there.
     cloud = _cloud(2, (8, 8))
     body = _body(cloud, "scni", reading)
     v0 = _smooth_velocity(cloud.X, 2.0)
     nc = body.n_cons
-    seen = {}
+    m = body.mass[:, None]
+    store = {}
+    totals = []
+
+    def stored(j):
+        F = j.integ.rec["F"]
+        return body.points.weight[:nc] @ _hencky_energy(F[:nc], body.lam, body.mu) + _stabilization_energy(body, F)
 
     def cb(j):
-        if j.integ.step == 2000:
-            F = j.integ.rec["F"][:nc]
-            seen["W"] = body.points.weight[:nc] @ _hencky_energy(F, body.lam, body.mu)
-            seen["book"] = j.monitor.internal
+        n = j.integ.step
+        u = j.integ.u.copy()
+        if n - 1 in store:
+            totals.append(0.5 * float(np.sum(m * store.pop(n - 1) * u)) + store.pop(("U", n - 1)))
+        if n % 10 == 0:
+            store[n] = u
+            store[("U", n)] = stored(j)
 
-    job = Job(body, v0, end_time=1.0, output_every=1e30, dt_every=300, callback=cb)
+    job = Job(body, v0, end_time=1.0, output_every=1e30, callback=cb)
     job._start()
+    assert job.safety == SAFETY
+    # step 0: v^{-1/2} = v0 - dt/2 a^0 (the integrator's start), the same measure
+    u_m = v0 - 0.5 * job.dt * job.integ.a
+    E0 = 0.5 * float(np.sum(m * u_m * (u_m + job.dt * job.integ.a))) + stored(job)
     job.end_time = 10_000 * job.dt * (1 - 1e-9)
     res = job.run(progress=False)
-    assert res.steps >= 10_000
-    assert res.history.energy_error.max() < 1e-3
-    # Independent check of the book: the trapezoidal consistency work equals the Hencky stored
-    # energy sum_c w_c W(F_c) up to the path error of the trapezoidal rule (measured 1e-4
-    # relative after 2000 steps; bound 2e-3). Over 1e4 steps this difference grows to ~2 % of
-    # the internal energy (0.2 % of the total) with the stabilization on, ~0.1 % without it:
-    # see the report.
-    assert seen["book"] > 0.01 * job.monitor.initial_total
-    assert abs(seen["book"] - seen["W"]) < 2e-3 * seen["W"]
+    assert res.steps >= 10_000 and len(totals) >= 999
+    err = np.abs(np.array(totals) - E0) / E0
+    assert err.max() < 1e-3, err.max()
+    # the stored part is a real share of the total (the check is not of kinetic energy alone)
+    assert stored(job) > 0.05 * E0
 
 
 @pytest.mark.parametrize("dim,integration,reading", VARIANTS)
@@ -215,7 +246,7 @@ def test_stable_step_matches_the_largest_eigenvalue():
     lam = sl.eigh(K.toarray(), np.diag(np.repeat(body.mass, 2)), eigvals_only=True)[-1]
     s = stable_step(body, np.zeros((cloud.n, 2)))
     assert 0.98 * np.sqrt(lam) < s.omega <= np.sqrt(lam) * (1 + 1e-9)
-    assert np.isclose(s.dt, 0.9 * 2 / s.omega)
+    assert np.isclose(s.dt, SAFETY * 2 / s.omega)
 
 
 def test_reset_keeps_mass_momentum_and_stress():
@@ -417,3 +448,109 @@ def test_taylor_scene_first_microseconds():
     assert f.plastic_strain.max() > 0.1 and f.plastic_strain[X0[:, 2] > 0.02].max() == 0.0
     assert res.history.plastic_work.iloc[-1] > 0
     assert res.history.energy_error.max() < 1e-3
+
+
+class _Affine:
+    """Every coefficient moves with the constant velocity v = L X, so F = I + t L at every point
+    (the shape functions reproduce linear fields): a homogeneous, kinematically driven path."""
+
+    kind = "external"
+
+    def __init__(self, v):
+        self.v = v
+
+    def apply(self, integ, dt, stage):
+        if stage == "half":
+            integ.d += dt * (self.v - integ.u)
+            integ.u[:] = self.v
+        else:
+            integ.v[:] = self.v
+
+
+def _jc_shear_run(rate, gamma=0.5):
+    # steel-like Johnson-Cook parameters (4340-type magnitudes; any positive set would do)
+    A, B, n, C, m, T0, Tm, c, tq, rho = 350e6, 275e6, 0.36, 0.022, 1.0, 293.0, 1800.0, 477.0, 0.9, 7850.0
+    mat = spg.JohnsonCook(200e9, 0.3, A=A, B=B, n=n, C=C, eps_dot0=1.0, m=m, T_room=T0, T_melt=Tm,
+                          heat_capacity=c, taylor_quinney=tq, density=rho)
+    cloud = spg.ParticleCloud.grid([0, 0], [0.1, 0.1], (4, 4), jitter=0.2, seed=1)
+    body = Body(cloud, mat, rho, spg.Options(), effects={"plasticity", "rate_dependence", "thermal_softening"})
+    v = cloud.X @ np.array([[0.0, rate], [0.0, 0.0]]).T  # simple shear, J = 1
+    cum = np.zeros(body.n_material_points)
+    states = [body.state]
+
+    def cb(j):
+        cum[:] += j.integ.rec["dw"]
+        states.append(j.body.state)
+        del states[:-2]
+
+    job = Job(body, v, end_time=gamma / rate, conditions=[_Affine(v)], output_every=1e30, callback=cb)
+    res = job.run(progress=False)
+    return job, res, cum, states, dict(A=A, B=B, n=n, C=C, m=m, T0=T0, Tm=Tm, heat=tq / (rho * c))
+
+
+def test_johnson_cook_run_heating_and_rate():
+    # Johnson-Cook with rate dependence and thermal softening in a run (simple shear gamma = 0.5 at
+    # 1e2 and 1e4 /s, every point on the same homogeneous path). Checked against closed forms:
+    # (1) adiabatic heating: T - T_room = taylor_quinney / (rho c) * (plastic work per volume) at
+    #     every material point, summed from the engine's per-step dw (round-off: 1e-9 K of ~20 K),
+    #     and rho c sum_c w_c (T_c - T_room) = taylor_quinney * the history's plastic_work;
+    # (2) the yield condition at the end: the Kirchhoff von Mises stress equals the Johnson-Cook
+    #     flow stress (A + B ep^n)(1 + C ln(dep / (dt eps_dot0)))(1 - T*^m) of the point's plastic
+    #     strain, its last-step rate and the temperature at the start of the step (explicit in T),
+    #     to 1e-10 (the return map's Newton tolerance is 1e-13 of q);
+    # (3) the faster run flows at a higher stress: C ln(100) = 10 % at the same strain, less the
+    #     few % of extra softening and hardening differences: bound > 5 %.
+    q_end = {}
+    for rate in (1e2, 1e4):
+        job, res, cum, states, k = _jc_shear_run(rate)
+        b = job.body
+        T, ep = b.state["temperature"], b.state["plastic_strain"]
+        assert ep.min() > 0.2 and res.history.plastic_work.iloc[-1] > 0
+        assert np.abs(T - k["T0"] - k["heat"] * cum).max() < 1e-9
+        assert (T - k["T0"]).min() > 10.0
+        w = b.points.weight[: b.n_cons]
+        # rho c sum w dT = taylor_quinney W_p, i.e. sum w dT = heat * W_p
+        assert np.isclose(w @ (T[: b.n_cons] - k["T0"]), k["heat"] * res.history.plastic_work.iloc[-1], rtol=1e-12)
+        rec = job.integ.rec
+        tau = rec["sigma"] * rec["J"][:, None, None]
+        dev = tau - np.trace(tau, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
+        q = np.sqrt(1.5 * np.einsum("pij,pij->p", dev, dev))
+        dep = states[-1]["plastic_strain"] - states[-2]["plastic_strain"]
+        Ts = (states[-2]["temperature"] - k["T0"]) / (k["Tm"] - k["T0"])
+        flow = (k["A"] + k["B"] * ep ** k["n"]) * (1 + k["C"] * np.log(dep / job.dt)) * (1 - Ts ** k["m"])
+        assert np.abs(q / flow - 1).max() < 1e-10
+        q_end[rate] = q.mean()
+    assert q_end[1e4] > 1.05 * q_end[1e2]
+
+
+def test_coulomb_friction_on_a_rigid_wall():
+    # A plane-strain block (0.1 x 0.03 m, soft: E = 1 MPa, rho = 1000) slides at 1 m/s on a rigid
+    # wall y = 0 under gravity with Coulomb friction mu = 0.3, for 0.1 s (it keeps sliding).
+    # (1) Coulomb's law on the coefficients: while sliding, the tangential impulse of the wall is
+    #     mu times the normal impulse, so the tangential momentum lost is mu * sum of the normal
+    #     impulses to round-off (1e-12);
+    # (2) the block decelerates at mu g: the normal impulse equals M g t up to M times the
+    #     centre-of-mass normal velocity of the elastic settling, bounded by g H / c ~ 8e-3 m/s
+    #     against g t ~ 1 m/s: bound 1 % on the velocity lost.
+    mu_f, g, v0, H = 0.3, 9.81, 1.0, 0.03
+    cloud = spg.ParticleCloud.grid([0, 0], [0.1, H], (10, 3))
+    body = Body(cloud, spg.LinearElastic(1e6, 0.3, plane="strain"), 1000.0, spg.Options())
+    wall = RigidWall([0.0, 0.0], [0.0, 1.0], friction=mu_f)
+    M = body.mass.sum()
+    grav = body.mass[:, None] * np.array([0.0, -g])
+    v = np.zeros((cloud.n, 2))
+    v[:, 0] = v0
+    normal = []
+    job = Job(body, v, end_time=0.1, conditions=[wall], external=lambda t: grav, output_every=1e30,
+              callback=lambda j: normal.append(wall.impulse))
+    res = job.run(progress=False)
+    p = res.final.mass @ res.final.v
+    t = res.final.time
+    assert abs((M * v0 - p[0]) / (mu_f * np.sum(normal)) - 1) < 1e-12
+    assert abs((v0 - p[0] / M) / (mu_f * g * t) - 1) < 0.01
+    assert res.history.contact_work.iloc[-1] < 0  # friction dissipates
+    # without friction the tangential momentum is untouched
+    body2 = Body(cloud, spg.LinearElastic(1e6, 0.3, plane="strain"), 1000.0, spg.Options())
+    res2 = Job(body2, v, end_time=0.02, conditions=[RigidWall([0.0, 0.0], [0.0, 1.0])], external=lambda t: grav,
+               output_every=1e30).run(progress=False)
+    assert abs((res2.final.mass @ res2.final.v)[0] - M * v0) < 1e-12 * M * v0
