@@ -319,6 +319,13 @@ class Body:
         point by point and ``F_acc <- F F_acc``; the lumped mass is kept (mass and the
         momentum ``sum m v`` are unchanged to round-off). The caller sets d to zero.
 
+        "Point by point" needs the new points of a group to be the old ones moved with the
+        material. Sub-cells keep their mesh order, but a point rule lays its stress points out
+        afresh along the principal axes of the new moments (eigenvalue order and eigenvector
+        signs change under rotation and stretch), so each new stabilization point takes the
+        history of the old point of its group nearest to it in the current configuration
+        (:func:`match_points`).
+
         If the new reference cannot be built (an inverted or degenerate deformed mesh, or
         shape functions that fail where the deformed boundary is no longer convex) the body
         is left unchanged and the error (``InputError`` / ``ValueError``) is raised.
@@ -330,24 +337,57 @@ class Body:
         nm = self.n_material_points
         Fa = np.empty_like(self.F_acc)
         nbx.compose(np.ascontiguousarray(F[:nm]), self.F_acc, Fa)
-        old_points = self.points.n_points
+        old = self.points
+        # current positions of the old points, relative to their particle (first order in F)
+        rel_old = np.einsum("pij,pj->pi", F[:, : self.dim, : self.dim], old.x - self.cloud.X[old.parent])
         saved = dict(self.__dict__)
         try:
             cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
             self._set_reference(cloud)
-            if self.points.n_points != old_points:
-                raise InputError(f"reference reset changed the number of integration points "
-                                 f"({old_points} -> {self.points.n_points})")
+            new = self.points
+            if (new.n_points != old.n_points or not np.array_equal(new.stab_ptr, old.stab_ptr)
+                    or not np.array_equal(new.cons_ptr, old.cons_ptr)):
+                raise InputError(f"reference reset changed the integration points "
+                                 f"({old.n_points} -> {new.n_points} or their grouping)")
         except (InputError, ValueError):
             self.__dict__.clear()
             self.__dict__.update(saved)  # the body is unchanged when a reset fails
             raise
-        self.F_acc = Fa
+        if nm > self.n_cons:  # stabilization points carry history: match them
+            perm = match_points(rel_old, new.x - cloud.X[new.parent], new.n_consistency, new.stab_ptr)
+            Fa = Fa[perm]
+            self.state = {k: v[perm] for k, v in self.state.items()}
+        self.F_acc = np.ascontiguousarray(Fa)
         self.last = None
+
+
+def match_points(rel_old: np.ndarray, rel_new: np.ndarray, n_cons: int, stab_ptr: np.ndarray) -> np.ndarray:
+    """Index map ``new point -> old point`` pairing the stabilization points of every group by
+    position (``rel_*``: (P, d) positions relative to the parent particle, old ones moved to the
+    current configuration); consistency points map to themselves. Groups of equal size ``s``:
+    nearest old point per new point, and an optimal assignment where that is not one-to-one."""
+    from scipy.optimize import linear_sum_assignment
+
+    P = rel_new.shape[0]
+    perm = np.arange(P)
+    sizes = np.diff(stab_ptr)
+    for s in np.unique(sizes):
+        if s <= 1:
+            continue
+        g = np.flatnonzero(sizes == s)
+        idx = n_cons + stab_ptr[g][:, None] + np.arange(s)[None, :]  # (G, s)
+        a, b = rel_new[idx], rel_old[idx]
+        dist = np.linalg.norm(a[:, :, None, :] - b[:, None, :, :], axis=-1)  # (G, new, old)
+        near = np.argmin(dist, axis=2)
+        ok = np.all(np.sort(near, axis=1) == np.arange(s)[None, :], axis=1)
+        for k in np.flatnonzero(~ok):
+            near[k] = linear_sum_assignment(dist[k])[1]
+        perm[idx] = np.take_along_axis(idx, near, axis=1)
+    return perm
 
 
 def _nonadmissible(exc: InputError) -> InputError:
     return InputError(f"inadmissible deformation: {exc}")
 
 
-__all__ = ["Body", "STAB_READINGS"]
+__all__ = ["Body", "STAB_READINGS", "match_points"]

@@ -554,3 +554,44 @@ def test_coulomb_friction_on_a_rigid_wall():
     res2 = Job(body2, v, end_time=0.02, conditions=[RigidWall([0.0, 0.0], [0.0, 1.0])], external=lambda t: grav,
                output_every=1e30).run(progress=False)
     assert abs((res2.final.mass @ res2.final.v)[0] - M * v0) < 1e-12 * M * v0
+
+
+def test_reset_3d_mass_momentum_energy():
+    # 3D: a jittered cube spinning about a skew axis and expanding (v = w x r + 20 r) with a
+    # reference reset every 40 steps (3 resets), multiple nodal stress points with material
+    # stress (the stress points carry history, and a point rule lays them out afresh at a reset).
+    # Mass: the lumped mass is kept (bit-identical). Momentum: the velocity coefficients are
+    # unchanged by a reset, so sum m v stays at round-off (1e-11 of sum m |v|). Positions: the
+    # new reference is x = X + u^h(X), so the particles do not move (1e-12). Energy: before the
+    # first reset the book's balance is an identity of the scheme (1e-15); a reset changes the
+    # force by the change of quadrature only (measured 0.5 %; bound 5 %: with the stress points'
+    # history assigned by index instead of by position it was 18 %), which enters the kinetic
+    # measure as dt/2 u . df: measured balance error 2.5e-4 after 3 resets (3.9 % with the index
+    # assignment); bound 1e-3.
+    cloud = _cloud(3, (4, 4, 4))
+    body = _body(cloud, "spg", "material")
+    X = cloud.X - 0.5
+    v0 = np.cross(np.array([5.0, 10.0, 15.0]), X) + 20.0 * X
+    p0 = body.mass @ v0
+    m0 = body.mass.copy()
+    errors = []
+    job = Job(body, v0, end_time=1.0, output_every=1e30, reset=ResetTrigger(interval=40),
+              callback=lambda j: errors.append((j.resets, j.monitor.error())))
+    job._start()
+    job.end_time = 130 * job.dt
+    res = job.run(progress=False)
+    assert res.resets == 3
+    assert np.array_equal(res.final.mass, m0)
+    scale = float(np.sum(m0[:, None] * np.abs(v0)))
+    assert np.abs(m0 @ res.final.v - p0).max() / scale < 1e-11
+    err = np.array(errors)
+    assert err[err[:, 0] == 0, 1].max() < 1e-12
+    assert err[:, 1].max() < 1e-3
+    # one more reset by hand: positions and the force across it
+    x_before = job.body.positions(job.integ.d)
+    f_before = job.integ.f_int.copy()
+    job.body.reset(job.integ.d)
+    job.integ.after_reset()
+    assert np.allclose(job.body.positions(job.integ.d), x_before, rtol=0, atol=1e-12)
+    assert np.linalg.norm(job.integ.f_int - f_before) < 0.05 * np.linalg.norm(f_before)
+    assert np.array_equal(job.body.mass, m0)
