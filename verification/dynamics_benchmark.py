@@ -47,6 +47,8 @@ VARIANTS = [
     (2, "dni", "elastic", "j2"), (3, "scni", "material", "j2"), (3, "scni", "elastic", "j2"),
     (3, "spg", "elastic", "j2"), (3, "dni", "elastic", "j2"), (3, "scni", "material", "elastic"),
 ]
+#: 3D J2 variants of the step loop: only with ``--all`` (each costs minutes of set-up on a busy machine)
+VARIANTS_3D_J2 = [v for v in VARIANTS if v[0] == 3 and v[3] == "j2"]
 #: the 3D elastic cases also carry the force-cost ratio against the FE reference
 FULL = dict(n=10_000, steps=20, large=[(3, "scni", "material", "elastic", 100_000, 10)], reps=5)
 QUICK = dict(n=2_000, steps=10, large=[], reps=3)
@@ -165,7 +167,8 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
 def write_report(table: pd.DataFrame, ratio: pd.DataFrame, threads: int) -> None:
     out = study_dir(STUDY)
     table.to_csv(out / "dynamics_benchmark.csv", index=False)
-    ratio.to_csv(out / "force_cost_ratio.csv", index=False)
+    if len(ratio):
+        ratio.to_csv(out / "force_cost_ratio.csv", index=False)
     lines = [provenance(STUDY), "", "# Explicit dynamics: speed of the step loop and the internal-force cost per node", "",
              f"numba threads: {threads}; warm numba cache; one process (this machine: 2 cores shared with other work, "
              "so expect a spread of 10-20 % between runs). See the docstring of `verification/dynamics_benchmark.py` "
@@ -183,18 +186,19 @@ def write_report(table: pd.DataFrame, ratio: pd.DataFrame, threads: int) -> None
              "O-grid with the closest node count, trilinear hexahedra with 2x2x2 Gauss points, with F-bar (`fbar`) "
              "and without (`hex8`). `ratio_vs_*` = spg ns per node / FE ns per node (issue 7 target: <= 3 against "
              "the 8-Gauss-point hexahedron).", "",
-             ratio.to_markdown(index=False, floatfmt=".3g"), ""]
+             ratio.to_markdown(index=False, floatfmt=".3g") if len(ratio) else "(not measured yet)", ""]
     (out / "dynamics_benchmark.md").write_text("\n".join(lines) + "\n")
 
 
-def run(quick: bool = False, threads: int = 1, progress=print):
+def run(quick: bool = False, threads: int = 1, progress=print, all_variants: bool = False):
     cfg = QUICK if quick else FULL
-    levels = (f"variants at n = {cfg['n']} x {cfg['steps']} steps"
+    variants = [v for v in VARIANTS if all_variants or v not in VARIANTS_3D_J2]
+    levels = (f"variants at n = {cfg['n']} x {cfg['steps']} steps{'' if all_variants else ' (3D J2 variants skipped)'}"
               + "".join(f"; {d}D {i} {m} at n = {n} x {s} steps" for d, i, r, m, n, s in cfg["large"])
               + "; force-cost ratio on every 3D elastic case")
     begin_study(STUDY, quick, levels)
     rows = []
-    cases = [(d, i, r, m, cfg["n"], cfg["steps"]) for d, i, r, m in VARIANTS] + list(cfg["large"])
+    cases = [(d, i, r, m, cfg["n"], cfg["steps"]) for d, i, r, m in variants] + list(cfg["large"])
     ratios = []
     for dim, integ, reading, mat, n, steps in cases:
         r = run_variant(dim, integ, reading, mat, n, steps, threads, cfg["reps"] if (dim, mat) == (3, "elastic") else 0)
@@ -210,6 +214,7 @@ def run(quick: bool = False, threads: int = 1, progress=print):
         progress(f"force cost N={r['particles']}: spg {r['spg_ns_per_node']:.0f} ns/node, FE F-bar "
                  f"{r['fe_fbar_ns_per_node']:.0f} ns/node ({r['fe_nodes']} nodes), hex8 {r['fe_hex8_ns_per_node']:.0f}: "
                  f"ratio {r['ratio_vs_fbar']:.2f} / {r['ratio_vs_hex8']:.2f}")
+        write_report(pd.DataFrame(rows), pd.DataFrame(ratios), threads)  # after every case: partial results survive
     table, ratio = pd.DataFrame(rows), pd.DataFrame(ratios)
     write_report(table, ratio, threads)
     return table, ratio
@@ -219,10 +224,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, written to reports/quick/")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--all", action="store_true", help="also the 3D J2 variants of the step loop")
     args = ap.parse_args(argv)
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
     set_command(command_line(argv, module="verification.dynamics_benchmark"))
-    return run(args.quick, args.threads, progress=lambda m: print(m, flush=True))
+    return run(args.quick, args.threads, progress=lambda m: print(m, flush=True), all_variants=args.all)
 
 
 if __name__ == "__main__":
