@@ -43,7 +43,9 @@ from .errors import InputError, SolverError
 #: kinetic at the mid-step product plus the Hencky and stabilization energy of the state):
 #: safety 0.9 drifts secularly (+0.21 % after 1e4 steps, linear in the step count, amplitude-
 #: dependent: 0.2 % at 2 m/s, 0.06 % at 4 m/s, none at 1 m/s); 0.88 and below stays within
-#: 2e-4 over 1e4 steps and 0.8 within 2e-4 over 1e5 steps, with no growth. 0.8 leaves margin
+#: 2e-4 over 1e4 steps and 0.8 within 2e-4 over 1e5 steps, with no growth (at 0.8 the 1e4-step
+#: error grows with the speed, roughly in proportion: 6e-5, 1e-4, 2e-4, 4e-4, 8e-4 at 0.5, 1, 2, 4,
+#: 8 m/s; the elastic stabilization reading stays at 4e-5 at 2 m/s). 0.8 leaves margin
 #: for the estimate's tolerance and for the step going stale between refreshes (``dt_every``).
 #: The cost is 12 % more steps than 0.9.
 SAFETY = 0.8
