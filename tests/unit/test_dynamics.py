@@ -595,3 +595,27 @@ def test_reset_3d_mass_momentum_energy():
     assert np.allclose(job.body.positions(job.integ.d), x_before, rtol=0, atol=1e-12)
     assert np.linalg.norm(job.integ.f_int - f_before) < 0.05 * np.linalg.norm(f_before)
     assert np.array_equal(job.body.mass, m0)
+
+
+@pytest.mark.xfail(strict=True, raises=spg.errors.ShapeFunctionError, reason="open item of issue 7: with scni on hexahedral particle sets the deformed "
+                   "boundary quads are warped, no neighbours are coplanar with a boundary face point, and the "
+                   "facet-plane GMF evaluation there finds no particle (ShapeFunctionError); the reset is refused")
+def test_reset_3d_scni_hex_deformed_boundary():
+    # A jittered hexahedral cube spinning about z and expanding (v = w x r + 20 r): a reference
+    # reset with the default scni must build at every 10th step from 40 to 100 (measured: it fails
+    # at 45 and 50 and at other steps as waves warp the boundary faces, and succeeds at 60 and 80).
+    import copy
+
+    cloud = _cloud(3, (4, 4, 4))
+    body = _body(cloud)
+    X = cloud.X - 0.5
+    v0 = np.cross(np.array([0.0, 0.0, 30.0]), X) + 20.0 * X
+    job = Job(body, v0, end_time=1.0, output_every=1e30)
+    job._start()
+    for n in range(40, 101, 10):
+        job.end_time = n * job.dt * (1 - 1e-9)
+        job.run(progress=False)
+        trial = copy.deepcopy(job.body)
+        x_before = trial.positions(job.integ.d)
+        trial.reset(job.integ.d)
+        assert np.allclose(trial.positions(np.zeros_like(job.integ.d)), x_before, rtol=0, atol=1e-12)
