@@ -9,6 +9,8 @@ reference configuration, weights, the consistency / stabilization split ``n_cons
   (3x3; plane strain has ``F_33 = 1``);
 * :func:`elastic_stabilization`: co-rotational elastic stabilization stress
   ``R [C_stab : sym(R^T (F_s - F_a))]`` with ``R`` the rotation of ``F_a`` (polar decomposition);
+* :func:`tangent_stabilization`: the same in incremental form with the anchor's
+  elastic-plastic (Mises) continuum tangent, carried as a co-rotated stress;
 * :func:`material_stabilization`: stress difference ``P_s - P_a`` (optionally its deviator);
 * :func:`point_loads` and :func:`gather_forces`: internal force
   ``f_J = sum_c w_c P_c grad Psi_J(x_c) + beta sum_s w_s Pst_s (grad Psi_J(x_s) - grad Psi_J(x_a))``
@@ -187,12 +189,13 @@ def polar_rotations(F, dim, R_out):
 
 
 @njit(cache=True)
-def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
+def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, scale, Pst):
     """Co-rotational elastic stabilization stress at the stabilization points.
 
-    ``Pst[s - n_cons] = R_a [lam_s tr(E) 1 + 2 mu_s E]``, ``E = sym(R_a^T (F_s - F_a))``
+    ``Pst[s - n_cons] = scale_a R_a [lam_s tr(E) 1 + 2 mu_s E]``, ``E = sym(R_a^T (F_s - F_a))``
     (in-plane ``dim x dim``), ``R_a = Ra[a]`` the rotation of the anchor's ``F_a`` (from
-    :func:`polar_rotations` of the consistency points). A deviatoric stabilization has
+    :func:`polar_rotations` of the consistency points), ``scale_a = scale[a]`` a modulus
+    factor per anchor (1: elastic). A deviatoric stabilization has
     ``lam_s = -2 mu / dim``. Zero for any rigid motion.
     """
     S = F.shape[0] - n_cons
@@ -200,6 +203,7 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
         s = n_cons + k
         a = anchor[s]
         R = Ra[a]
+        fa = scale[a]
         E = np.zeros((3, 3))
         for i in range(dim):
             for j in range(dim):
@@ -213,10 +217,79 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
         Sg = np.zeros((3, 3))
         for i in range(dim):
             for j in range(dim):
-                Sg[i, j] = mu_s * (E[i, j] + E[j, i])
-            Sg[i, i] += lam_s * tr
+                Sg[i, j] = fa * mu_s * (E[i, j] + E[j, i])
+            Sg[i, i] += fa * lam_s * tr
         for i in range(3):
             for j in range(3):
+                Pst[k, i, j] = 0.0
+        for i in range(dim):
+            for j in range(dim):
+                acc = 0.0
+                for m in range(dim):
+                    acc += R[i, m] * Sg[m, j]
+                Pst[k, i, j] = acc
+
+
+@njit(cache=True)
+def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
+                          Sig_new, E_new, Pst):
+    """Incremental co-rotational stabilization with the anchor's elastic-plastic tangent.
+
+    ``E = sym(R_a^T (F_s - F_a))`` as in :func:`elastic_stabilization`; with ``dE = E - E_old``
+    the co-rotated stabilization stress is updated as
+    ``Sig = Sig_old + lam_s tr(dE) 1 + 2 mu_s dE - 2 mu gamma_a (n_a : dE) n_a``, where
+    ``n_a`` (the unit deviator of the anchor's Cauchy stress, spatial, co-rotated here with
+    ``R_a^T n R_a``) and ``gamma_a = 3 mu / (3 mu + H)`` while the anchor flows plastically
+    (0 otherwise) make ``2 mu (I_dev - gamma n (x) n)`` the continuum elastic-plastic tangent
+    of a Mises material. ``Pst = R_a Sig``. Elastic (gamma = 0) and from zero state it equals
+    :func:`elastic_stabilization` exactly.
+    """
+    S = F.shape[0] - n_cons
+    for k in prange(S):
+        s = n_cons + k
+        a = anchor[s]
+        R = Ra[a]
+        E = np.zeros((3, 3))
+        for i in range(dim):
+            for j in range(dim):
+                acc = 0.0
+                for m in range(dim):
+                    acc += R[m, i] * (F[s, m, j] - F[a, m, j])
+                E[i, j] = acc
+        dE = np.zeros((3, 3))
+        for i in range(dim):
+            for j in range(dim):
+                e = 0.5 * (E[i, j] + E[j, i])
+                E_new[k, i, j] = e
+                dE[i, j] = e - E_old[k, i, j]
+        tr = 0.0
+        for i in range(dim):
+            tr += dE[i, i]
+        Sg = np.zeros((3, 3))
+        for i in range(dim):
+            for j in range(dim):
+                Sg[i, j] = Sig_old[k, i, j] + 2.0 * mu_s * dE[i, j]
+            Sg[i, i] += lam_s * tr
+        g = gamma[a]
+        if g > 0.0:
+            nc = np.zeros((3, 3))
+            for i in range(dim):
+                for j in range(dim):
+                    acc = 0.0
+                    for m in range(3):
+                        for l in range(3):
+                            acc += R[m, i] * ndir[a, m, l] * R[l, j]
+                    nc[i, j] = acc
+            nde = 0.0
+            for i in range(dim):
+                for j in range(dim):
+                    nde += nc[i, j] * dE[i, j]
+            for i in range(dim):
+                for j in range(dim):
+                    Sg[i, j] -= 2.0 * mu * g * nde * nc[i, j]
+        for i in range(3):
+            for j in range(3):
+                Sig_new[k, i, j] = Sg[i, j]
                 Pst[k, i, j] = 0.0
         for i in range(dim):
             for j in range(dim):

@@ -22,6 +22,24 @@ Stabilization (``stabilization_stress``):
 * ``"elastic"`` (reading b): co-rotational elastic ``Pst_s = R_a [C_stab : sym(R_a^T (F_s - F_a))]``
   with ``R_a`` from the polar decomposition of the anchor's F (zero for a rigid motion).
 
+Modulus of reading (b) (``stabilization_modulus``):
+
+* ``"elastic"``: the total form above, the elastic ``C_stab`` throughout. The strain difference
+  ``F_s - F_a`` of a smooth field is the strain gradient times the stress-point offset, so
+  the stabilization energy is about ``beta mu h^2 |grad eps|^2``: an O(h^2) perturbation in
+  elasticity, but in developed plastic flow, where the material's tangent is the hardening
+  modulus (orders of magnitude below ``mu``), it dominates the material's resistance and
+  stiffens the plastic zone (the Taylor bar footprint comes out far too small). Its memory
+  is erased by every reference reset (``F`` is relative to the current reference), so the
+  result also depends on how often resets happen;
+* ``"tangent"``: incremental and co-rotational, ``Sig += C_t : dE`` with
+  ``dE = d sym(R_a^T (F_s - F_a))``, ``Pst = R_a Sig``, where ``C_t`` is the anchor's continuum
+  elastic-plastic tangent of a Mises material, ``C_stab - 2 mu 3 mu / (3 mu + H) n (x) n``
+  while the anchor flows (``n`` the unit deviator of its stress, ``H`` the hardening slope of
+  the material's ``flow_stress``) and ``C_stab`` otherwise: elastic (and identical to
+  ``"elastic"``) for elastic bodies and for hourglass patterns orthogonal to the flow
+  direction, plastic along it. ``Sig`` is a state carried through resets.
+
 ``Options.stabilization`` = "deviatoric" (default) keeps the deviatoric part only (no
 volumetric locking), "full" the whole tensor. Plane strain (``dim = 2``): F is 3x3 with
 ``F_33 = 1``; the in-plane block of P makes the force.
@@ -41,6 +59,9 @@ from .options import Options
 from .particles import ParticleCloud
 
 STAB_READINGS = ("material", "elastic")
+#: Modulus of the elastic reading (b): "elastic" (the elastic C_stab throughout, total form) or
+#: "tangent" (incremental, the anchor's elastic-plastic tangent; see the module docstring).
+STAB_MODULI = ("elastic", "tangent")
 #: Relative step of the inward nudge of hull particles before evaluating u^h there (GMF
 #: functions have no Newton solution exactly on the convex hull; 1e-7 of the distance to the
 #: nodal-domain centroid moves the value by far less than round-off of the displacement).
@@ -69,11 +90,17 @@ class Body:
     """
 
     def __init__(self, cloud: ParticleCloud, material, density: float, options: Options | None = None,
-                 effects=frozenset(), stabilization_stress: str = "material", temperature=None):
+                 effects=frozenset(), stabilization_stress: str = "material", temperature=None,
+                 stabilization_modulus: str = "elastic"):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         if stabilization_stress not in STAB_READINGS:
             raise InputError(f"stabilization_stress must be one of {STAB_READINGS}, got {stabilization_stress!r}")
+        if stabilization_modulus not in STAB_MODULI:
+            raise InputError(f"stabilization_modulus must be one of {STAB_MODULI}, got {stabilization_modulus!r}")
+        if stabilization_modulus != "elastic" and stabilization_stress != "elastic":
+            raise InputError("stabilization_modulus applies to stabilization_stress = 'elastic' only")
+        self.stabilization_modulus = stabilization_modulus
         self.options = Options() if options is None else options
         self.material = material
         self.effects = frozenset(effects)
@@ -94,6 +121,10 @@ class Body:
         n = self.n_material_points
         self.state = material.initial_state(n, self.effects, temperature=temperature)
         self.F_acc = np.tile(np.eye(3), (n, 1, 1))
+        S = self.points.n_points - self.n_cons
+        self.stab_state = None
+        if stabilization_modulus == "tangent":
+            self.stab_state = dict(Sigma=np.zeros((S, 3, 3)), E=np.zeros((S, 3, 3)))
         self._pending = None
         self.last = None  # the committed evaluation (F, P, Pst, tau, J)
 
@@ -227,16 +258,45 @@ class Body:
         except InputError as exc:
             raise _nonadmissible(exc) from None
         t2 = time.perf_counter()
-        f, Pst = self._assemble(F, P)
+        scale = None
+        tangent = None
+        if self.stab_state is not None:
+            tangent = self._tangent_data(sig, new_state)
+        f, Pst = self._assemble(F, P, scale, tangent)
         t3 = time.perf_counter()
         self.timings["kinematics"] += t1 - t0
         self.timings["material"] += t2 - t1
         self.timings["force"] += t3 - t2
         rec = dict(F=F, P=P, Pst=Pst, sigma=sig, J=J, dw=dw, bad=bad)
-        self._pending = (new_state, rec)
+        self._pending = (new_state, rec, None if tangent is None else tangent["new"])
         return f, rec
 
-    def _assemble(self, F, P):
+    def _tangent_data(self, sig, new_state):
+        """Flow direction and tangent factor of every anchor for the "tangent" modulus."""
+        nc = self.n_cons
+        s = sig[:nc]
+        dev = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
+        nrm = np.sqrt(np.einsum("pij,pij->p", dev, dev))
+        ndir = np.where(nrm[:, None, None] > 0.0, dev / np.where(nrm > 0.0, nrm, 1.0)[:, None, None], 0.0)
+        gamma = np.zeros(nc)
+        if "plastic_strain" in new_state:
+            ep_new = new_state["plastic_strain"][:nc]
+            flowing = ep_new > self.state["plastic_strain"][:nc]
+            H = self._hardening(ep_new)
+            gamma = np.where(flowing, 3.0 * self.mu / (3.0 * self.mu + H), 0.0)
+        S = self.points.n_points - nc
+        new = dict(Sigma=np.empty((S, 3, 3)), E=np.zeros((S, 3, 3)))
+        return dict(ndir=np.ascontiguousarray(ndir), gamma=gamma, old=self.stab_state, new=new)
+
+    def _hardening(self, ep):
+        """Hardening slope ``d sigma_f / d ep`` (0 where the material has no flow stress)."""
+        fs = getattr(self.material, "flow_stress", None)
+        if fs is None:
+            return np.zeros_like(ep)
+        h = 1e-6
+        return np.maximum((np.asarray(fs(ep + h)) - np.asarray(fs(ep))) / h, 0.0)
+
+    def _assemble(self, F, P, scale=None, tangent=None):
         p = self.points
         nc, dim = self.n_cons, self.dim
         S = p.n_points - nc
@@ -249,7 +309,15 @@ class Body:
             if self.stabilization_stress == "material":
                 nbx.material_stabilization(P, Ra, nc, p.anchor, dim, dev, Pst)
             else:
-                nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
+                if tangent is not None:
+                    o, n = tangent["old"], tangent["new"]
+                    nbx.tangent_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, float(self.mu),
+                                              tangent["ndir"], tangent["gamma"], o["Sigma"], o["E"],
+                                              n["Sigma"], n["E"], Pst)
+                else:
+                    if scale is None:
+                        scale = np.ones(nc)
+                    nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, scale, Pst)
         Tc = np.zeros((p.n_points, dim, dim))
         Ts = np.zeros((p.n_points, dim, dim))
         Pc = np.ascontiguousarray(P[:, :dim, :dim]) if P.shape[0] == p.n_points else \
@@ -269,7 +337,9 @@ class Body:
         """Accept the pending evaluation (its material state becomes the state)."""
         if self._pending is None:
             return
-        self.state, self.last = self._pending
+        self.state, self.last, stab = self._pending
+        if stab is not None:
+            self.stab_state = stab
         self._pending = None
 
     def elastic_force(self, d: np.ndarray) -> np.ndarray:
@@ -342,6 +412,15 @@ class Body:
             self.__dict__.clear()
             self.__dict__.update(saved)  # the body is unchanged when a reset fails
             raise
+        if self.stab_state is not None:
+            # the incremental stabilization stress lives in the frame of the anchor's rotation
+            # R_a; the new reference starts at R_a = I, so rotate it into the spatial frame
+            nc = self.n_cons
+            Ra = np.empty((nc, 3, 3))
+            nbx.polar_rotations(np.ascontiguousarray(F[:nc]), self.dim, Ra)
+            R = Ra[self.points.anchor[nc:]]
+            Sig = self.stab_state["Sigma"]
+            self.stab_state = dict(Sigma=np.einsum("sim,smn,sjn->sij", R, Sig, R), E=np.zeros_like(Sig))
         self.F_acc = Fa
         self.last = None
 

@@ -57,7 +57,7 @@ import tomllib
 
 import numpy as np
 
-from .body import Body, STAB_READINGS
+from .body import Body, STAB_MODULI, STAB_READINGS
 from .contact import Prescribed, RigidWall, select
 from .dynamics import ResetTrigger
 from .errors import InputError, InputTypeError
@@ -74,7 +74,7 @@ TABLES = {
     "scene": {"name", "dim", "end_time", "effects"},
     "geometry": {"shape", "lower", "upper", "radius", "length", "sector", "file", "scale", "spacing", "jitter",
                  "seed", "cell"},
-    "discretization": set(Options().to_dict()) | {"stabilization_stress", "reset"},
+    "discretization": set(Options().to_dict()) | {"stabilization_stress", "stabilization_modulus", "reset"},
     "material": {"model", "density", "E", "nu", "yield_stress", "hardening", "A", "B", "n", "C", "eps_dot0", "m",
                  "T_room", "T_melt", "heat_capacity", "taylor_quinney"},
     "initial": {"velocity", "angular_velocity", "center", "temperature"},
@@ -378,6 +378,11 @@ class Scene:
         _keys(disc, "discretization", TABLES["discretization"])
         self.stabilization_stress = _str("discretization.stabilization_stress",
                                          disc.pop("stabilization_stress", "material"), STAB_READINGS)
+        self.stabilization_modulus = _str("discretization.stabilization_modulus",
+                                          disc.pop("stabilization_modulus", "elastic"), STAB_MODULI)
+        if self.stabilization_modulus != "elastic" and self.stabilization_stress != "elastic":
+            raise InputError(f"discretization.stabilization_modulus = {self.stabilization_modulus!r} needs "
+                             f"stabilization_stress = 'elastic', got {self.stabilization_stress!r}")
         reset = disc.pop("reset", None)
         if reset is not None and not isinstance(reset, dict):
             _fail("discretization.reset", reset, "expected a table of " + str(list(ResetTrigger.KEYS)), InputTypeError)
@@ -520,7 +525,8 @@ class Scene:
         """Particles, body, conditions and the :class:`spg.job.Job` (no steps yet)."""
         cloud = build_cloud(self.geometry, self.dim)
         body = Body(cloud, self.material, self.density, self.options, effects=self.material_effects,
-                    stabilization_stress=self.stabilization_stress, temperature=self.temperature)
+                    stabilization_stress=self.stabilization_stress, temperature=self.temperature,
+                    stabilization_modulus=self.stabilization_modulus)
         X = cloud.X
         v = np.tile(self.velocity, (cloud.n, 1))
         if self.angular_velocity is not None:
