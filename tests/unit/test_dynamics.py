@@ -417,3 +417,76 @@ def test_taylor_scene_first_microseconds():
     assert f.plastic_strain.max() > 0.1 and f.plastic_strain[X0[:, 2] > 0.02].max() == 0.0
     assert res.history.plastic_work.iloc[-1] > 0
     assert res.history.energy_error.max() < 1e-3
+
+
+def _tangent_pair(material, dim=3):
+    cloud = _cloud(dim, (3, 3, 3) if dim == 3 else (5, 4))
+    opts = spg.Options(integration="spg")
+    eff = frozenset({"plasticity"}) if isinstance(material, spg.J2Plasticity) else frozenset()
+    a = Body(cloud, material, RHO, opts, effects=eff, stabilization_stress="elastic")
+    b = Body(cloud, material, RHO, opts, effects=eff, stabilization_stress="elastic", stabilization_modulus="tangent")
+    return cloud, a, b
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_tangent_stabilization_equals_elastic_while_elastic(dim):
+    # Elastic material (no plastic flow): the incremental form integrates the same linear map of
+    # the stabilization strain as the total form, so after any sequence of committed states the
+    # stress and force agree to round-off (1e-9 relative; a few hundred operations of 1e-16).
+    cloud, a, b = _tangent_pair(_elastic(dim), dim)
+    rng = np.random.default_rng(4)
+    d = np.zeros((cloud.n, dim))
+    for _ in range(5):
+        d = d + 1e-3 * rng.standard_normal(d.shape)
+        fa, ra = a.internal_force(d)
+        fb, rb = b.internal_force(d)
+        a.commit()
+        b.commit()
+        assert np.abs(rb["Pst"] - ra["Pst"]).max() <= 1e-9 * np.abs(ra["Pst"]).max()
+        assert np.abs(fb - fa).max() <= 1e-9 * np.abs(fa).max()
+
+
+def test_tangent_stabilization_softens_along_the_flow_direction_only():
+    # A J2 body in uniaxial plastic flow (F = diag(1 + e, 1 - e/2, 1 - e/2), e past yield), then a
+    # small increment of the stabilization strain. The increment's component along the anchor's
+    # flow direction n gets the stiffness 2 mu (1 - 3 mu / (3 mu + H)) = 2 mu H / (3 mu + H); a
+    # component orthogonal to n (a shear) keeps 2 mu: checked on the change of Pst of one point.
+    mat = spg.J2Plasticity(117e9, 0.35, 400e6, 100e6)
+    cloud, a, b = _tangent_pair(mat)
+    X = cloud.X
+    mu = mat.E / (2 * (1 + mat.nu))
+    H = mat.hardening
+    for k in range(1, 11):  # load in ten increments to 5 % strain, well past yield (0.34 %)
+        e = 0.005 * k
+        d = X * np.array([e, -e / 2, -e / 2])
+        b.internal_force(d, 1e-8)
+        b.commit()
+    assert b.state["plastic_strain"][: b.n_cons].min() > 0.01
+    # uniform loading leaves no stabilization strain (F_s = F_a: linear fields are reproduced)
+    Sig0 = b.stab_state["Sigma"].copy()
+    assert np.abs(Sig0).max() < 1e-6 * mat.yield_stress
+    # keep loading (every anchor flows) plus a pattern whose stabilization strains differ
+    # between stress points and anchors
+    rng = np.random.default_rng(1)
+    pert = 1e-6 * rng.standard_normal(X.shape)
+    e = 0.0505
+    f1, r1 = b.internal_force(X * np.array([e, -e / 2, -e / 2]) + pert, 1e-8)
+    assert (b._pending[0]["plastic_strain"][: b.n_cons] > b.state["plastic_strain"][: b.n_cons]).all()
+    # expected increment point by point from the strain increments the kernel saw
+    nc = b.n_cons
+    a_idx = b.points.anchor[nc:]
+    F = r1["F"]
+    Eo = b.stab_state["E"]
+    dE = 0.5 * ((F[nc:] - F[a_idx]) + np.swapaxes(F[nc:] - F[a_idx], 1, 2)) - Eo  # R ~ I (coaxial stretch)
+    dev = dE - np.trace(dE, axis1=1, axis2=2)[:, None, None] / 3 * np.eye(3)
+    s = r1["sigma"][:nc][a_idx]
+    n = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3 * np.eye(3)
+    n /= np.linalg.norm(n, axis=(1, 2))[:, None, None]
+    g = 3 * mu / (3 * mu + H)
+    expect = Sig0 + 2 * mu * (dev - g * np.einsum("sij,sij->s", n, dE)[:, None, None] * n)
+    got = r1["Pst"]
+    # R_a = I up to O(1e-6) (coaxial stretch plus the perturbation): bound 1e-4 of the increment
+    assert np.abs(got - expect).max() < 1e-4 * np.abs(expect - Sig0).max()
+    # and the flow direction is really softened: the same increment with the elastic modulus
+    elastic = Sig0 + 2 * mu * dev
+    assert np.abs(elastic - expect).max() > 0.1 * np.abs(expect - Sig0).max()
