@@ -1,0 +1,332 @@
+"""Taylor bar impact, case A: spg against the explicit FE reference and the published values.
+
+Problem (``verification/scenes/taylor_bar_quarter.toml``; Taylor 1948, Proc. R. Soc. A 194:289;
+the copper bar of Wilkins & Guinan 1973, J. Appl. Phys. 44:1200): L0 = 32.4 mm, R0 = 3.2 mm,
+v0 = 227 m/s onto a rigid frictionless wall, 80 us; J2 with linear hardening (E = 117 GPa,
+nu = 0.35, sigma_y = 400 MPa, H = 100 MPa, rho = 8930 kg/m3). 3D quarter bar with the symmetry
+planes x = 0 and y = 0; particles from the scene's hexahedral O-grid at ``spacing``.
+
+Measured (the definitions of ``references/explicit_fe.py``, so that spg and FE are compared on
+the same quantities): ``L_f`` the largest axial coordinate of the current particle positions
+``x = X + u^h(X)``; ``R_f`` the largest radial coordinate of the particles whose reference
+position lies on the impact face z = 0 (``R_f_plane``: those on the symmetry plane y = 0); the
+lip height of the particle that defines R_f; the peak effective plastic strain (particle
+averages); the final outer profile (radius against height of the particles of the reference
+lateral surface); L_f(t), R_f(t) and the energy history with the balance error.
+
+Schemes (:data:`SCHEMES`): ``spg`` the scene's default (multiple nodal stress points,
+co-rotational deviatoric stabilization with the anchor's elastic-plastic tangent, reference
+resets), ``spg-elastic`` the same with the elastic stabilization modulus throughout (the
+reading that gave a footprint 9 % too small), ``dni`` direct nodal integration for contrast
+(no stabilization; it is expected to fail: a failed case is a row with its error message).
+
+References: the explicit FE of ``references/explicit_fe.py`` (axisymmetric Q1 F-bar, meshes
+4x40 .. 16x160, and the F-bar quarter-bar hexahedra; ``references/data/taylor_fe_caseA*.csv``),
+its Richardson extrapolation (L_f 21.470 mm, R_f 7.375 mm from 4x40 / 8x80 / 16x160) and the
+published converged values R_f = 7.22 mm (Q1/P0 hexahedra, Foulk et al. 2021) and L_f =
+21.42 mm (TET15-P1), both as collected in the Carina.jl benchmark README.
+
+Run: ``python -m verification --study taylor [--quick]`` (quick: 0.8 mm only, a few minutes;
+full: spg at 0.8, 0.4, 0.27, 0.2 mm, about 1.3k, 7k, 22k, 50k particles: hours, cached per case in
+``reports/.cache/taylor`` so the report can be built up over several runs).
+"""
+from __future__ import annotations
+
+import copy
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .common import (ROOT, begin_study, cached, fitted_rate, log_axis, markdown_table, new_figure, package_hash,
+                     save_figure, write_csv, write_markdown)
+
+STUDY = "taylor"
+SCENE = ROOT / "verification" / "scenes" / "taylor_bar_quarter.toml"
+DATA = ROOT / "references" / "data"
+#: discretization keys per scheme, on top of the scene file's [discretization] table
+SCHEMES = {
+    "spg": {"integration": "spg", "stabilization_stress": "elastic", "stabilization_modulus": "tangent"},
+    "spg-elastic": {"integration": "spg", "stabilization_stress": "elastic", "stabilization_modulus": "elastic"},
+    "dni": {"integration": "dni", "stabilization_stress": "elastic", "stabilization_modulus": "elastic"},
+}
+#: particle spacings (mm) per scheme
+LEVELS = {"spg": (0.8, 0.4, 0.27, 0.2), "spg-elastic": (0.8, 0.4), "dni": (0.8, 0.4)}
+LEVELS_QUICK = {"spg": (0.8,), "spg-elastic": (0.8,), "dni": (0.8,)}
+#: FE reference (references/explicit_fe.py): Richardson extrapolation of 4x40 / 8x80 / 16x160 (mm)
+FE_EXTRAPOLATED = {"L_f": 21.470, "R_f": 7.375}
+#: published converged values (mm), see the module docstring
+PUBLISHED = {"L_f": 21.42, "R_f": 7.22}
+#: axisymmetric FE mesh with the same radial element size as a spg spacing (mm)
+FE_MATCH = {0.8: "4x40", 0.4: "8x80", 0.2: "16x160"}
+R0, L0 = 3.2e-3, 32.4e-3
+#: time between recorded L_f(t), R_f(t) samples (s)
+SAMPLE = 1e-6
+
+
+# -- the FE reference ---------------------------------------------------------------------------
+
+def fe_table() -> pd.DataFrame:
+    return pd.read_csv(DATA / "taylor_fe_caseA.csv")
+
+
+def fe_history() -> pd.DataFrame:
+    return pd.read_csv(DATA / "taylor_fe_caseA_history.csv")
+
+
+def fe_profile() -> pd.DataFrame:
+    return pd.read_csv(DATA / "taylor_fe_caseA_profile.csv")
+
+
+# -- one spg case -------------------------------------------------------------------------------
+
+def scene_dict(spacing_mm: float, scheme: str, end_time: float | None = None) -> dict:
+    """The scene file's tables with the spacing, the scheme's keys and (optionally) the end time."""
+    with open(SCENE, "rb") as fh:
+        d = tomllib.load(fh)
+    d = copy.deepcopy(d)
+    d["geometry"]["spacing"] = float(spacing_mm) * 1e-3
+    d["discretization"].update(SCHEMES[scheme])
+    if end_time is not None:
+        d["scene"]["end_time"] = float(end_time)
+    d.get("output", {}).pop("dir", None)
+    return d
+
+
+def measure(X, x, face=None):
+    """L_f, R_f, R_f on the plane y = 0, lip height (m) of current positions ``x``."""
+    if face is None:
+        face = np.flatnonzero(np.abs(X[:, 2]) < 1e-9 * L0)
+    r = np.hypot(x[face, 0], x[face, 1])
+    plane = np.abs(X[face, 1]) < 1e-9 * R0
+    k = int(np.argmax(r))
+    return dict(L_f=float(x[:, 2].max()), R_f=float(r.max()), R_f_plane=float(r[plane].max()),
+                lip=float(x[face[k], 2]))
+
+
+def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> dict:
+    """Run one case; returns numbers (mm, J, s), the histories and the final outer profile.
+
+    A run that stops (J <= 0, non-finite values, energy limit) is returned with
+    ``status = "failed: <message>"`` and the quantities at the last completed step."""
+    import spg
+
+    sc = spg.Scene.from_dict(scene_dict(spacing_mm, scheme, end_time))
+    job = sc.build()
+    X = job.body.X0
+    face = np.flatnonzero(np.abs(X[:, 2]) < 1e-9 * L0)
+    samples = {"t_us": [], "L_f_mm": [], "R_f_mm": []}
+    nxt = [0.0]
+
+    def record(j):
+        t = j.integ.time
+        if t + 1e-15 >= nxt[0]:
+            m = measure(X, j.body.positions(j.integ.d), face)
+            samples["t_us"].append(t * 1e6)
+            samples["L_f_mm"].append(m["L_f"] * 1e3)
+            samples["R_f_mm"].append(m["R_f"] * 1e3)
+            nxt[0] = (np.floor(t / SAMPLE + 1e-9) + 1) * SAMPLE
+
+    job.callback = record
+    t0 = time.perf_counter()
+    status = "completed"
+    try:
+        res = job.run(progress=False)
+        hist, steps, resets, info = res.history, res.steps, res.resets, res.info
+    except spg.RunError as exc:
+        status = f"failed: {str(exc)[:300]}"
+        import pandas as _pd
+
+        from spg.job import HISTORY_COLUMNS
+
+        hist = _pd.DataFrame(job.rows, columns=list(HISTORY_COLUMNS))
+        steps, resets, info = job.integ.step, job.resets, {"reset_failures": job.reset_failures}
+    wall = time.perf_counter() - t0
+    fields = job.fields()
+    x = job.body.positions(job.integ.d)
+    m = measure(X, x, face)
+    Rref = np.hypot(X[:, 0], X[:, 1])
+    outer = np.abs(Rref - R0) < 1e-6 * R0
+    order = np.argsort(x[outer, 2])
+    eps = fields.get("plastic_strain", np.zeros(1))
+    J = fields["J"]
+    return dict(
+        status=status, particles=int(X.shape[0]), time_us=float(job.integ.time * 1e6),
+        L_f_mm=m["L_f"] * 1e3, R_f_mm=m["R_f"] * 1e3, R_f_plane_mm=m["R_f_plane"] * 1e3, lip_mm=m["lip"] * 1e3,
+        peak_eps=float(np.max(eps)), J_min=float(np.min(J)), J_max=float(np.max(J)),
+        energy_error=float(hist["energy_error"].iloc[-1]) if len(hist) else float("nan"),
+        max_energy_error=float(hist["energy_error"].max()) if len(hist) else float("nan"),
+        steps=int(steps), resets=int(resets), reset_failures=int(info.get("reset_failures", 0)), wall_s=wall,
+        history=samples, energy={c: hist[c].tolist() for c in hist.columns},
+        profile={"z_mm": (x[outer, 2][order] * 1e3).tolist(),
+                 "r_mm": (np.hypot(x[outer, 0], x[outer, 1])[order] * 1e3).tolist()})
+
+
+def case(spacing_mm: float, scheme: str, use_cache: bool = True, end_time: float | None = None) -> dict:
+    params = {"spacing_mm": float(spacing_mm), "scheme": scheme, "end_time": end_time,
+              "scene": SCENE.read_text(), "code": package_hash("spg")}
+    return cached(STUDY, params, lambda: simulate(spacing_mm, scheme, end_time), use_cache)
+
+
+# -- tables -------------------------------------------------------------------------------------
+
+SCALARS = ("scheme", "spacing_mm", "particles", "status", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
+           "J_min", "J_max", "energy_error", "max_energy_error", "steps", "resets", "reset_failures", "wall_s")
+
+
+def table(levels: dict, progress=print, use_cache: bool = True) -> tuple[pd.DataFrame, list[dict]]:
+    recs = []
+    for scheme, lv in levels.items():
+        for h in lv:
+            progress(f"{STUDY}: {scheme} spacing {h} mm")
+            recs.append(case(h, scheme, use_cache))
+    df = pd.DataFrame([{k: r[k] for k in SCALARS} for r in recs])
+    return compare(df), recs
+
+
+def compare(df: pd.DataFrame) -> pd.DataFrame:
+    """Relative errors against the extrapolated FE, the published values and the matched FE mesh."""
+    fe = fe_table()
+    axi = fe[fe["model"] == "axisymmetric"].set_index("mesh")
+    out = df.copy()
+    for q in ("L_f", "R_f"):
+        out[f"{q}_vs_fe_extrap_%"] = 100.0 * (out[f"{q}_mm"] / FE_EXTRAPOLATED[q] - 1.0)
+        out[f"{q}_vs_published_%"] = 100.0 * (out[f"{q}_mm"] / PUBLISHED[q] - 1.0)
+        match = [axi.loc[FE_MATCH[h], f"{q}_mm"] if h in FE_MATCH else np.nan for h in out["spacing_mm"]]
+        out[f"{q}_vs_fe_matched_%"] = 100.0 * (out[f"{q}_mm"] / np.asarray(match, float) - 1.0)
+    out["fe_matched_mesh"] = [FE_MATCH.get(h, "") for h in out["spacing_mm"]]
+    return out
+
+
+# -- plots --------------------------------------------------------------------------------------
+
+def _label(r):
+    return f"{r['scheme']} {r['spacing_mm']:g} mm" + ("" if r["status"] == "completed" else " (failed)")
+
+
+def _plots(recs: list[dict], df: pd.DataFrame) -> list[str]:
+    names = []
+    prof = fe_profile()
+    hist = fe_history()
+    ok = [r for r in recs if r["status"] == "completed"]
+
+    fig, axes = new_figure(1, width=5.5, height=6.0)
+    ax = axes[0]
+    for r in ok:
+        ax.plot(r["profile"]["r_mm"], r["profile"]["z_mm"], ".", ms=2.5, label=_label(r))
+    for mesh, st in (("4x40", ":"), ("16x160", "-")):
+        g = prof[(prof["model"] == "axisymmetric") & (prof["mesh"] == mesh)].sort_values("z_mm")
+        ax.plot(g["r_mm"], g["z_mm"], "k" + st, lw=1.0, label=f"FE axisymmetric {mesh}")
+    ax.plot([PUBLISHED["R_f"]], [0.0], "r*", ms=10, label="published R_f")
+    ax.axhline(PUBLISHED["L_f"], color="r", lw=0.6, ls="--", label="published L_f")
+    ax.set_xlabel("radius (mm)")
+    ax.set_ylabel("height above the wall (mm)")
+    ax.set_xlim(0, 8.5)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("final outer profile (t = 80 us)")
+    names.append(save_figure(fig, STUDY, "profiles.png"))
+
+    fig, axes = new_figure(2, width=5.0, height=3.8)
+    for r in recs:
+        h = r["history"]
+        for ax, key in zip(axes, ("L_f_mm", "R_f_mm")):
+            ax.plot(h["t_us"], h[key], "-", lw=1.2, label=_label(r))
+    for mesh, st in (("4x40", ":"), ("16x160", "-")):
+        g = hist[(hist["model"] == "axisymmetric") & (hist["mesh"] == mesh)]
+        for ax, key in zip(axes, ("L_f_mm", "R_f_mm")):
+            ax.plot(g["t_us"], g[key], "k" + st, lw=0.9, label=f"FE {mesh}")
+    for ax, key, title in zip(axes, ("L_f", "R_f"), ("length L_f(t)", "footprint radius R_f(t)")):
+        ax.axhline(PUBLISHED[key], color="r", lw=0.6, ls="--", label="published")
+        ax.set_xlabel("time (us)")
+        ax.set_ylabel(f"{key} (mm)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7)
+    names.append(save_figure(fig, STUDY, "history.png"))
+
+    n = max(1, len(recs))
+    fig, axes = new_figure(n, width=4.2, height=3.6)
+    for ax, r in zip(axes, recs):
+        e = r["energy"]
+        t = np.asarray(e.get("time", []), float) * 1e6
+        for key in ("kinetic", "internal", "plastic_work", "stabilization", "contact_work"):
+            if key in e:
+                ax.plot(t, e[key], lw=1.0, label=key)
+        ax2 = ax.twinx()
+        ax2.plot(t, 100 * np.asarray(e.get("energy_error", []), float), "k:", lw=0.9, label="balance error")
+        ax2.set_ylabel("balance error (%)")
+        ax.set_xlabel("time (us)")
+        ax.set_ylabel("energy (J, quarter bar)")
+        ax.set_title(_label(r), fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="center right")
+    names.append(save_figure(fig, STUDY, "energy.png"))
+
+    fig, axes = new_figure(2, width=4.6, height=3.8)
+    c = df[df["status"] == "completed"]
+    for ax, q in zip(axes, ("L_f", "R_f")):
+        for scheme, g in c.groupby("scheme", sort=False):
+            g = g.sort_values("spacing_mm")
+            err = np.abs(g[f"{q}_mm"] - FE_EXTRAPOLATED[q]) / FE_EXTRAPOLATED[q]
+            rate = fitted_rate(g["spacing_mm"], err)
+            ax.loglog(g["spacing_mm"], err, "o-", label=f"{scheme}" + (f" (rate {rate:.2f})" if np.isfinite(rate) else ""))
+        fe = fe_table()
+        axi = fe[fe["model"] == "axisymmetric"]
+        hfe = R0 * 1e3 / axi["mesh"].str.split("x").str[0].astype(float)
+        ax.loglog(hfe, np.abs(axi[f"{q}_mm"] - FE_EXTRAPOLATED[q]) / FE_EXTRAPOLATED[q], "ks--", ms=4,
+                  label="FE axisymmetric")
+        log_axis(ax, "x", np.r_[c["spacing_mm"].to_numpy(float), hfe.to_numpy(float)], at_values=True)
+        ax.set_xlabel("spacing / radial element size (mm)")
+        ax.set_ylabel(f"|{q} - FE extrapolated| / FE extrapolated")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    names.append(save_figure(fig, STUDY, "convergence.png"))
+    return names
+
+
+# -- report -------------------------------------------------------------------------------------
+
+def run(quick: bool = False, progress=print, levels: dict | None = None) -> pd.DataFrame:
+    levels = levels or (LEVELS_QUICK if quick else LEVELS)
+    begin_study(STUDY, quick, "; ".join(f"{k}: {', '.join(f'{v:g}' for v in lv)} mm" for k, lv in levels.items()))
+    df, recs = table(levels, progress=progress)
+    write_csv(df, STUDY, f"{STUDY}.csv", index=False)
+    plots = _plots(recs, df)
+    fe = fe_table()
+    cols = ["scheme", "spacing_mm", "particles", "status", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
+            "J_min", "energy_error", "steps", "resets", "wall_s"]
+    errs = ["scheme", "spacing_mm", "fe_matched_mesh", "L_f_vs_fe_matched_%", "R_f_vs_fe_matched_%",
+            "L_f_vs_fe_extrap_%", "R_f_vs_fe_extrap_%", "L_f_vs_published_%", "R_f_vs_published_%"]
+    body = [
+        "Taylor bar impact, case A (copper J2 bar, L0 = 32.4 mm, R0 = 3.2 mm, 227 m/s onto a rigid frictionless "
+        "wall, 80 us), 3D quarter bar; see `verification/taylor.py` for the definitions. References: the explicit "
+        "FE of `references/explicit_fe.py` (axisymmetric Q1 F-bar and F-bar hexahedra, "
+        "`references/data/taylor_fe_caseA*.csv`), its Richardson extrapolation "
+        f"(L_f {FE_EXTRAPOLATED['L_f']} mm, R_f {FE_EXTRAPOLATED['R_f']} mm) and the published converged values "
+        f"(L_f {PUBLISHED['L_f']} mm, TET15-P1; R_f {PUBLISHED['R_f']} mm, Q1/P0 hexahedra, Foulk et al. 2021, "
+        "as collected in the Carina.jl benchmark README). The matched FE mesh has the radial element size of the "
+        "spg spacing (R0 / nr).",
+        "## Results", markdown_table(df[cols], index=False),
+        "## Errors (%)", markdown_table(df[errs], index=False, floatfmt=".2f"),
+        "## FE reference (references/data/taylor_fe_caseA.csv)",
+        markdown_table(fe[["model", "mesh", "nodes", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
+                           "energy_error", "steps", "wall_time_s"]], index=False),
+        "## Stabilization modulus",
+        "The stabilization of the stress points penalises the difference of the deformation between a stress "
+        "point and its nodal point. For a smooth field that difference is the strain gradient times the "
+        "stress-point offset, so the stabilization energy is about beta mu_stab h^2 |grad eps|^2 per volume: a "
+        "consistent O(h^2) perturbation when mu_stab is the elastic shear modulus of an elastic body. In developed "
+        "plastic flow the material resists further strain with its plastic tangent (H = 100 MPa here, 430 times "
+        "less than mu), so the same elastic stabilization stiffens the impact zone by orders of magnitude relative "
+        "to the material and the footprint comes out too small (`spg-elastic`, and it converges from below with "
+        "h). The default `spg` applies the anchor's continuum elastic-plastic tangent "
+        "2 mu (I_dev - 3 mu / (3 mu + H) n (x) n) to the stabilization strain increments (incremental, "
+        "co-rotational, carried through reference resets): elastic and unchanged for the hourglass patterns "
+        "orthogonal to the flow direction n, plastic along n.",
+        "## Plots", *[f"![{p}]({p})" for p in plots],
+    ]
+    write_markdown(STUDY, "Taylor bar impact (case A)", body)
+    return df
