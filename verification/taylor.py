@@ -172,7 +172,7 @@ def case(spacing_mm: float, scheme: str, use_cache: bool = True, end_time: float
 
 # -- tables -------------------------------------------------------------------------------------
 
-SCALARS = ("scheme", "spacing_mm", "particles", "status", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
+SCALARS = ("scheme", "spacing_mm", "particles", "status", "time_us", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
            "J_min", "J_max", "energy_error", "max_energy_error", "steps", "resets", "reset_failures", "wall_s")
 
 
@@ -187,15 +187,18 @@ def table(levels: dict, progress=print, use_cache: bool = True) -> tuple[pd.Data
 
 
 def compare(df: pd.DataFrame) -> pd.DataFrame:
-    """Relative errors against the extrapolated FE, the published values and the matched FE mesh."""
+    """Relative errors against the extrapolated FE, the published values and the matched FE mesh
+    (NaN for a failed case: its L_f, R_f are those at the time it stopped, ``time_us``)."""
     fe = fe_table()
     axi = fe[fe["model"] == "axisymmetric"].set_index("mesh")
     out = df.copy()
+    done = (out["status"] == "completed").to_numpy()
     for q in ("L_f", "R_f"):
-        out[f"{q}_vs_fe_extrap_%"] = 100.0 * (out[f"{q}_mm"] / FE_EXTRAPOLATED[q] - 1.0)
-        out[f"{q}_vs_published_%"] = 100.0 * (out[f"{q}_mm"] / PUBLISHED[q] - 1.0)
+        v = np.where(done, out[f"{q}_mm"].to_numpy(float), np.nan)
+        out[f"{q}_vs_fe_extrap_%"] = 100.0 * (v / FE_EXTRAPOLATED[q] - 1.0)
+        out[f"{q}_vs_published_%"] = 100.0 * (v / PUBLISHED[q] - 1.0)
         match = [axi.loc[FE_MATCH[h], f"{q}_mm"] if h in FE_MATCH else np.nan for h in out["spacing_mm"]]
-        out[f"{q}_vs_fe_matched_%"] = 100.0 * (out[f"{q}_mm"] / np.asarray(match, float) - 1.0)
+        out[f"{q}_vs_fe_matched_%"] = 100.0 * (v / np.asarray(match, float) - 1.0)
     out["fe_matched_mesh"] = [FE_MATCH.get(h, "") for h in out["spacing_mm"]]
     return out
 
@@ -296,7 +299,7 @@ def run(quick: bool = False, progress=print, levels: dict | None = None) -> pd.D
     write_csv(df, STUDY, f"{STUDY}.csv", index=False)
     plots = _plots(recs, df)
     fe = fe_table()
-    cols = ["scheme", "spacing_mm", "particles", "status", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
+    cols = ["scheme", "spacing_mm", "particles", "status", "time_us", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
             "J_min", "energy_error", "steps", "resets", "wall_s"]
     errs = ["scheme", "spacing_mm", "fe_matched_mesh", "L_f_vs_fe_matched_%", "R_f_vs_fe_matched_%",
             "L_f_vs_fe_extrap_%", "R_f_vs_fe_extrap_%", "L_f_vs_published_%", "R_f_vs_published_%"]
@@ -309,7 +312,10 @@ def run(quick: bool = False, progress=print, levels: dict | None = None) -> pd.D
         f"(L_f {PUBLISHED['L_f']} mm, TET15-P1; R_f {PUBLISHED['R_f']} mm, Q1/P0 hexahedra, Foulk et al. 2021, "
         "as collected in the Carina.jl benchmark README). The matched FE mesh has the radial element size of the "
         "spg spacing (R0 / nr).",
-        "## Results", markdown_table(df[cols], index=False),
+        "## Results",
+        "A failed case (status `failed: ...`) lists its quantities at the time it stopped (`time_us`); its "
+        "errors are left blank.",
+        markdown_table(df[cols], index=False),
         "## Errors (%)", markdown_table(df[errs], index=False, floatfmt=".2f"),
         "## FE reference (references/data/taylor_fe_caseA.csv)",
         markdown_table(fe[["model", "mesh", "nodes", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
