@@ -84,16 +84,21 @@ class Prescribed:
     """Velocity components prescribed on particles ``particles``.
 
     ``components``: axes (ints) whose velocity is set to ``velocity[k]``; the coefficient
-    displacement follows ``d += dt v``.
+    displacement follows ``d += dt v``. ``position`` (symmetry planes: one coordinate per
+    component, with zero velocity) also puts the coefficient position ``X + d`` of those
+    components back on the plane at every step: a reference reset moves the particles to
+    ``X + u^h(X)`` evaluated slightly inside the hull (see :class:`spg.body.Body`), which
+    would otherwise leave them off the plane by that evaluation offset times the strain.
     """
 
     kind = "external"
 
-    def __init__(self, particles, components, velocity, label: str = "velocity"):
+    def __init__(self, particles, components, velocity, label: str = "velocity", position=None):
         self.particles = np.asarray(particles, dtype=np.int64)
         self.components = np.asarray(components, dtype=np.int64)
         self.velocity = np.asarray(velocity, dtype=float)
         self.label = label
+        self.position = None if position is None else np.asarray(position, dtype=float).reshape(-1)
 
     def apply(self, integ, dt, stage):
         i, c = self.particles, self.components
@@ -104,6 +109,9 @@ class Prescribed:
             u_old = integ.u[np.ix_(i, c)]
             integ.u[np.ix_(i, c)] = target
             integ.d[np.ix_(i, c)] += dt * (target - u_old)
+            if self.position is not None:
+                X = integ.body.cloud.X
+                integ.d[np.ix_(i, c)] = self.position[None, :] - X[np.ix_(i, c)]
         else:
             integ.v[np.ix_(i, c)] = target
 

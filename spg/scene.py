@@ -542,7 +542,7 @@ class Scene:
                 conds.append(RigidWall(b["point"], b["normal"], b["friction"]))
             elif b["type"] == "symmetry":
                 conds.append(Prescribed(select(X, b["axis"], b["position"], tol), [b["axis"]], np.zeros(self.dim),
-                                        label="symmetry"))
+                                        label="symmetry", position=[b["position"]]))
             elif b["type"] == "velocity":
                 conds.append(Prescribed(select(X, b["axis"], b["value"], tol), b["components"], b["velocity"]))
             else:
