@@ -27,8 +27,9 @@ published converged values R_f = 7.22 mm (Q1/P0 hexahedra, Foulk et al. 2021) an
 21.42 mm (TET15-P1), both as collected in the Carina.jl benchmark README.
 
 Run: ``python -m verification --study taylor [--quick]`` (quick: 0.8 mm only, a few minutes;
-full: spg at 0.8, 0.4, 0.27, 0.2 mm, about 1.3k, 7k, 22k, 50k particles: hours, cached per case in
-``reports/.cache/taylor`` so the report can be built up over several runs).
+full: spg at 0.8, 0.4, 0.27, 0.2 mm, 1230 and 7216 particles at the first two and about 3.4 and 8
+times that at the others: hours; cached per case in ``reports/.cache/taylor`` so the report can be
+built up over several runs).
 """
 from __future__ import annotations
 
