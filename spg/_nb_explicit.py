@@ -189,13 +189,12 @@ def polar_rotations(F, dim, R_out):
 
 
 @njit(cache=True)
-def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, scale, Pst):
+def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
     """Co-rotational elastic stabilization stress at the stabilization points.
 
-    ``Pst[s - n_cons] = scale_a R_a [lam_s tr(E) 1 + 2 mu_s E]``, ``E = sym(R_a^T (F_s - F_a))``
+    ``Pst[s - n_cons] = R_a [lam_s tr(E) 1 + 2 mu_s E]``, ``E = sym(R_a^T (F_s - F_a))``
     (in-plane ``dim x dim``), ``R_a = Ra[a]`` the rotation of the anchor's ``F_a`` (from
-    :func:`polar_rotations` of the consistency points), ``scale_a = scale[a]`` a modulus
-    factor per anchor (1: elastic). A deviatoric stabilization has
+    :func:`polar_rotations` of the consistency points). A deviatoric stabilization has
     ``lam_s = -2 mu / dim``. Zero for any rigid motion.
     """
     S = F.shape[0] - n_cons
@@ -203,7 +202,6 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, scale, Pst):
         s = n_cons + k
         a = anchor[s]
         R = Ra[a]
-        fa = scale[a]
         E = np.zeros((3, 3))
         for i in range(dim):
             for j in range(dim):
@@ -217,8 +215,8 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, scale, Pst):
         Sg = np.zeros((3, 3))
         for i in range(dim):
             for j in range(dim):
-                Sg[i, j] = fa * mu_s * (E[i, j] + E[j, i])
-            Sg[i, i] += fa * lam_s * tr
+                Sg[i, j] = mu_s * (E[i, j] + E[j, i])
+            Sg[i, i] += lam_s * tr
         for i in range(3):
             for j in range(3):
                 Pst[k, i, j] = 0.0

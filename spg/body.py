@@ -258,11 +258,10 @@ class Body:
         except InputError as exc:
             raise _nonadmissible(exc) from None
         t2 = time.perf_counter()
-        scale = None
         tangent = None
         if self.stab_state is not None:
             tangent = self._tangent_data(sig, new_state)
-        f, Pst = self._assemble(F, P, scale, tangent)
+        f, Pst = self._assemble(F, P, tangent)
         t3 = time.perf_counter()
         self.timings["kinematics"] += t1 - t0
         self.timings["material"] += t2 - t1
@@ -296,7 +295,7 @@ class Body:
         h = 1e-6
         return np.maximum((np.asarray(fs(ep + h)) - np.asarray(fs(ep))) / h, 0.0)
 
-    def _assemble(self, F, P, scale=None, tangent=None):
+    def _assemble(self, F, P, tangent=None):
         p = self.points
         nc, dim = self.n_cons, self.dim
         S = p.n_points - nc
@@ -315,9 +314,7 @@ class Body:
                                               tangent["ndir"], tangent["gamma"], o["Sigma"], o["E"],
                                               n["Sigma"], n["E"], Pst)
                 else:
-                    if scale is None:
-                        scale = np.ones(nc)
-                    nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, scale, Pst)
+                    nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
         Tc = np.zeros((p.n_points, dim, dim))
         Ts = np.zeros((p.n_points, dim, dim))
         Pc = np.ascontiguousarray(P[:, :dim, :dim]) if P.shape[0] == p.n_points else \
