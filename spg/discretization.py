@@ -176,13 +176,14 @@ class Discretization:
         return Discretization(cloud, self.options)
 
     # -- shape functions at arbitrary points ---------------------------------------------------
-    def evaluate(self, points, gradients: bool = True, normals=None, neighbors=None) -> ShapeFunctions:
-        """Shape functions of this discretization at points (P, d)."""
+    def evaluate(self, points, gradients: bool = True, normals=None, neighbors=None, tolerate=None) -> ShapeFunctions:
+        """Shape functions of this discretization at points (P, d) (``tolerate``: see
+        :func:`spg.shape.evaluate`)."""
         o = self.options
         if neighbors is None and o.visibility:
             neighbors = self.neighbors(points)
         return evaluate(points, self.cloud.X, self.support, o.approximation, o.support, self.cloud.period,
-                        normals=normals, gradients=gradients, neighbors=neighbors)
+                        normals=normals, gradients=gradients, neighbors=neighbors, tolerate=tolerate)
 
     def neighbors(self, points):
         """Neighbour lists of points (P, d): the particles whose support covers each point (and,
@@ -196,7 +197,8 @@ class Discretization:
             nb = visible(nb, points, self.cloud.X, self.cloud)
         return nb
 
-    def _timed_evaluate(self, points, gradients=True, normals=None, stage="shape_functions") -> ShapeFunctions:
+    def _timed_evaluate(self, points, gradients=True, normals=None, stage="shape_functions",
+                        tolerate=None) -> ShapeFunctions:
         """Shape functions at many points, evaluated in chunks of :data:`EVAL_CHUNK` points so that
         the neighbour offsets (``dx``, d floats per entry) of only one chunk are held at a time;
         the result is one CSR table, the same as a single evaluation."""
@@ -209,7 +211,8 @@ class Discretization:
             nb = self.neighbors(points[a:b])
             t1 = time.perf_counter()
             parts.append(self.evaluate(points[a:b], gradients=gradients,
-                                       normals=None if normals is None else normals[a:b], neighbors=nb))
+                                       normals=None if normals is None else normals[a:b], neighbors=nb,
+                                       tolerate=None if tolerate is None else tolerate[a:b]))
             del nb
             t2 = time.perf_counter()
             self.timings["neighbors"] = self.timings.get("neighbors", 0.0) + t1 - t0
@@ -220,7 +223,8 @@ class Discretization:
         indptr = np.concatenate([parts[0].indptr[:1]] + [p.indptr[1:] + o for p, o in zip(parts, offs[:-1])])
         return ShapeFunctions(indptr, np.concatenate([p.indices for p in parts]),
                               np.concatenate([p.values for p in parts]),
-                              np.concatenate([p.gradients for p in parts]), parts[0].n_particles)
+                              np.concatenate([p.gradients for p in parts]), parts[0].n_particles,
+                              status=None if tolerate is None else np.concatenate([p.status for p in parts]))
 
     @cached_property
     def facet_shape_functions(self) -> ShapeFunctions:

@@ -39,6 +39,8 @@ class ShapeFunctions:
     indices : (nnz,) int64     particle index J of each entry (sorted per row)
     values : (nnz,) float64    Psi_J(x_p)
     gradients : (nnz, d)       d Psi_J / dX (reference configuration); (0, d) if not requested
+    status : (P,) int64 status codes of :mod:`spg._nb_shape` (0 = ok) when the evaluation was
+        asked to ``tolerate`` failures at some points (their rows are then not valid), else None
     """
 
     indptr: np.ndarray
@@ -46,6 +48,7 @@ class ShapeFunctions:
     values: np.ndarray
     gradients: np.ndarray
     n_particles: int
+    status: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
@@ -74,7 +77,8 @@ class ShapeFunctions:
 
 
 def evaluate(points, centers, support, approximation: str = "gmf", shape: str = "box", period=None,
-             normals=None, gradients: bool = True, neighbors: Neighbors | None = None) -> ShapeFunctions:
+             normals=None, gradients: bool = True, neighbors: Neighbors | None = None,
+             tolerate=None) -> ShapeFunctions:
     """Evaluate RK or GMF shape functions of the particles at ``points``.
 
     Parameters
@@ -91,11 +95,13 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
         (weak Kronecker property); values only.
     gradients : whether to compute gradients.
     neighbors : a precomputed neighbour CSR for ``points``.
+    tolerate : (P,) bool, optional: points where a failure is not an error; the result then
+        carries ``status`` and the caller replaces the rows of the failed points.
 
     Raises
     ------
     ShapeFunctionError
-        Naming the first point where evaluation failed and why.
+        Naming the first point where evaluation failed and why (points not tolerated).
     """
     if approximation not in APPROXIMATIONS:
         raise ValueError(f"approximation must be one of {sorted(APPROXIMATIONS)}, got {approximation!r}")
@@ -117,10 +123,16 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
         nb.indptr, nb.indices, nb.dx, support, SUPPORT_SHAPES[shape],
         APPROXIMATIONS[approximation], normals, bool(gradients))
     bad = np.flatnonzero(status)
+    if tolerate is not None:
+        tolerate = np.asarray(tolerate, dtype=bool)
+        if tolerate.shape != (points.shape[0],):
+            raise ValueError(f"tolerate must be a bool array of shape ({points.shape[0]},), got {tolerate.shape}")
+        bad = bad[~tolerate[bad]]
     if bad.size:
         p = int(bad[0])
         raise ShapeFunctionError(
             f"{approximation.upper()} shape functions failed at {bad.size} of {len(points)} points; first: "
             f"point {p} at {points[p]} with {nb.indptr[p + 1] - nb.indptr[p]} neighbours: "
             f"{_STATUS_TEXT.get(int(status[p]), 'unknown status')}")
-    return ShapeFunctions(nb.indptr, nb.indices, vals, grads, int(centers.shape[0]))
+    return ShapeFunctions(nb.indptr, nb.indices, vals, grads, int(centers.shape[0]),
+                          status=None if tolerate is None else status)

@@ -38,6 +38,7 @@ from ._dualcell import _BOX, CELL_DIM, CELL_NV, LOCAL_FACES, box_shape, gauss_un
 from .discretization import IntegrationPoints, STABILIZATION
 from .errors import MeshError
 from .integration import nodal_points
+from .shape import ShapeFunctions
 
 #: Gauss points per direction on a sub-cell face: 2D edges are straight (1 point is exact for
 #: linear integrands); 3D faces are bilinear patches (2 x 2 points integrate x n dA exactly).
@@ -131,7 +132,25 @@ def _planar_faces(Xsub: np.ndarray, k: int, side: int) -> tuple[np.ndarray, np.n
     planar = twist <= PLANAR_TOL * size ** 3
     A1, A2 = np.linalg.norm(tri1, axis=1), np.linalg.norm(tri2, axis=1)
     cen = ((a + b + c) * A1[:, None] + (a + c + e) * A2[:, None]) / (3.0 * np.maximum(A1 + A2, 1e-300)[:, None])
-    return planar, cen
+    return planar, cen, corners, A1, A2
+
+
+def _point_vertex_weights(Wc: np.ndarray, k: int, side: int, planar=None, corners=None, A1=None, A2=None):
+    """Weights (E, q, nv) of the cell's vertices in the face points of :func:`_face_points` (and,
+    on planar 3D faces, in the area centroid of :func:`_planar_faces` at slot 0): the same
+    combinations that place the points, applied to the corner weights ``Wc`` (E, 2^d, nv) of
+    the sub-cells. On a cell face only that face's vertices have non-zero weights: the point's
+    multilinear (quad, hex) or barycentric (tri, tet) coordinates in the cell's facet."""
+    E, nb, nv = Wc.shape
+    d = {4: 2, 8: 3}[nb]
+    xi, _ = _face_rule(d, k, side)
+    N, _ = box_shape(xi, d)
+    wts = np.einsum("qa,eab->eqb", N, Wc)
+    if planar is not None and np.any(planar):
+        a, b, c, e = (Wc[:, i] for i in corners)
+        cw = ((a + b + c) * A1[:, None] + (a + c + e) * A2[:, None]) / (3.0 * np.maximum(A1 + A2, 1e-300)[:, None])
+        wts[planar, 0] = cw[planar]
+    return wts
 
 
 def _cell_coordinates(cloud) -> np.ndarray:
@@ -148,33 +167,56 @@ class _Records:
     """Face records with a variable number of points each (flat arrays + offsets)."""
 
     def __init__(self):
-        self.x, self.nda, self.boundary, self.length, self.count = [], [], [], [], 0
+        self.x, self.nda, self.boundary, self.length, self.count, self.npts = [], [], [], [], 0, 0
+        self.b_pt, self.b_vert, self.b_w = [], [], []
 
-    def add(self, x: np.ndarray, nda: np.ndarray, Xsub: np.ndarray, k: int, side: int, boundary) -> np.ndarray:
+    def add(self, x: np.ndarray, nda: np.ndarray, Xsub: np.ndarray, k: int, side: int, boundary,
+            Wc: np.ndarray | None = None, verts: np.ndarray | None = None) -> np.ndarray:
         """Add E faces (points x, area vectors nda, (E, q, d)); planar 3D faces get one point.
+        With the sub-cells' corner weights ``Wc`` (E, 2^d, nv) and cell vertices ``verts`` (E, nv),
+        the vertex weights of the points of the boundary faces are kept (:meth:`facet_weights`).
         Returns the record ids (E,)."""
         E, q, d = x.shape
         length = np.full(E, q)
+        planar = corners = A1 = A2 = None
         if d == 3:
-            planar, cen = _planar_faces(Xsub, k, side)
+            planar, cen, corners, A1, A2 = _planar_faces(Xsub, k, side)
             length[planar] = 1
             x = x.copy()
             x[planar, 0] = cen[planar]
             nda = nda.copy()
             nda[planar, 0] = nda[planar].sum(axis=1)
         keep = np.arange(q)[None, :] < length[:, None]
+        bnd = np.broadcast_to(boundary, (E,))
+        if Wc is not None and bnd.any():
+            sel = np.flatnonzero(bnd)
+            wts = _point_vertex_weights(Wc[sel], k, side, None if planar is None else planar[sel], corners,
+                                        None if A1 is None else A1[sel], None if A2 is None else A2[sel])
+            kb = keep[sel]
+            start = self.npts + np.concatenate([[0], np.cumsum(length)])[sel]
+            self.b_pt.append((start[:, None] + np.arange(q)[None, :])[kb])
+            self.b_w.append(wts[kb])
+            self.b_vert.append(np.broadcast_to(verts[sel][:, None, :], wts.shape)[kb])
         self.x.append(x[keep])
         self.nda.append(nda[keep])
-        self.boundary.append(np.repeat(np.broadcast_to(boundary, (E,)), length))
+        self.boundary.append(np.repeat(bnd, length))
         self.length.append(length)
         ids = self.count + np.arange(E)
         self.count += E
+        self.npts += int(length.sum())
         return ids
 
     def arrays(self):
         length = np.concatenate(self.length)
         ptr = np.concatenate([[0], np.cumsum(length)]).astype(np.int64)
         return np.concatenate(self.x), np.concatenate(self.nda), np.concatenate(self.boundary), ptr
+
+    def facet_weights(self, nv: int):
+        """Boundary face points (Qb,) with their cell's vertices (Qb, nv) and weights (Qb, nv)."""
+        if not self.b_pt:
+            return np.zeros(0, np.int64), np.zeros((0, nv), np.int64), np.zeros((0, nv))
+        return (np.concatenate(self.b_pt).astype(np.int64), np.concatenate(self.b_vert).astype(np.int64),
+                np.concatenate(self.b_w))
 
 
 def expand(rec: np.ndarray, ptr: np.ndarray):
@@ -240,7 +282,8 @@ def smoothing_geometry(cloud):
             continue
         Xs = Xsub[c_first[sel], s]
         x, nda = _face_points(Xs, k, side)
-        rec_of_unique[sel] = recs.add(x, nda, Xs, k, side, counts[sel] == 1)
+        rec_of_unique[sel] = recs.add(x, nda, Xs, k, side, counts[sel] == 1,
+                                      Wc=np.broadcast_to(W[s], (sel.size,) + W[s].shape), verts=cells[c_first[sel]])
         rec_face.append((rec_of_unique[sel], uniq[sel] // cloud.n))
     owner = np.zeros(flat.size, dtype=bool)
     owner[first] = True
@@ -269,11 +312,13 @@ def smoothing_geometry(cloud):
     if np.any(vol <= 0):
         bad = int(np.flatnonzero(vol <= 0)[0])
         raise MeshError(f"median-dual sub-cell {bad % nv} of cell {bad // nv} has non-positive volume {vol[bad]:.3e}")
+    b_pt, b_vert, b_w = recs.facet_weights(nv)
     face_of_rec = np.full(recs.count, -1, dtype=np.int64)
     for r, f in rec_face:
         face_of_rec[r] = f
     return {
-        "faces": faces, "face_of_rec": face_of_rec,
+        "faces": faces, "face_of_rec": face_of_rec, "facet_point": b_pt, "facet_vertices": b_vert,
+        "facet_weights": b_w,
         "xq": xq, "nda": nda, "rec_ptr": rec_ptr, "boundary": boundary, "sub_rec": sub_rec,
         "sub_sign": sub_sign, "sub_parent": cells.reshape(-1).astype(np.int64), "sub_volume": vol,
         "sub_center": Xsub.mean(axis=2).reshape(E * nv, d),
@@ -287,6 +332,51 @@ def _wrap(cloud, x: np.ndarray) -> np.ndarray:
         return x
     lo = np.zeros(cloud.dim) if cloud.origin is None else np.asarray(cloud.origin, float)
     return lo + np.mod(x - lo, cloud.period)
+
+
+def facet_fallback(sf, g):
+    """Replace the rows of the boundary face points where the GMF facet evaluation failed by the
+    facet's own interpolation of its vertex particles (bilinear on a quad facet, barycentric on
+    a triangle, linear on a 2D edge: the weights of :func:`smoothing_geometry`).
+
+    A facet point of a warped (non-planar) deformed boundary quad can lie outside the local hull
+    of its neighbours with none of them in its tangent plane, and the convex approximation has
+    no solution there. The facet weights are non-negative, sum to one and reproduce the point
+    (``sum_a w_a X_a = x_q`` to round-off), so the smoothed gradients built from them keep linear
+    exactness, and the divergence identity holds whatever the values. Points where GMF succeeded
+    keep their rows bit for bit. Returns ``(sf, number of replaced points)``."""
+    status = sf.status
+    fp = g["facet_point"]
+    failed = np.flatnonzero(status[fp] != 0) if status is not None else np.zeros(0, np.int64)
+    sf = ShapeFunctions(sf.indptr, sf.indices, sf.values, sf.gradients, sf.n_particles)
+    if failed.size == 0:
+        return sf, 0
+    failed = failed[np.argsort(fp[failed], kind="stable")]  # rows in increasing order
+    rows = fp[failed]
+    verts, wts = g["facet_vertices"][failed], g["facet_weights"][failed]
+    nz = wts != 0.0
+    order = np.argsort(np.where(nz, verts, np.iinfo(np.int64).max), axis=1, kind="stable")
+    verts = np.take_along_axis(verts, order, axis=1)
+    wts = np.take_along_axis(wts, order, axis=1)
+    nz = np.take_along_axis(nz, order, axis=1)
+    P = sf.n_points
+    length = np.diff(sf.indptr)
+    new_len = length.copy()
+    new_len[rows] = nz.sum(axis=1)
+    indptr = np.concatenate([[0], np.cumsum(new_len)]).astype(np.int64)
+    keep_row = np.ones(P, dtype=bool)
+    keep_row[rows] = False
+    old_mask = np.repeat(keep_row, length)
+    new_mask = np.repeat(keep_row, new_len)
+    indices = np.empty(int(indptr[-1]), dtype=np.int64)
+    values = np.empty(int(indptr[-1]))
+    indices[new_mask] = sf.indices[old_mask]
+    values[new_mask] = sf.values[old_mask]
+    indices[~new_mask] = verts[nz]  # rows in increasing order, each row's entries sorted
+    values[~new_mask] = wts[nz]
+    if sf.gradients.shape[0]:
+        raise AssertionError("facet fallback needs a values-only evaluation")
+    return ShapeFunctions(indptr, indices, values, sf.gradients, sf.n_particles), int(rows.size)
 
 
 def smoothed_points(disc) -> IntegrationPoints:
@@ -304,7 +394,10 @@ def smoothed_points(disc) -> IntegrationPoints:
     nrm = np.zeros_like(pts)
     b = g["boundary"]
     nrm[:Q][b] = nda[b] / np.linalg.norm(nda[b], axis=1)[:, None]
-    sf = disc._timed_evaluate(_wrap(cloud, pts), gradients=False, normals=nrm)
+    tol = np.zeros(pts.shape[0], dtype=bool)
+    tol[g["facet_point"]] = True
+    sf = disc._timed_evaluate(_wrap(cloud, pts), gradients=False, normals=nrm, tolerate=tol)
+    sf, n_fallback = facet_fallback(sf, g)
     t2 = time.perf_counter()
     Vsub = g["sub_volume"]
     V = np.bincount(g["sub_parent"], weights=Vsub, minlength=N)
@@ -345,6 +438,7 @@ def smoothed_points(disc) -> IntegrationPoints:
     disc.timings["smoothing_geometry"] = t1 - t0
     disc.timings["smoothing"] = t3 - t2
     disc.timings["face_points"] = Q
+    disc.timings["facet_fallback_points"] = n_fallback
     sub_parent = g["sub_parent"][sorder]
     P = N + S
     role = np.zeros(P, dtype=np.int8)
