@@ -597,25 +597,51 @@ def test_reset_3d_mass_momentum_energy():
     assert np.array_equal(job.body.mass, m0)
 
 
-@pytest.mark.xfail(strict=True, raises=spg.errors.ShapeFunctionError, reason="open item of issue 7: with scni on hexahedral particle sets the deformed "
-                   "boundary quads are warped, no neighbours are coplanar with a boundary face point, and the "
-                   "facet-plane GMF evaluation there finds no particle (ShapeFunctionError); the reset is refused")
 def test_reset_3d_scni_hex_deformed_boundary():
-    # A jittered hexahedral cube spinning about z and expanding (v = w x r + 20 r): a reference
-    # reset with the default scni must build at every 10th step from 40 to 100 (measured: it fails
-    # at 45 and 50 and at other steps as waves warp the boundary faces, and succeeds at 60 and 80).
-    import copy
-
+    # Issue 7: a jittered hexahedral cube spinning about z and expanding (v = w x r + 20 r), default
+    # scni, a reference reset every 40 steps (3 resets). The deformed boundary quads warp; at some
+    # boundary face points no neighbour is coplanar and the GMF facet evaluation has no solution
+    # (before the facet fallback of spg.smoothing.facet_fallback the reset was refused there: at
+    # steps 50, 70, 90 of the Total-Lagrangian run). Now every reset must build, and the fallback
+    # must have been used (measured: 6 face points at the third reset), else this test no longer
+    # exercises it. Mass: kept (bit-identical). Momentum: the velocity coefficients are unchanged by
+    # a reset: round-off (1e-11 of sum m |v|, as for the other reset tests). Energy: before the
+    # first reset the book balances to round-off (1e-12); a reset changes the internal force by the
+    # change of quadrature and approximation (measured 1.7 %, 0.5 %, 2.3 % at the 3 resets), which
+    # changes the book's kinetic measure (mid-step product with the new acceleration) by about
+    # dt/2 u . df per reset: measured balance error 8e-4 at most, 1e-4 at the end; bound 2e-3
+    # (3 resets of < 5 % force change each; a broken fallback breaks the patch test and the force
+    # across a reset first).
     cloud = _cloud(3, (4, 4, 4))
     body = _body(cloud)
     X = cloud.X - 0.5
     v0 = np.cross(np.array([0.0, 0.0, 30.0]), X) + 20.0 * X
-    job = Job(body, v0, end_time=1.0, output_every=1e30)
+    p0 = body.mass @ v0
+    m0 = body.mass.copy()
+    errors, fallback = [], []
+
+    def watch(j):
+        errors.append((j.resets, j.monitor.error()))
+        if len(fallback) < j.resets:
+            fallback.append(j.body.disc.timings.get("facet_fallback_points", 0))
+
+    job = Job(body, v0, end_time=1.0, output_every=1e30, reset=ResetTrigger(interval=40), callback=watch)
     job._start()
-    for n in range(40, 101, 10):
-        job.end_time = n * job.dt * (1 - 1e-9)
-        job.run(progress=False)
-        trial = copy.deepcopy(job.body)
-        x_before = trial.positions(job.integ.d)
-        trial.reset(job.integ.d)
-        assert np.allclose(trial.positions(np.zeros_like(job.integ.d)), x_before, rtol=0, atol=1e-12)
+    job.end_time = 130 * job.dt
+    res = job.run(progress=False)
+    assert res.resets == 3 and res.info["reset_failures"] == 0
+    assert sum(fallback) > 0
+    assert np.array_equal(res.final.mass, m0)
+    scale = float(np.sum(m0[:, None] * np.abs(v0)))
+    assert np.abs(m0 @ res.final.v - p0).max() / scale < 1e-11
+    err = np.array(errors)
+    assert err[err[:, 0] == 0, 1].max() < 1e-12
+    assert err[:, 1].max() < 2e-3
+    # one more reset by hand: the particles do not move (1e-12), the force changes by < 5 %
+    x_before = job.body.positions(job.integ.d)
+    f_before = job.integ.f_int.copy()
+    job.body.reset(job.integ.d)
+    job.integ.after_reset()
+    assert np.allclose(job.body.positions(job.integ.d), x_before, rtol=0, atol=1e-12)
+    assert np.linalg.norm(job.integ.f_int - f_before) < 0.05 * np.linalg.norm(f_before)
+    assert np.array_equal(job.body.mass, m0)
