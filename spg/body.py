@@ -127,20 +127,32 @@ class Body:
     def _particle_values(self, cloud):
         """(N, N) CSR matrix of Psi_J(X_I) (the positions x_I = X_I + u^h(X_I)).
 
-        Hull particles are nudged towards their nodal-domain centroid by HULL_NUDGE; a
-        boundary particle where the convex approximation still has no solution (a concave
-        spot of a deformed boundary after a reset) is retried with larger nudges and finally
-        takes its own coefficient (Psi_J(X_I) = delta_IJ, the weak Kronecker value at a hull
-        vertex)."""
+        Boundary particles are evaluated on their facet plane (the facet-plane approximation
+        that the weak Kronecker property says the full one tends to there: exact, so an affine
+        motion keeps the boundary particles on their facet planes through a reset). Where that
+        has no solution (edges and corners of the hull, concave spots) they are nudged towards
+        their nodal-domain centroid by HULL_NUDGE (an error of |grad u| HULL_NUDGE h in the
+        position); where the convex approximation still has no solution (a concave spot of a
+        deformed boundary after a reset) larger nudges are tried and finally the particle takes
+        its own coefficient (Psi_J(X_I) = delta_IJ, the weak Kronecker value at a hull vertex)."""
         import scipy.sparse as sp
 
         from .errors import ShapeFunctionError
+        from .facets import boundary_normals
 
-        X = cloud.X.copy()
         b = np.asarray(cloud.boundary_particles, dtype=np.int64)
+        on_plane = None
+        nrm = boundary_normals(cloud, cloud.X[b]) if b.size else None
+        if nrm is not None and self.options.approximation == "gmf":
+            sfb = self.disc.evaluate(cloud.X[b], gradients=False, normals=nrm, tolerate=np.ones(b.size, bool))
+            good = (sfb.status == 0) & np.any(nrm != 0.0, axis=1)
+            if good.any():
+                on_plane = (b[good], sfb.matrix().tocsr()[np.flatnonzero(good)])
+        X = cloud.X.copy()
         X[b] += HULL_NUDGE * (cloud.centroid[b] - cloud.X[b])
         try:
-            return self.disc.evaluate(X, gradients=False).matrix().tocsr()
+            M = self.disc.evaluate(X, gradients=False).matrix().tocsr()
+            return M if on_plane is None else _replace_rows(M, *on_plane)
         except ShapeFunctionError:
             pass
         inner = np.ones(cloud.n, dtype=bool)
@@ -162,7 +174,8 @@ class Body:
             if row is None:
                 row = sp.csr_matrix(([1.0], ([0], [i])), shape=(1, cloud.n))
             rows[i] = row
-        return sp.vstack(rows).tocsr()
+        M = sp.vstack(rows).tocsr()
+        return M if on_plane is None else _replace_rows(M, *on_plane)
 
     @property
     def n_particles(self) -> int:
@@ -384,6 +397,20 @@ def match_points(rel_old: np.ndarray, rel_new: np.ndarray, n_cons: int, stab_ptr
             near[k] = linear_sum_assignment(dist[k])[1]
         perm[idx] = np.take_along_axis(idx, near, axis=1)
     return perm
+
+
+def _replace_rows(M, rows: np.ndarray, R):
+    """CSR matrix M with rows ``rows`` replaced by the rows of R."""
+    import scipy.sparse as sp
+
+    keep = np.ones(M.shape[0], dtype=bool)
+    keep[rows] = False
+    D = sp.diags(keep.astype(float)) @ M
+    P = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(M.shape[0], rows.size))
+    out = (D + P @ R).tocsr()
+    out.eliminate_zeros()
+    out.sort_indices()
+    return out
 
 
 def _nonadmissible(exc: InputError) -> InputError:

@@ -645,3 +645,30 @@ def test_reset_3d_scni_hex_deformed_boundary():
     assert np.allclose(job.body.positions(job.integ.d), x_before, rtol=0, atol=1e-12)
     assert np.linalg.norm(job.integ.f_int - f_before) < 0.05 * np.linalg.norm(f_before)
     assert np.array_equal(job.body.mass, m0)
+
+
+@pytest.mark.parametrize("cell", ["tet", "hex", "tri"])
+def test_reset_after_affine_motion_keeps_the_force(cell):
+    # An affine motion x = A X (a quarter turn about z with a stretch) of a jittered scni body:
+    # the stress is uniform, so f_J = sigma . int_Gamma Psi_J n da (divergence identity), and a
+    # quarter turn maps the per-axis supports onto each other, so the rebuilt shape functions are
+    # the old ones moved and the force must not change at a reset (round-off; bound 1e-10). This
+    # needs the new reference positions x_I = X_I + u^h(X_I) on the facet planes: with the
+    # positions evaluated 1e-7 inside the hull (the nudge) the boundary particles left their
+    # facet planes by ~|A - I| 1e-8 h and the force changed by 8.4 % (tet), 1.7 % (hex), 2.5 % (tri).
+    # (A general rotation angle is not invariant: axis-aligned supports; measured 5 % for tet at
+    # 0.3 rad.)
+    from scipy.spatial.transform import Rotation
+
+    dim = 2 if cell == "tri" else 3
+    cloud = spg.ParticleCloud.grid([0.0] * dim, [1.0] * dim, (4,) * dim, jitter=0.2, seed=3, cell=cell)
+    A = Rotation.from_rotvec([0.0, 0.0, np.pi / 2]).as_matrix()[:dim, :dim] @ np.diag([1.02, 0.99, 1.01][:dim])
+    body = _body(cloud)
+    d = cloud.X @ (A - np.eye(dim)).T
+    f0, _ = body.internal_force(d)
+    body.commit()
+    x = body.positions(d)
+    assert np.abs(x - cloud.X @ A.T).max() < 1e-12
+    body.reset(d)
+    f1, _ = body.internal_force(np.zeros_like(d))
+    assert np.linalg.norm(f1 - f0) < 1e-10 * np.linalg.norm(f0)
