@@ -234,8 +234,10 @@ def smoothing_geometry(cloud):
     ``rec_ptr`` (R+1,) the points of every face record, ``boundary`` (Q,) bool (point on the
     physical boundary), ``sub_rec`` / ``sub_sign`` (S, 2d) the face records of every sub-cell
     (sub-cell ``c * nv + s``) with their orientation, ``sub_parent`` (S,), ``sub_volume`` (S,),
-    ``sub_center`` (S, d), and ``nodal`` = (particle, record, sign) of the faces on the boundary
-    of each nodal domain.
+    ``sub_center`` (S, d), ``nodal`` = (particle, record, sign) of the faces on the boundary
+    of each nodal domain, and ``facet_point`` (Qb,) the boundary face points with their cell's
+    vertices ``facet_vertices`` (Qb, nv) and weights ``facet_weights`` (Qb, nv) (non-zero on the
+    facet's vertices only; ``sum w X = x_q``), used by :func:`facet_fallback`.
     """
     ct = cloud.cell_type
     d, nv = CELL_DIM[ct], CELL_NV[ct]
