@@ -607,11 +607,12 @@ def test_reset_3d_scni_hex_deformed_boundary():
     # exercises it. Mass: kept (bit-identical). Momentum: the velocity coefficients are unchanged by
     # a reset: round-off (1e-11 of sum m |v|, as for the other reset tests). Energy: before the
     # first reset the book balances to round-off (1e-12); a reset changes the internal force by the
-    # change of quadrature and approximation (measured 1.7 %, 0.5 %, 2.3 % at the 3 resets), which
-    # changes the book's kinetic measure (mid-step product with the new acceleration) by about
-    # dt/2 u . df per reset: measured balance error 8e-4 at most, 1e-4 at the end; bound 2e-3
-    # (3 resets of < 5 % force change each; a broken fallback breaks the patch test and the force
-    # across a reset first).
+    # change of quadrature and approximation (measured 1.7 %, 0.5 %, 2.3 % at the 3 resets) and the
+    # stable step, and the book's kinetic measure (mid-step product with the new acceleration) and
+    # the first trapezoidal step after it see that change: measured jumps of the balance error
+    # +7.7e-4, +2e-5, -7e-4 (of which the estimate dt/2 u . df accounts for 1.3e-4, -5e-5, -6.8e-4),
+    # 8e-4 at most, 1e-4 at the end; bound 2e-3 (3 resets of < 5 % force change each; a broken
+    # fallback breaks the patch test and the force across a reset first).
     cloud = _cloud(3, (4, 4, 4))
     body = _body(cloud)
     X = cloud.X - 0.5
