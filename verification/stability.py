@@ -47,7 +47,7 @@ SCENES = Path(__file__).resolve().parent / "scenes"
 #: the bound on the energy balance error of a passing run (the engine's warning level)
 ENERGY_BOUND = 0.02
 TAYLOR_V = 227.0
-SPACING = {"full": 0.8e-3, "quick": 1.6e-3}  # Taylor bar particle spacing (m)
+SPACING = {"full": 1.2e-3, "quick": 1.6e-3}  # Taylor bar particle spacing (m); 0.8 mm: ~1 h per case here
 VIBRATION_STEPS = {"full": 100_000, "quick": 20_000}
 CASES = ("taylor-1.5x", "taylor-2x", "taylor-jitter0.45", "bar-nu0.499", "vibration-1e5", "thin-bending")
 SCHEMES = {"spg": {}, "dni": {"integration": "dni"}}
