@@ -209,6 +209,16 @@ def table(quick: bool = False, progress=print) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _summary(df: pd.DataFrame) -> str:
+    out = []
+    for scheme in SCHEMES:
+        sub = df[df.scheme == scheme]
+        bad = sub[~sub.passes]
+        out.append(f"- {scheme}: {int(sub.passes.sum())} of {len(sub)} cases pass"
+                   + (f"; failing: {', '.join(bad.case)}" if len(bad) else "") + ".")
+    return "\n".join(out)
+
+
 def run(quick: bool = False, progress=print) -> pd.DataFrame:
     mode = "quick" if quick else "full"
     begin_study(STUDY, quick, f"Taylor spacing {SPACING[mode] * 1e3:g} mm; vibration {VIBRATION_STEPS[mode]} steps")
@@ -220,19 +230,25 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         "Hard cases of explicit dynamics (see `verification/stability.py`). A run passes when it reaches the end "
         f"time with finite values, J > 0 at every integration point in every step, and an energy balance error "
         f"<= {ENERGY_BOUND:g} at every output step. `spg`: the shipped scenes' scheme (multiple nodal stress "
-        "points, elastic co-rotational stabilization, resets where the scene has them); `dni`: direct nodal "
-        "integration, for contrast (it may fail; its failure is recorded, not hidden).",
+        "points, co-rotational stabilization (with the elastic-plastic tangent modulus in the Taylor scene), "
+        "resets where the scene has them); `dni`: direct nodal integration, for contrast (it may fail; its "
+        "failure is recorded, not hidden). A case that fails for spg is a failure of the method and is listed "
+        "as such.",
         "## Results", markdown_table(df[cols], index=False, floatfmt=".3g"),
+        _summary(df),
     ]
     stopped = df[df.status != "completed"]
     if len(stopped):
         body.append("## Runs that stopped\n\n" + "\n".join(f"- {r.case} / {r.scheme}: {r.message}"
                                                          for r in stopped.itertuples()))
     if len(vib):
-        body.append("## The checkerboard in a long free vibration\n\n"
-                    "Modal amplitude a(t) of the checkerboard pattern (m; initial velocity in it 1e-3 m/s), "
-                    "its stiffness c^T K c / c^T M c (1/s^2; zero for a zero-energy mode) and its largest "
-                    "elastic energy relative to the initial kinetic energy.\n\n"
+        body.append("## The soft pattern in a long free vibration\n\n"
+                    "Pattern: the softest non-rigid mode of DNI on these particles (a checkerboard-like "
+                    "pattern), given 1e-3 m/s. Modal amplitude a(t) (m), its stiffness c^T K c / c^T M c "
+                    "(1/s^2; zero for a zero-energy mode) and its largest elastic energy relative to the "
+                    "initial kinetic energy. On this free GMF square (D = 1.5) DNI has no zero-energy mode: "
+                    "its softest non-rigid mode has a finite stiffness, so the pattern stays bounded for both "
+                    "schemes; the zero-energy growth of DNI is that of the periodic setting (reports/modes).\n\n"
                     + markdown_table(vib[["scheme", "steps", "cb_amplitude_first_tenth", "cb_amplitude_max",
                                           "cb_amplitude_end", "cb_stiffness", "cb_energy_max_rel"]],
                                      index=False, floatfmt=".3g"))
