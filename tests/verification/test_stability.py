@@ -9,12 +9,21 @@ allowed to fail there (reports/stability).
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import pytest
 
-from verification.stability import CASES, ENERGY_BOUND, run_case
+from verification.stability import CASES, ENERGY_BOUND
+from verification.stability import run_case as _run_case
 
 pytestmark = [pytest.mark.verification, pytest.mark.usefixtures("single_thread"),
               pytest.mark.filterwarnings("ignore::RuntimeWarning")]
+
+
+@lru_cache(maxsize=None)
+def run_case(case, scheme, quick):
+    """One run per case for the whole module (the vibration case serves two tests)."""
+    return _run_case(case, scheme, quick)
 
 
 @pytest.mark.parametrize("case", CASES)
