@@ -10,7 +10,7 @@ output step.
 
 Cases:
 
-* ``taylor-1.5x`` / ``taylor-2x``: the Taylor bar of ``verification/scenes/taylor_bar_quarter.toml``
+* ``taylor-1.5x`` / ``taylor-2x``: the Taylor bar of ``verification/scenes/taylor_a.toml``
   (case A, quarter model, J2, rigid frictionless wall) at 1.5 and 2 times the case-A velocity
   (227 m/s); resets are allowed and counted;
 * ``taylor-jitter0.45``: case A with the interior particles moved by up to 0.45 h per axis;
@@ -62,7 +62,7 @@ def scene_of(case: str, scheme: str, quick: bool) -> dict:
     """The scene dictionary of one case and scheme."""
     mode = "quick" if quick else "full"
     if case.startswith("taylor"):
-        d = _scene("taylor_bar_quarter")
+        d = _scene("taylor_a")
         d["geometry"]["spacing"] = SPACING[mode]
         if case == "taylor-1.5x":
             d["initial"]["velocity"] = [0.0, 0.0, -1.5 * TAYLOR_V]

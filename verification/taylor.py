@@ -1,6 +1,6 @@
 """Taylor bar impact, case A: spg against the explicit FE reference and the published values.
 
-Problem (``verification/scenes/taylor_bar_quarter.toml``; Taylor 1948, Proc. R. Soc. A 194:289;
+Problem (``verification/scenes/taylor_a.toml``; Taylor 1948, Proc. R. Soc. A 194:289;
 the copper bar of Wilkins & Guinan 1973, J. Appl. Phys. 44:1200): L0 = 32.4 mm, R0 = 3.2 mm,
 v0 = 227 m/s onto a rigid frictionless wall, 80 us; J2 with linear hardening (E = 117 GPa,
 nu = 0.35, sigma_y = 400 MPa, H = 100 MPa, rho = 8930 kg/m3). 3D quarter bar with the symmetry
@@ -45,23 +45,24 @@ from .common import (ROOT, begin_study, cached, fitted_rate, log_axis, markdown_
                      save_figure, write_csv, write_markdown)
 
 STUDY = "taylor"
-SCENE = ROOT / "verification" / "scenes" / "taylor_bar_quarter.toml"
+SCENE = ROOT / "verification" / "scenes" / "taylor_a.toml"
 DATA = ROOT / "references" / "data"
 #: discretization keys per scheme, on top of the scene file's [discretization] table
 SCHEMES = {
     "spg": {"integration": "spg", "stabilization_stress": "elastic", "stabilization_modulus": "tangent"},
     "spg-elastic": {"integration": "spg", "stabilization_stress": "elastic", "stabilization_modulus": "elastic"},
+    "spg-material": {"integration": "spg", "stabilization_stress": "material", "stabilization_modulus": "elastic"},
     "dni": {"integration": "dni", "stabilization_stress": "elastic", "stabilization_modulus": "elastic"},
 }
 #: particle spacings (mm) per scheme
-LEVELS = {"spg": (0.8, 0.4, 0.27, 0.2), "spg-elastic": (0.8, 0.4), "dni": (0.8, 0.4)}
-LEVELS_QUICK = {"spg": (0.8,), "spg-elastic": (0.8,), "dni": (0.8,)}
+LEVELS = {"spg": (0.8, 0.53, 0.4), "spg-elastic": (0.8,), "spg-material": (0.8,), "dni": (0.8, 0.53)}
+LEVELS_QUICK = {"spg": (0.8,), "spg-elastic": (0.8,), "spg-material": (0.8,), "dni": (0.8,)}
 #: FE reference (references/explicit_fe.py): Richardson extrapolation of 4x40 / 8x80 / 16x160 (mm)
 FE_EXTRAPOLATED = {"L_f": 21.470, "R_f": 7.375}
 #: published converged values (mm), see the module docstring
 PUBLISHED = {"L_f": 21.42, "R_f": 7.22}
 #: axisymmetric FE mesh with the same radial element size as a spg spacing (mm)
-FE_MATCH = {0.8: "4x40", 0.4: "8x80", 0.2: "16x160"}
+FE_MATCH = {0.8: "4x40", 0.53: "6x60", 0.4: "8x80", 0.2: "16x160"}
 R0, L0 = 3.2e-3, 32.4e-3
 #: time between recorded L_f(t), R_f(t) samples (s)
 SAMPLE = 1e-6
@@ -79,6 +80,62 @@ def fe_history() -> pd.DataFrame:
 
 def fe_profile() -> pd.DataFrame:
     return pd.read_csv(DATA / "taylor_fe_caseA_profile.csv")
+
+
+#: FE runs of this study (timed in the same report run as spg): axisymmetric nr x nz, quarter-bar
+#: hexahedra core x ring x layers (references/explicit_fe.py; F-bar, single numba thread)
+FE_CASES = {"axi": ("4x40", "6x60", "8x80", "16x160"), "hex": ("2x2x40", "3x3x60")}
+FE_CASES_QUICK = {"axi": ("4x40",), "hex": ("2x2x40",)}
+
+
+def fe_simulate(kind: str, spec: str) -> dict:
+    """One FE run of case A (``references.explicit_fe``), timed here: wall and CPU seconds of
+    the whole run (stepping, stable-step estimates), the internal-force seconds per node and
+    step, the final numbers (mm) and, for the picture, the effective plastic strain at the Gauss
+    points (axisymmetric: all; hexahedra: the Gauss points next to the plane y = 0)."""
+    import numba
+
+    from references import explicit_fe as fe
+
+    numba.set_num_threads(1)
+    model = fe._mesh_model(kind, spec)
+    warm = fe.taylor_run(fe._mesh_model(kind, FE_CASES_QUICK[kind][0]), label="warm-up", t_end=2e-7)
+    warm.advance()  # compile the kernels outside the timed run
+    t0, c0 = time.perf_counter(), time.process_time()
+    res = fe.run_taylor(model, label=spec)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    q = res.eps_field
+    if kind == "hex":
+        near = _gauss_points_at_plane(model)
+        pic = dict(r_mm=(np.hypot(q[near, 0], q[near, 1]) * 1e3).tolist(), z_mm=(q[near, 2] * 1e3).tolist(),
+                   eps=q[near, 3].tolist())
+    else:
+        pic = dict(r_mm=(q[:, 0] * 1e3).tolist(), z_mm=(q[:, 1] * 1e3).tolist(), eps=q[:, 2].tolist())
+    h = res.history
+    return dict(model=kind, mesh=spec, nodes=res.nodes, elements=res.elements, status="completed",
+                L_f_mm=res.L_f * 1e3, R_f_mm=res.R_f * 1e3, R_f_plane_mm=res.R_f_plane * 1e3, lip_mm=res.lip * 1e3,
+                peak_eps=res.peak_eps, energy_error=res.energy_error, max_energy_error=res.max_energy_error,
+                steps=res.steps, wall_s=wall, cpu_s=cpu, threads=1,
+                force_us_per_node_step=res.cost_per_node_step * 1e6, plane=pic,
+                history={"t_us": (np.asarray(h["t"]) * 1e6)[::10].tolist(),
+                         "L_f_mm": (np.asarray(h["L_f"]) * 1e3)[::10].tolist(),
+                         "R_f_mm": (np.asarray(h["R_f"]) * 1e3)[::10].tolist()})
+
+
+def _gauss_points_at_plane(model) -> np.ndarray:
+    """Indices (into the element-major Gauss point list) of the 4 Gauss points nearest the plane
+    Y = 0 of every hexahedron with a face on that plane (reference positions)."""
+    Xq = np.einsum("eqa,eai->eqi", model.N, model.X[model.conn])
+    on_plane = (np.abs(model.X[model.conn, 1]) < 1e-9 * R0).sum(axis=1) >= 4
+    nq = Xq.shape[1]
+    order = np.argsort(np.abs(Xq[:, :, 1]), axis=1)[:, : nq // 2]
+    idx = np.arange(Xq.shape[0])[:, None] * nq + order
+    return np.sort(idx[on_plane].ravel())
+
+
+def fe_case(kind: str, spec: str, use_cache: bool = True) -> dict:
+    params = {"fe_model": kind, "fe_mesh": spec, "code": package_hash("references")}
+    return cached(STUDY, params, lambda: fe_simulate(kind, spec), use_cache)
 
 
 # -- one spg case -------------------------------------------------------------------------------
@@ -114,8 +171,10 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
     ``status = "failed: <message>"`` and the quantities at the last completed step."""
     import spg
 
+    t0, c0 = time.perf_counter(), time.process_time()
     sc = spg.Scene.from_dict(scene_dict(spacing_mm, scheme, end_time))
     job = sc.build()
+    setup = time.perf_counter() - t0
     X = job.body.X0
     face = np.flatnonzero(np.abs(X[:, 2]) < 1e-9 * L0)
     samples = {"t_us": [], "L_f_mm": [], "R_f_mm": []}
@@ -131,7 +190,6 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
             nxt[0] = (np.floor(t / SAMPLE + 1e-9) + 1) * SAMPLE
 
     job.callback = record
-    t0 = time.perf_counter()
     status = "completed"
     try:
         res = job.run(progress=False)
@@ -144,7 +202,7 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
 
         hist = _pd.DataFrame(job.rows, columns=list(HISTORY_COLUMNS))
         steps, resets, info = job.integ.step, job.resets, {"reset_failures": job.reset_failures}
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     fields = job.fields()
     x = job.body.positions(job.integ.d)
     m = measure(X, x, face)
@@ -160,9 +218,27 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
         energy_error=float(hist["energy_error"].iloc[-1]) if len(hist) else float("nan"),
         max_energy_error=float(hist["energy_error"].max()) if len(hist) else float("nan"),
         steps=int(steps), resets=int(resets), reset_failures=int(info.get("reset_failures", 0)), wall_s=wall,
+        cpu_s=cpu, setup_s=setup, threads=_threads(),
+        force_s=float(sum(job.body.timings.get(k, 0.0) for k in ("kinematics", "material", "force"))),
         history=samples, energy={c: hist[c].tolist() for c in hist.columns},
+        plane=_plane_field(X, x, eps),
         profile={"z_mm": (x[outer, 2][order] * 1e3).tolist(),
                  "r_mm": (np.hypot(x[outer, 0], x[outer, 1])[order] * 1e3).tolist()})
+
+
+def _plane_field(X, x, eps) -> dict:
+    """Current (r, z) in mm and the effective plastic strain of the particles whose reference
+    position lies on the symmetry plane y = 0 (for the picture of the plastic strain)."""
+    on = np.abs(X[:, 1]) < 1e-9 * R0
+    ep = np.broadcast_to(np.asarray(eps, float), (X.shape[0],))[on] if np.size(eps) > 1 else np.zeros(int(on.sum()))
+    return {"r_mm": (np.hypot(x[on, 0], x[on, 1]) * 1e3).tolist(), "z_mm": (x[on, 2] * 1e3).tolist(),
+            "eps": ep.tolist()}
+
+
+def _threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
 
 
 def case(spacing_mm: float, scheme: str, use_cache: bool = True, end_time: float | None = None) -> dict:
@@ -174,7 +250,8 @@ def case(spacing_mm: float, scheme: str, use_cache: bool = True, end_time: float
 # -- tables -------------------------------------------------------------------------------------
 
 SCALARS = ("scheme", "spacing_mm", "particles", "status", "time_us", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
-           "J_min", "J_max", "energy_error", "max_energy_error", "steps", "resets", "reset_failures", "wall_s")
+           "J_min", "J_max", "energy_error", "max_energy_error", "steps", "resets", "reset_failures", "setup_s", "wall_s",
+           "cpu_s", "force_s", "threads")
 
 
 def table(levels: dict, progress=print, use_cache: bool = True) -> tuple[pd.DataFrame, list[dict]]:
@@ -251,9 +328,9 @@ def _plots(recs: list[dict], df: pd.DataFrame) -> list[str]:
     axes[1].legend(fontsize=7)
     names.append(save_figure(fig, STUDY, "history.png"))
 
-    n = max(1, len(recs))
-    fig, axes = new_figure(n, width=4.2, height=3.6)
-    for ax, r in zip(axes, recs):
+    shown = ok or recs  # the failed cases' energies are in the table (they stop within microseconds)
+    fig, axes = new_figure(max(1, len(shown)), width=4.2, height=3.6)
+    for ax, r in zip(axes, shown):
         e = r["energy"]
         t = np.asarray(e.get("time", []), float) * 1e6
         for key in ("kinetic", "internal", "plastic_work", "stabilization", "contact_work"):
@@ -291,36 +368,127 @@ def _plots(recs: list[dict], df: pd.DataFrame) -> list[str]:
     return names
 
 
+def _plastic_picture(recs: list[dict], fe_recs: list[dict]) -> str:
+    """Effective plastic strain in the (r, z) half plane at the end: the spg particles of the
+    symmetry plane y = 0 beside the FE Gauss points (axisymmetric and hexahedra), one colour scale."""
+    spg_pick = [r for r in recs if r["status"] == "completed" and r["scheme"] == "spg"]
+    spg_pick = sorted(spg_pick, key=lambda r: r["spacing_mm"])[:1] + \
+        [r for r in recs if r["status"] == "completed" and r["scheme"] == "spg-elastic"][:1]
+    fe_pick = []
+    for kind in ("axi", "hex"):
+        g = [r for r in fe_recs if r["model"] == kind]
+        if g:
+            fe_pick.append(max(g, key=lambda r: r["nodes"]))
+    panels = [(_label(r), r["plane"]) for r in spg_pick] + \
+        [(f"FE {'axisymmetric' if r['model'] == 'axi' else 'hexahedra (Gauss points next to y = 0)'} {r['mesh']}", r["plane"]) for r in fe_pick]
+    vmax = max(max(p["eps"]) for _, p in panels if p["eps"])
+    fig, axes = new_figure(len(panels), width=2.4, height=4.2)
+    for ax, (title, p) in zip(axes, panels):
+        sc = ax.scatter(p["r_mm"], p["z_mm"], c=p["eps"], s=4, cmap="viridis", vmin=0.0, vmax=vmax)
+        ax.set_aspect("equal")
+        ax.set_xlim(0, 8.0)
+        ax.set_ylim(0, 12.0)
+        ax.set_xlabel("r (mm)")
+        ax.set_title(title, fontsize=8)
+    axes[0].set_ylabel("z (mm)")
+    fig.subplots_adjust(left=0.07, right=0.86, bottom=0.12, top=0.92, wspace=0.25)
+    fig.colorbar(sc, cax=fig.add_axes([0.89, 0.15, 0.015, 0.72]), label="effective plastic strain")
+    return save_figure(fig, STUDY, "plastic_strain.png", tight_layout=False)
+
+
+def fe_runs(cases: dict, progress=print, use_cache: bool = True) -> list[dict]:
+    recs = []
+    for kind, specs in cases.items():
+        for spec in specs:
+            progress(f"{STUDY}: FE {kind} {spec}")
+            recs.append(fe_case(kind, spec, use_cache))
+    return recs
+
+
+#: spg spacing (mm) and FE hexahedral mesh of the side-by-side cost per node and step
+STEP_COST = ((0.8, "2x2x40"), (0.53, "3x3x60"))
+STEP_COST_QUICK = ((0.8, "2x2x40"),)
+
+
+def step_costs(pairs, use_cache: bool = True) -> pd.DataFrame:
+    from .taylor_cost import step_cost
+
+    rows = []
+    for h, spec in pairs:
+        params = {"step_cost": [h, spec], "scene": SCENE.read_text(), "code": package_hash("spg"),
+                  "references": package_hash("references")}
+        rows.append(cached(STUDY, params, lambda: step_cost(h, spec, lambda hh: scene_dict(hh, "spg")), use_cache))
+    return pd.DataFrame(rows)
+
+
 # -- report -------------------------------------------------------------------------------------
 
 def run(quick: bool = False, progress=print, levels: dict | None = None) -> pd.DataFrame:
+    from .taylor_cost import cost_plot, cost_rows, target_table
+
     levels = levels or (LEVELS_QUICK if quick else LEVELS)
-    begin_study(STUDY, quick, "; ".join(f"{k}: {', '.join(f'{v:g}' for v in lv)} mm" for k, lv in levels.items()))
+    fe_cases = FE_CASES_QUICK if quick else FE_CASES
+    pairs = STEP_COST_QUICK if quick else STEP_COST
+    begin_study(STUDY, quick, "; ".join(f"{k}: {', '.join(f'{v:g}' for v in lv)} mm" for k, lv in levels.items())
+                + "; FE " + "; ".join(f"{k} {', '.join(v)}" for k, v in fe_cases.items()))
     df, recs = table(levels, progress=progress)
+    fe_recs = fe_runs(fe_cases, progress=progress)
+    progress(f"{STUDY}: cost per node and step, side by side")
+    sc = step_costs(pairs)
     write_csv(df, STUDY, f"{STUDY}.csv", index=False)
-    plots = _plots(recs, df)
-    fe = fe_table()
+    fe_df = pd.DataFrame([{k: v for k, v in r.items() if k not in ("plane", "history", "code", "fe_model", "fe_mesh")} for r in fe_recs])
+    quiet = fe_table().assign(model=lambda t: t["model"].map({"axisymmetric": "axi", "3d": "hex"}))
+    fe_df = fe_df.merge(quiet[["model", "mesh", "wall_time_s"]].rename(columns={"wall_time_s": "data_wall_s"}),
+                        on=["model", "mesh"], how="left")
+    write_csv(fe_df, STUDY, "fe_runs.csv", index=False)
+    costs = cost_rows(df, fe_recs, FE_EXTRAPOLATED)
+    write_csv(costs, STUDY, "cost.csv", index=False)
+    targets = target_table(costs, 1.0)
+    write_csv(targets, STUDY, "time_to_1pct.csv", index=False)
+    sc = sc.drop(columns=[c for c in ("step_cost", "scene", "code", "references") if c in sc.columns])
+    write_csv(sc, STUDY, "step_cost.csv", index=False)
+    plots = _plots(recs, df) + [_plastic_picture(recs, fe_recs), cost_plot(costs, STUDY, 1.0)]
     cols = ["scheme", "spacing_mm", "particles", "status", "time_us", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
-            "J_min", "energy_error", "steps", "resets", "wall_s"]
+            "J_min", "energy_error", "max_energy_error", "steps", "resets", "setup_s", "wall_s"]
     errs = ["scheme", "spacing_mm", "fe_matched_mesh", "L_f_vs_fe_matched_%", "R_f_vs_fe_matched_%",
             "L_f_vs_fe_extrap_%", "R_f_vs_fe_extrap_%", "L_f_vs_published_%", "R_f_vs_published_%"]
+    fe_cols = ["model", "mesh", "nodes", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps", "energy_error",
+               "steps", "wall_s", "cpu_s", "data_wall_s", "force_us_per_node_step"]
     body = [
         "Taylor bar impact, case A (copper J2 bar, L0 = 32.4 mm, R0 = 3.2 mm, 227 m/s onto a rigid frictionless "
         "wall, 80 us), 3D quarter bar; see `verification/taylor.py` for the definitions. References: the explicit "
-        "FE of `references/explicit_fe.py` (axisymmetric Q1 F-bar and F-bar hexahedra, "
-        "`references/data/taylor_fe_caseA*.csv`), its Richardson extrapolation "
-        f"(L_f {FE_EXTRAPOLATED['L_f']} mm, R_f {FE_EXTRAPOLATED['R_f']} mm) and the published converged values "
+        "FE of `references/explicit_fe.py` (axisymmetric Q1 F-bar and F-bar hexahedra, run and timed in this "
+        "report's process; the same numbers are committed in `references/data/taylor_fe_caseA*.csv`), its "
+        f"Richardson extrapolation (L_f {FE_EXTRAPOLATED['L_f']} mm, R_f {FE_EXTRAPOLATED['R_f']} mm, from "
+        "4x40 / 8x80 / 16x160) and the published converged values "
         f"(L_f {PUBLISHED['L_f']} mm, TET15-P1; R_f {PUBLISHED['R_f']} mm, Q1/P0 hexahedra, Foulk et al. 2021, "
-        "as collected in the Carina.jl benchmark README). The matched FE mesh has the radial element size of the "
-        "spg spacing (R0 / nr).",
+        "as collected in the Carina.jl benchmark README). The finest FE mesh lies 1.6 % above the published R_f "
+        "(the 1 % the reference should meet is missed; our FE is J2 with linear hardening and F-bar, the "
+        "published hexahedra Q1/P0). The matched FE mesh has the radial element size of the spg spacing (R0 / nr).",
         "## Results",
         "A failed case (status `failed: ...`) lists its quantities at the time it stopped (`time_us`); its "
-        "errors are left blank.",
+        "errors are left blank. `setup_s`: building the scene's discretization; `wall_s`: set-up and run.",
         markdown_table(df[cols], index=False),
         "## Errors (%)", markdown_table(df[errs], index=False, floatfmt=".2f"),
-        "## FE reference (references/data/taylor_fe_caseA.csv)",
-        markdown_table(fe[["model", "mesh", "nodes", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps",
-                           "energy_error", "steps", "wall_time_s"]], index=False),
+        "## FE reference, run in this report",
+        "`data_wall_s`: the wall time of the same run in `references/data/taylor_fe_caseA.csv`, measured with "
+        "the machine to itself; the ratio to `wall_s` shows how much the load of this report run stretched it.",
+        markdown_table(fe_df[fe_cols], index=False),
+        "## What accuracy costs",
+        "Error of R_f and L_f against the CPU seconds of the run (spg: set-up and run; FE: the run), each "
+        "relative to the extrapolated FE value; see `verification/taylor_cost.py` for how times are taken, "
+        "interpolated and extrapolated. The machine is shared (2 cores): cases of one report run can see "
+        "different loads (compare `run_s`, the wall time, with `cpu_s`), so read factors below 1.5 as equal.",
+        markdown_table(costs[["method", "level", "nodes", "steps", "run_s", "cpu_s", "run_us_per_node_step",
+                              "force_us_per_node_step", "R_f_err_%", "L_f_err_%"]], index=False, floatfmt=".3g"),
+        "### CPU time to reach 1 % (against the extrapolated FE)",
+        markdown_table(targets, index=False, floatfmt=".3g"),
+        "### Cost per node and step, side by side in one process",
+        "The spg Taylor scene (`spg`) and the FE quarter-bar hexahedra (F-bar, 8 Gauss points), one numba "
+        "thread each, alternately advanced over the same window of steps at the start of the impact; best "
+        "window of each (`verification/taylor_cost.py::step_cost`). Issue target: spg at most 3 x the FE "
+        "hexahedra per node and step.",
+        markdown_table(sc, index=False, floatfmt=".3g"),
         "## Stabilization modulus",
         "The stabilization of the stress points penalises the difference of the deformation between a stress "
         "point and its nodal point. For a smooth field that difference is the strain gradient times the "
@@ -332,7 +500,8 @@ def run(quick: bool = False, progress=print, levels: dict | None = None) -> pd.D
         "h). The default `spg` applies the anchor's continuum elastic-plastic tangent "
         "2 mu (I_dev - 3 mu / (3 mu + H) n (x) n) to the stabilization strain increments (incremental, "
         "co-rotational, carried through reference resets): elastic and unchanged for the hourglass patterns "
-        "orthogonal to the flow direction n, plastic along n.",
+        "orthogonal to the flow direction n, plastic along n. `spg-material` is the other reading of the "
+        "stress-point stabilization (material stress evaluated at the stress points).",
         "## Plots", *[f"![{p}]({p})" for p in plots],
     ]
     write_markdown(STUDY, "Taylor bar impact (case A)", body)

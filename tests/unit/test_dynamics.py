@@ -433,7 +433,7 @@ def test_taylor_scene_first_microseconds():
     # coefficients exactly; a reset moves the reference to x = X + u^h(X), evaluated 1e-7 of
     # the way towards the nodal-domain centroid on the hull, so a plane drifts by ~1e-9 h per
     # reset: bound 1e-7 h.
-    d = spg.Scene.from_toml("verification/scenes/taylor_bar_quarter.toml").raw
+    d = spg.Scene.from_toml("verification/scenes/taylor_a.toml").raw
     d["scene"]["end_time"] = 6e-6
     job = spg.Scene.from_dict(d).build()
     res = job.run(progress=False)

@@ -154,7 +154,7 @@ def test_shipped_scenes_validate(path):
 
 def test_shipped_scene_set_is_complete():
     names = {os.path.basename(p) for p in SCENES}
-    assert {"taylor_bar_quarter.toml", "elastic_wave.toml", "spinning_body.toml", "elastic_bar_wall.toml"} <= names
+    assert {"taylor_a.toml", "elastic_wave.toml", "spinning_body.toml", "elastic_bar_wall.toml"} <= names
 
 
 def test_cli_check_reports_errors(tmp_path, capsys):

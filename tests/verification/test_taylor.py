@@ -1,6 +1,6 @@
 """Coarse Taylor bar (case A) against the explicit FE reference: the default run's Taylor fact.
 
-The scene is ``verification/scenes/taylor_bar_quarter.toml`` (3D quarter bar, J2 copper,
+The scene is ``verification/scenes/taylor_a.toml`` (3D quarter bar, J2 copper,
 227 m/s onto a rigid frictionless wall) at 0.8 mm spacing (1230 particles, 4 particle
 spacings across the radius), run to t = 40 us, the time at which the FE footprint has
 almost reached its final value (the FE R_f(t) is flat after about 48 us) at half the cost of
