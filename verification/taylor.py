@@ -26,10 +26,13 @@ its Richardson extrapolation (L_f 21.470 mm, R_f 7.375 mm from 4x40 / 8x80 / 16x
 published converged values R_f = 7.22 mm (Q1/P0 hexahedra, Foulk et al. 2021) and L_f =
 21.42 mm (TET15-P1), both as collected in the Carina.jl benchmark README.
 
-Run: ``python -m verification --study taylor [--quick]`` (quick: 0.8 mm only, a few minutes;
-full: spg at 0.8, 0.4, 0.27, 0.2 mm, 1230 and 7216 particles at the first two and about 3.4 and 8
-times that at the others: hours; cached per case in ``reports/.cache/taylor`` so the report can be
-built up over several runs).
+Run: ``python -m verification --study taylor [--quick]`` (quick: the 0.8 mm level and the
+coarsest FE meshes, a few minutes, written to ``reports/quick/``; full: spg at 0.8, 0.53 and
+0.4 mm (1230, 3596 and 7216 particles), the other schemes at 0.8 mm (dni also at 0.53 mm), the
+FE meshes of :data:`FE_CASES`: about two hours of one core, most of it the 0.4 mm case; cached
+per case in ``reports/.cache/taylor`` so the report can be built up over several runs). The
+finer spacings 0.27 and 0.2 mm (about 24k and 58k particles) are not run: at the measured cost
+they would take about 8 and 30 hours here.
 """
 from __future__ import annotations
 
