@@ -5,8 +5,8 @@ rows ``indptr``/``indices`` per point with trial and test gradients ``(nnz, d)``
 reference configuration, weights, the consistency / stabilization split ``n_cons`` and the
 ``anchor`` of every stabilization point. Nothing here knows which scheme made the points.
 
-* :func:`deformation_gradients`: ``F_p = I + sum_J d_J (x) grad Psi_J(x_p)`` at every point
-  (3x3; plane strain has ``F_33 = 1``);
+* :func:`deformation_gradients`: ``F_p = I + sum_J d_J (x) grad Psi_J(x_p)`` and ``det F_p`` at
+  every point (3x3; plane strain has ``F_33 = 1``);
 * :func:`elastic_stabilization`: co-rotational elastic stabilization stress
   ``R [C_stab : sym(R^T (F_s - F_a))]`` with ``R`` the rotation of ``F_a`` (polar decomposition);
 * :func:`tangent_stabilization`: the same in incremental form with the anchor's
@@ -17,7 +17,12 @@ reference configuration, weights, the consistency / stabilization split ``n_cons
   (SPG with multiple stress points: Wu, Wu, Liu, Wang 2018, FEAD 146), written as per-point
   loads ``T_p`` gathered column-wise (a transposed CSR), so that no two threads write the same
   particle;
-* :func:`first_piola`: ``P = tau F^-T`` and the Cauchy stress ``tau / J``.
+* :func:`first_piola`: ``P = tau F^-T`` and the Cauchy stress ``tau / J`` (``tau`` per volume of
+  the current reference).
+
+Every kernel is ``parallel=True`` with ``prange`` over points, groups or particle columns, each
+iteration writing only its own rows (no races, results independent of the thread count). Kernels
+that need per-point 3x3 scratch allocate it once per chunk of :data:`CHUNK` points, not per point.
 """
 from __future__ import annotations
 
@@ -25,58 +30,79 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True)
-def deformation_gradients(indptr, indices, trial, d, F):
-    """F (P, 3, 3) at every point from the coefficients d (N, dim)."""
+@njit(cache=True, inline="always")
+def _det3(F):
+    """det of a 3x3 (cofactor expansion along the first row)."""
+    return (F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
+            - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
+            + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]))
+
+
+@njit(cache=True, parallel=True)
+def deformation_gradients(indptr, indices, trial, d, F, J):
+    """F (P, 3, 3) at every point from the coefficients d (N, dim), and J (P,) = det F.
+
+    One row of the CSR per point (a point writes only its own F and J: no races).
+    """
     P = indptr.shape[0] - 1
     dim = trial.shape[1]
     for p in prange(P):
-        h = np.zeros((3, 3))
+        h00 = 0.0
+        h01 = 0.0
+        h02 = 0.0
+        h10 = 0.0
+        h11 = 0.0
+        h12 = 0.0
+        h20 = 0.0
+        h21 = 0.0
+        h22 = 0.0
         if dim == 2:
-            h00 = 0.0
-            h01 = 0.0
-            h10 = 0.0
-            h11 = 0.0
             for q in range(indptr[p], indptr[p + 1]):
-                J = indices[q]
-                d0 = d[J, 0]
-                d1 = d[J, 1]
+                k = indices[q]
+                d0 = d[k, 0]
+                d1 = d[k, 1]
                 g0 = trial[q, 0]
                 g1 = trial[q, 1]
                 h00 += d0 * g0
                 h01 += d0 * g1
                 h10 += d1 * g0
                 h11 += d1 * g1
-            h[0, 0] = h00
-            h[0, 1] = h01
-            h[1, 0] = h10
-            h[1, 1] = h11
         else:
             for q in range(indptr[p], indptr[p + 1]):
-                J = indices[q]
-                d0 = d[J, 0]
-                d1 = d[J, 1]
-                d2 = d[J, 2]
+                k = indices[q]
+                d0 = d[k, 0]
+                d1 = d[k, 1]
+                d2 = d[k, 2]
                 g0 = trial[q, 0]
                 g1 = trial[q, 1]
                 g2 = trial[q, 2]
-                h[0, 0] += d0 * g0
-                h[0, 1] += d0 * g1
-                h[0, 2] += d0 * g2
-                h[1, 0] += d1 * g0
-                h[1, 1] += d1 * g1
-                h[1, 2] += d1 * g2
-                h[2, 0] += d2 * g0
-                h[2, 1] += d2 * g1
-                h[2, 2] += d2 * g2
-        for a in range(3):
-            for b in range(3):
-                F[p, a, b] = h[a, b] + (1.0 if a == b else 0.0)
+                h00 += d0 * g0
+                h01 += d0 * g1
+                h02 += d0 * g2
+                h10 += d1 * g0
+                h11 += d1 * g1
+                h12 += d1 * g2
+                h20 += d2 * g0
+                h21 += d2 * g1
+                h22 += d2 * g2
+        Fp = F[p]
+        Fp[0, 0] = h00 + 1.0
+        Fp[0, 1] = h01
+        Fp[0, 2] = h02
+        Fp[1, 0] = h10
+        Fp[1, 1] = h11 + 1.0
+        Fp[1, 2] = h12
+        Fp[2, 0] = h20
+        Fp[2, 1] = h21
+        Fp[2, 2] = h22 + 1.0
+        J[p] = _det3(Fp)
 
 
-@njit(cache=True)
-def first_piola(F, tau, P_out, sigma_out, J_out, bad):
-    """P = tau F^-T (P, 3, 3), Cauchy sigma = tau / J; bad[p] = 1 where J <= 0 or not finite."""
+@njit(cache=True, parallel=True)
+def first_piola(F, tau, J_acc, P_out, sigma_out, J_out, bad):
+    """P = tau_r F^-T (P, 3, 3) and the Cauchy stress sigma = tau_r / J with
+    ``tau_r = tau / J_acc`` (P,) (the Kirchhoff stress per volume of the current reference);
+    J_out = det F; bad[p] = 1 where J <= 0 or not finite."""
     n = F.shape[0]
     for p in prange(n):
         a = F[p]
@@ -101,28 +127,31 @@ def first_piola(F, tau, P_out, sigma_out, J_out, bad):
         bad[p] = 0
         # F^-T = cofactor / det
         inv = 1.0 / det
-        cof = np.empty((3, 3))
-        cof[0, 0] = c00 * inv
-        cof[0, 1] = c01 * inv
-        cof[0, 2] = c02 * inv
-        cof[1, 0] = c10 * inv
-        cof[1, 1] = c11 * inv
-        cof[1, 2] = c12 * inv
-        cof[2, 0] = c20 * inv
-        cof[2, 1] = c21 * inv
-        cof[2, 2] = c22 * inv
+        k00 = c00 * inv
+        k01 = c01 * inv
+        k02 = c02 * inv
+        k10 = c10 * inv
+        k11 = c11 * inv
+        k12 = c12 * inv
+        k20 = c20 * inv
+        k21 = c21 * inv
+        k22 = c22 * inv
+        ja = J_acc[p]
         for i in range(3):
-            for j in range(3):
-                acc = 0.0
-                for k in range(3):
-                    acc += tau[p, i, k] * cof[k, j]
-                P_out[p, i, j] = acc
-                sigma_out[p, i, j] = tau[p, i, j] * inv
+            t0 = tau[p, i, 0] / ja
+            t1 = tau[p, i, 1] / ja
+            t2 = tau[p, i, 2] / ja
+            P_out[p, i, 0] = 0.0 + t0 * k00 + t1 * k10 + t2 * k20
+            P_out[p, i, 1] = 0.0 + t0 * k01 + t1 * k11 + t2 * k21
+            P_out[p, i, 2] = 0.0 + t0 * k02 + t1 * k12 + t2 * k22
+            sigma_out[p, i, 0] = t0 * inv
+            sigma_out[p, i, 1] = t1 * inv
+            sigma_out[p, i, 2] = t2 * inv
 
 
 @njit(cache=True, inline="always")
-def _rotation(F, dim, R):
-    """Rotation factor of the polar decomposition F = R U (det F > 0).
+def _rotation(F, dim, R, X, Y):
+    """Rotation factor of the polar decomposition F = R U (det F > 0); X, Y (3, 3) scratch.
 
     2D: closed form from the in-plane block. 3D: scaled Newton iteration
     ``X <- (g X + X^-T / g) / 2`` with ``g = |det X|^(-1/3)`` (Higham 1986), quadratically
@@ -140,8 +169,9 @@ def _rotation(F, dim, R):
         R[1, 0] = s
         R[1, 1] = c
         return
-    X = F.copy()
-    Y = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            X[i, j] = F[i, j]
     for it in range(30):
         c00 = X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1]
         c01 = X[1, 2] * X[2, 0] - X[1, 0] * X[2, 2]
@@ -177,18 +207,35 @@ def _rotation(F, dim, R):
             R[i, j] = X[i, j]
 
 
-@njit(cache=True)
+#: points per parallel chunk of the kernels that keep per-point scratch (allocated once a chunk)
+CHUNK = 512
+
+
+@njit(cache=True, parallel=True)
 def polar_rotations(F, dim, R_out):
     """Rotations R (P, 3, 3) of the polar decompositions of F (P, 3, 3)."""
-    for p in prange(F.shape[0]):
-        R = np.empty((3, 3))
-        _rotation(F[p], dim, R)
-        for i in range(3):
-            for j in range(3):
-                R_out[p, i, j] = R[i, j]
+    n = F.shape[0]
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        X = np.empty((3, 3))
+        Y = np.empty((3, 3))
+        for p in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+            _rotation(F[p], dim, R_out[p], X, Y)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _corotated_difference(F, R, s, a, dim, E):
+    """``E = R^T (F_s - F_a)`` (in-plane ``dim x dim`` block written; E (3, 3)): the
+    co-rotated deformation difference of stabilization point ``s`` and its anchor ``a``
+    (its symmetric part is the stabilization strain)."""
+    for i in range(dim):
+        for j in range(dim):
+            acc = 0.0
+            for m in range(dim):
+                acc += R[m, i] * (F[s, m, j] - F[a, m, j])
+            E[i, j] = acc
+
+
+@njit(cache=True, parallel=True)
 def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
     """Co-rotational elastic stabilization stress at the stabilization points.
 
@@ -203,12 +250,7 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
         a = anchor[s]
         R = Ra[a]
         E = np.zeros((3, 3))
-        for i in range(dim):
-            for j in range(dim):
-                acc = 0.0
-                for m in range(dim):
-                    acc += R[m, i] * (F[s, m, j] - F[a, m, j])
-                E[i, j] = acc
+        _corotated_difference(F, R, s, a, dim, E)
         tr = 0.0
         for i in range(dim):
             tr += E[i, i]
@@ -228,7 +270,7 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
                 Pst[k, i, j] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
                           Sig_new, E_new, Pst):
     """Incremental co-rotational stabilization with the anchor's elastic-plastic tangent.
@@ -248,12 +290,7 @@ def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gam
         a = anchor[s]
         R = Ra[a]
         E = np.zeros((3, 3))
-        for i in range(dim):
-            for j in range(dim):
-                acc = 0.0
-                for m in range(dim):
-                    acc += R[m, i] * (F[s, m, j] - F[a, m, j])
-                E[i, j] = acc
+        _corotated_difference(F, R, s, a, dim, E)
         dE = np.zeros((3, 3))
         for i in range(dim):
             for j in range(dim):
@@ -297,7 +334,7 @@ def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gam
                 Pst[k, i, j] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def material_stabilization(Pfull, Ra, n_cons, anchor, dim, deviatoric, Pst):
     """Stress-difference stabilization ``Pst = P_s - P_a``; deviatoric: its deviator in the
     co-rotated frame of the anchor, ``dP - tr(R_a^T dP) / dim R_a`` (objective: unchanged by
@@ -323,13 +360,16 @@ def material_stabilization(Pfull, Ra, n_cons, anchor, dim, deviatoric, Pst):
                     Pst[k, i, j] -= tr / dim * R[i, j]
 
 
-@njit(cache=True)
-def point_loads(P, Pst, weight, n_cons, cons_ptr, stab_ptr, anchor, beta, dim, Tc, Ts):
+@njit(cache=True, parallel=True)
+def point_loads(P, Pst, weight, n_cons, cons_ptr, stab_ptr, anchor, beta, dim, combine, Tc, Ts):
     """Per-point loads: consistency part ``Tc`` (with test gradients) and stabilization part
-    ``Ts`` (with trial gradients), both (P_pts, dim, dim).
+    ``Ts`` (with trial gradients), both (P_pts, dim, dim), from the first Piola stress ``P``
+    (read at the consistency points, at least (n_cons, 3, 3)) and ``Pst`` (S, 3, 3) (the
+    in-plane ``dim x dim`` blocks are read).
 
     ``Tc_c = w_c P_c``; ``Ts_s = beta w_s Pst_s`` and ``Ts_a -= beta w_s Pst_s`` for the
     anchor ``a`` of ``s`` (groups in parallel: a group owns its anchors, so no races).
+    ``combine`` (one gradient family, Bubnov-Galerkin): ``Tc <- Tc + Ts`` afterwards.
     """
     G = cons_ptr.shape[0] - 1
     for g in prange(G):
@@ -349,9 +389,18 @@ def point_loads(P, Pst, weight, n_cons, cons_ptr, stab_ptr, anchor, beta, dim, T
                     Ts[s, i, j] = v
                     Tc[s, i, j] = 0.0
                     Ts[a, i, j] -= v
+        if combine:
+            for c in range(cons_ptr[g], cons_ptr[g + 1]):
+                for i in range(dim):
+                    for j in range(dim):
+                        Tc[c, i, j] += Ts[c, i, j]
+            for s in range(n_cons + stab_ptr[g], n_cons + stab_ptr[g + 1]):
+                for i in range(dim):
+                    for j in range(dim):
+                        Tc[s, i, j] += Ts[s, i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def gather_forces(col_ptr, col_row, col_grad, T, f):
     """``f_J = sum_t T_{p(t)} g_t`` over the entries t of column J (one gradient family).
 
@@ -386,7 +435,7 @@ def gather_forces(col_ptr, col_row, col_grad, T, f):
             f[J, 2] += a2
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def incremental_stretch(F, dim, out_stretch, out_J):
     """Smallest and largest principal stretch (square roots of the eigenvalues of C = F^T F)
     and det F of the deformation F relative to the current reference (the reset trigger)."""
@@ -416,7 +465,7 @@ def incremental_stretch(F, dim, out_stretch, out_J):
                     + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def compose(Finc, Facc, out):
     """out_p = Finc_p Facc_p (the deformation from the original configuration)."""
     for p in prange(Finc.shape[0]):

@@ -153,6 +153,8 @@ class Body:
         self._cons_owner = par
         cnt = np.bincount(par[own], minlength=p.n_particles).astype(float)
         self._cons_count = np.maximum(cnt, 1.0)
+        # per-point loads (consistency, stabilization) of the force gather: scratch of this reference
+        self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
         self.timings["setup"] = self.timings.get("setup", 0.0) + time.perf_counter() - t0
 
     def _particle_values(self, cloud):
@@ -226,25 +228,36 @@ class Body:
 
     # -- forces --------------------------------------------------------------------------------
     def _kinematics(self, d):
+        """F (P, 3, 3) at all points and J = det F (P,)."""
         p = self.points
         F = np.empty((p.n_points, 3, 3))
-        nbx.deformation_gradients(p.indptr, p.indices, p.trial, np.ascontiguousarray(d, dtype=float), F)
-        return F
+        J = np.empty(p.n_points)
+        nbx.deformation_gradients(p.indptr, p.indices, p.trial, np.ascontiguousarray(d, dtype=float), F, J)
+        return F, J
 
-    def _stress(self, F, material, state, dt, effects, F_acc):
+    @property
+    def F_acc(self) -> np.ndarray:
+        """(n_material_points, 3, 3) deformation of the current reference from the original one."""
+        return self._F_acc
+
+    @F_acc.setter
+    def F_acc(self, value) -> None:
+        self._F_acc = np.ascontiguousarray(value, dtype=float)
+        self._J_acc = np.linalg.det(self._F_acc)  # once per reference, not per force evaluation
+
+    def _stress(self, F, material, state, dt, effects):
         """Material update at the material points: (P (P_pts,3,3), sigma, J, tau, state, dw, bad)."""
+        F_acc, J_acc = self._F_acc, self._J_acc
         nm = F_acc.shape[0]
         Fm = F[:nm]
         Ft = np.empty_like(Fm)
         nbx.compose(Fm, F_acc, Ft)
         tau, new_state, dw = material.update(Ft, state, dt, effects)
-        J_acc = np.linalg.det(F_acc)
-        tau_ref = tau / J_acc[:, None, None]
         P = np.empty_like(Fm)
         sig = np.empty_like(Fm)
         Jinc = np.empty(nm)
-        bad = np.zeros(nm, dtype=np.int64)
-        nbx.first_piola(Fm, tau_ref, P, sig, Jinc, bad)
+        bad = np.empty(nm, dtype=np.int64)
+        nbx.first_piola(Fm, tau, J_acc, P, sig, Jinc, bad)
         return P, sig, Jinc * J_acc, new_state, dw / J_acc, bad
 
     def internal_force(self, d: np.ndarray, dt: float = 0.0):
@@ -258,16 +271,15 @@ class Body:
         """
         p = self.points
         t0 = time.perf_counter()
-        F = self._kinematics(d)
+        F, Jp = self._kinematics(d)
         t1 = time.perf_counter()
-        Jp = np.linalg.det(F)
         bad = np.flatnonzero(~(Jp > 0.0) | ~np.isfinite(Jp))
         if bad.size:
             q = int(bad[0])
             raise InputError(f"J = {Jp[q]:.4g} <= 0 (or not finite) at integration point {q} of particle "
                              f"{int(p.parent[q])} ({bad.size} point(s))")
         try:
-            P, sig, J, new_state, dw, bad = self._stress(F, self.material, self.state, dt, self.effects, self.F_acc)
+            P, sig, J, new_state, dw, bad = self._stress(F, self.material, self.state, dt, self.effects)
         except InputError as exc:
             raise _nonadmissible(exc) from None
         t2 = time.perf_counter()
@@ -312,7 +324,7 @@ class Body:
         p = self.points
         nc, dim = self.n_cons, self.dim
         S = p.n_points - nc
-        Pst = np.zeros((S, 3, 3))
+        Pst = np.empty((S, 3, 3))  # every kernel below writes all of it
         if S:
             dev = self.options.stabilization == "deviatoric"
             Ra = np.empty((nc, 3, 3))
@@ -328,18 +340,14 @@ class Body:
                                               n["Sigma"], n["E"], Pst)
                 else:
                     nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
-        Tc = np.zeros((p.n_points, dim, dim))
-        Ts = np.zeros((p.n_points, dim, dim))
-        Pc = np.ascontiguousarray(P[:, :dim, :dim]) if P.shape[0] == p.n_points else \
-            np.ascontiguousarray(np.concatenate([P[:, :dim, :dim], np.zeros((S, dim, dim))]))
-        nbx.point_loads(Pc, np.ascontiguousarray(Pst[:, :dim, :dim]), p.weight, nc, p.cons_ptr, p.stab_ptr,
-                        p.anchor, float(self.options.beta), dim, Tc, Ts)
+        Tc, Ts = self._loads
+        nbx.point_loads(P, Pst, p.weight, nc, p.cons_ptr, p.stab_ptr, p.anchor, float(self.options.beta), dim,
+                        not p.petrov, Tc, Ts)
         f = np.zeros((p.n_particles, dim))
         if p.petrov:
             nbx.gather_forces(self._col_ptr, self._col_row, self._col_test, Tc, f)
             nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Ts, f)
         else:
-            Tc += Ts
             nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Tc, f)
         return f, Pst
 
@@ -355,8 +363,8 @@ class Body:
     def elastic_force(self, d: np.ndarray) -> np.ndarray:
         """Internal force of the elastic twin (same E, nu, Hencky, no history) at ``d``:
         the stiffness seen by the stable-step estimate."""
-        F = self._kinematics(d)
-        P, *_ = self._stress(F, self._elastic_twin, {}, 0.0, frozenset(), self.F_acc)
+        F, _ = self._kinematics(d)
+        P, *_ = self._stress(F, self._elastic_twin, {}, 0.0, frozenset())
         f, _ = self._assemble(F, P)
         return f
 
