@@ -40,54 +40,70 @@ from numba import njit, prange
 OK = 0
 NOT_CONVERGED = 1
 BAD_F = 2
+#: material points per parallel chunk (scratch allocated once a chunk)
+CHUNK = 512
+
+
+@njit(cache=True, inline="always")
+def _jacobi_rotation(app, aqq, apq, apr, aqr, v0p, v1p, v2p, v0q, v1q, v2q):
+    """One Jacobi rotation ``a <- J^T a J`` annihilating ``a_pq`` of a symmetric 3x3 (``r`` the
+    third index), and ``V <- V J`` on the columns p, q of V.
+
+    Returns the new ``a_pp, a_qq, a_pr, a_qr`` and columns ``V[:, p], V[:, q]``; the operations
+    are those of the two one-sided updates ``a <- a J``, ``a <- J^T a`` (symmetric to the bit)."""
+    theta = (aqq - app) / (2.0 * apq)
+    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+    if theta < 0.0:
+        t = -t
+    c = 1.0 / np.sqrt(t * t + 1.0)
+    s = t * c
+    pp = c * app - s * apq  # a J: columns p, q
+    qp = c * apq - s * aqq
+    pq = s * app + c * apq
+    qq = s * apq + c * aqq
+    return (c * pp - s * qp, s * pq + c * qq, c * apr - s * aqr, s * apr + c * aqr,
+            c * v0p - s * v0q, c * v1p - s * v1q, c * v2p - s * v2q,
+            s * v0p + c * v0q, s * v1p + c * v1q, s * v2p + c * v2q)
 
 
 @njit(cache=True, inline="always")
 def _jacobi_eig3(a, w, V):
-    """Eigen-decomposition of the symmetric 3x3 ``a`` (overwritten): ``a = V diag(w) V^T``."""
-    for i in range(3):
-        for j in range(3):
-            V[i, j] = 1.0 if i == j else 0.0
+    """Eigen-decomposition of the symmetric 3x3 ``a`` (read only): ``a = V diag(w) V^T``.
+
+    Cyclic Jacobi on scalars (the matrix stays in registers), sweeps until the off-diagonal
+    part is zero or below 1e-40 of the diagonal (in squares)."""
+    a00 = a[0, 0]
+    a11 = a[1, 1]
+    a22 = a[2, 2]
+    a01 = a[0, 1]
+    a02 = a[0, 2]
+    a12 = a[1, 2]
+    v00, v01, v02 = 1.0, 0.0, 0.0
+    v10, v11, v12 = 0.0, 1.0, 0.0
+    v20, v21, v22 = 0.0, 0.0, 1.0
     for sweep in range(50):
-        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
-        dia = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+        off = a01 * a01 + a02 * a02 + a12 * a12
+        dia = a00 * a00 + a11 * a11 + a22 * a22
         if off == 0.0 or off <= 1e-40 * dia:
             break
-        for r in range(3):
-            if r == 0:
-                p, q = 0, 1
-            elif r == 1:
-                p, q = 0, 2
-            else:
-                p, q = 1, 2
-            apq = a[p, q]
-            if apq == 0.0:
-                continue
-            theta = (a[q, q] - a[p, p]) / (2.0 * apq)
-            t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
-            if theta < 0.0:
-                t = -t
-            c = 1.0 / np.sqrt(t * t + 1.0)
-            s = t * c
-            for k in range(3):  # a <- a J
-                akp = a[k, p]
-                akq = a[k, q]
-                a[k, p] = c * akp - s * akq
-                a[k, q] = s * akp + c * akq
-            for k in range(3):  # a <- J^T a
-                apk = a[p, k]
-                aqk = a[q, k]
-                a[p, k] = c * apk - s * aqk
-                a[q, k] = s * apk + c * aqk
-            a[p, q] = 0.0
-            a[q, p] = 0.0
-            for k in range(3):  # V <- V J
-                vkp = V[k, p]
-                vkq = V[k, q]
-                V[k, p] = c * vkp - s * vkq
-                V[k, q] = s * vkp + c * vkq
-    for i in range(3):
-        w[i] = a[i, i]
+        if a01 != 0.0:  # (p, q, r) = (0, 1, 2)
+            a00, a11, a02, a12, v00, v10, v20, v01, v11, v21 = _jacobi_rotation(
+                a00, a11, a01, a02, a12, v00, v10, v20, v01, v11, v21)
+            a01 = 0.0
+        if a02 != 0.0:  # (0, 2, 1)
+            a00, a22, a01, a12, v00, v10, v20, v02, v12, v22 = _jacobi_rotation(
+                a00, a22, a02, a01, a12, v00, v10, v20, v02, v12, v22)
+            a02 = 0.0
+        if a12 != 0.0:  # (1, 2, 0)
+            a11, a22, a01, a02, v01, v11, v21, v02, v12, v22 = _jacobi_rotation(
+                a11, a22, a12, a01, a02, v01, v11, v21, v02, v12, v22)
+            a12 = 0.0
+    w[0] = a00
+    w[1] = a11
+    w[2] = a22
+    V[0, 0], V[0, 1], V[0, 2] = v00, v01, v02
+    V[1, 0], V[1, 1], V[1, 2] = v10, v11, v12
+    V[2, 0], V[2, 1], V[2, 2] = v20, v21, v22
 
 
 @njit(cache=True, inline="always")
@@ -130,152 +146,154 @@ def hencky_update(F, Cp_inv, ep, T, dt, lam, mu, A, B, nexp, C, epsdot0, mexp, T
     ``q_tr``; ``maxit``: iteration cap.
     """
     P = F.shape[0]
-    for p in prange(P):
-        status[p] = OK
-        dw[p] = 0.0
+    for c in prange((P + CHUNK - 1) // CHUNK):
+        # per-point scratch, allocated once a chunk of points
         M = np.empty((3, 3))
         G = np.empty((3, 3))
         V = np.empty((3, 3))
         w = np.empty(3)
         e = np.empty(3)
-        # be_tr = F Cp_inv F^T (F F^T for elasticity)
-        if plastic:
-            for i in range(3):
-                for j in range(3):
-                    acc = 0.0
-                    for k in range(3):
-                        acc += F[p, i, k] * Cp_inv[p, k, j]
-                    G[i, j] = acc
-        else:
-            for i in range(3):
-                for j in range(3):
-                    G[i, j] = F[p, i, j]
-        for i in range(3):
-            for j in range(3):
-                acc = 0.0
-                for k in range(3):
-                    acc += G[i, k] * F[p, j, k]
-                M[i, j] = acc
-        for i in range(3):
-            for j in range(i + 1, 3):
-                sym = 0.5 * (M[i, j] + M[j, i])
-                M[i, j] = sym
-                M[j, i] = sym
-        detF = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
-                - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
-                + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
-        if not (detF > 0.0) or not np.isfinite(detF):
-            status[p] = BAD_F
-            continue
-        _jacobi_eig3(M, w, V)
-        bad = False
-        for a in range(3):
-            if not (w[a] > 0.0) or not np.isfinite(w[a]):
-                bad = True
-        if bad:
-            status[p] = BAD_F
-            continue
-        for a in range(3):
-            e[a] = 0.5 * np.log(w[a])
-        tr = e[0] + e[1] + e[2]
-        mean = tr / 3.0
-        s0 = 2.0 * mu * (e[0] - mean)
-        s1 = 2.0 * mu * (e[1] - mean)
-        s2 = 2.0 * mu * (e[2] - mean)
-        q_tr = np.sqrt(1.5 * (s0 * s0 + s1 * s1 + s2 * s2))
-        dg = 0.0
-        yielded = False
-        if plastic:
-            soft = 1.0
-            if thermal:
-                Ts = (T[p] - T_room) / (T_melt - T_room)
-                if Ts < 0.0:
-                    Ts = 0.0
-                if Ts > 1.0:
-                    Ts = 1.0
-                soft = 1.0 - Ts ** mexp
-            # with a rate term, a zero time step admits no plastic increment (unbounded rate
-            # factor): the elastic trial with the committed history (start, reference reset)
-            rate_on = rate and dt > 0.0
-            sig0, dsig0 = _flow(ep[p], 0.0, dt, A, B, nexp, C, epsdot0, rate_on, soft)
-            f = q_tr - sig0
-            if f > 0.0 and not (rate and not rate_on):
-                yielded = True
-                if linear:
-                    dg = f / (3.0 * mu + B * soft)
-                else:
-                    lo = 0.0
-                    hi = f / (3.0 * mu)  # residual <= 0 there: sigma_f is nondecreasing in dg
-                    x = hi
-                    conv = False
-                    for it in range(maxit):
-                        sig, dsig = _flow(ep[p] + x, x, dt, A, B, nexp, C, epsdot0, rate_on, soft)
-                        r = q_tr - 3.0 * mu * x - sig
-                        if abs(r) <= tol * q_tr:
-                            conv = True
-                            break
-                        if r > 0.0:
-                            lo = x
-                        else:
-                            hi = x
-                        if hi - lo <= 1e-15 * hi:
-                            conv = True
-                            break
-                        dr = -3.0 * mu - dsig
-                        xn = x - r / dr
-                        if not (xn > lo and xn < hi) or not np.isfinite(xn):
-                            xn = 0.5 * (lo + hi)
-                        x = xn
-                    dg = x
-                    if not conv:
-                        status[p] = NOT_CONVERGED
-                factor = 1.5 * dg / q_tr
-                e[0] -= factor * s0
-                e[1] -= factor * s1
-                e[2] -= factor * s2
-                dw[p] = (q_tr - 3.0 * mu * dg) * dg
-            ep_new[p] = ep[p] + dg
-            if thermal:
-                T_new[p] = T[p] + heat * dw[p]
-        # Kirchhoff stress, tau = sum_a tau_a n_a n_a^T
-        for i in range(3):
-            for j in range(3):
-                acc = 0.0
-                for a in range(3):
-                    acc += (lam * tr + 2.0 * mu * e[a]) * V[i, a] * V[j, a]
-                tau[p, i, j] = acc
-        if plastic:
-            if not yielded:
-                for i in range(3):
-                    for j in range(3):
-                        Cp_inv_new[p, i, j] = Cp_inv[p, i, j]
-            else:
-                # be_{n+1} = V diag(exp(2 e)) V^T; Cp_inv = F^-1 be F^-T
-                for i in range(3):
-                    for j in range(3):
-                        acc = 0.0
-                        for a in range(3):
-                            acc += np.exp(2.0 * e[a]) * V[i, a] * V[j, a]
-                        M[i, j] = acc
-                # inverse of F by cofactors
-                G[0, 0] = (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1]) / detF
-                G[0, 1] = (F[p, 0, 2] * F[p, 2, 1] - F[p, 0, 1] * F[p, 2, 2]) / detF
-                G[0, 2] = (F[p, 0, 1] * F[p, 1, 2] - F[p, 0, 2] * F[p, 1, 1]) / detF
-                G[1, 0] = (F[p, 1, 2] * F[p, 2, 0] - F[p, 1, 0] * F[p, 2, 2]) / detF
-                G[1, 1] = (F[p, 0, 0] * F[p, 2, 2] - F[p, 0, 2] * F[p, 2, 0]) / detF
-                G[1, 2] = (F[p, 0, 2] * F[p, 1, 0] - F[p, 0, 0] * F[p, 1, 2]) / detF
-                G[2, 0] = (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]) / detF
-                G[2, 1] = (F[p, 0, 1] * F[p, 2, 0] - F[p, 0, 0] * F[p, 2, 1]) / detF
-                G[2, 2] = (F[p, 0, 0] * F[p, 1, 1] - F[p, 0, 1] * F[p, 1, 0]) / detF
+        for p in range(c * CHUNK, min(P, (c + 1) * CHUNK)):
+            status[p] = OK
+            dw[p] = 0.0
+            # be_tr = F Cp_inv F^T (F F^T for elasticity)
+            if plastic:
                 for i in range(3):
                     for j in range(3):
                         acc = 0.0
                         for k in range(3):
-                            for l in range(3):
-                                acc += G[i, k] * M[k, l] * G[j, l]
-                        Cp_inv_new[p, i, j] = acc
+                            acc += F[p, i, k] * Cp_inv[p, k, j]
+                        G[i, j] = acc
+            else:
                 for i in range(3):
-                    for j in range(i + 1, 3):
-                        sym = 0.5 * (Cp_inv_new[p, i, j] + Cp_inv_new[p, j, i])
-                        Cp_inv_new[p, i, j] = sym
-                        Cp_inv_new[p, j, i] = sym
+                    for j in range(3):
+                        G[i, j] = F[p, i, j]
+            for i in range(3):
+                for j in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc += G[i, k] * F[p, j, k]
+                    M[i, j] = acc
+            for i in range(3):
+                for j in range(i + 1, 3):
+                    sym = 0.5 * (M[i, j] + M[j, i])
+                    M[i, j] = sym
+                    M[j, i] = sym
+            detF = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
+                    - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
+                    + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
+            if not (detF > 0.0) or not np.isfinite(detF):
+                status[p] = BAD_F
+                continue
+            _jacobi_eig3(M, w, V)
+            bad = False
+            for a in range(3):
+                if not (w[a] > 0.0) or not np.isfinite(w[a]):
+                    bad = True
+            if bad:
+                status[p] = BAD_F
+                continue
+            for a in range(3):
+                e[a] = 0.5 * np.log(w[a])
+            tr = e[0] + e[1] + e[2]
+            mean = tr / 3.0
+            s0 = 2.0 * mu * (e[0] - mean)
+            s1 = 2.0 * mu * (e[1] - mean)
+            s2 = 2.0 * mu * (e[2] - mean)
+            q_tr = np.sqrt(1.5 * (s0 * s0 + s1 * s1 + s2 * s2))
+            dg = 0.0
+            yielded = False
+            if plastic:
+                soft = 1.0
+                if thermal:
+                    Ts = (T[p] - T_room) / (T_melt - T_room)
+                    if Ts < 0.0:
+                        Ts = 0.0
+                    if Ts > 1.0:
+                        Ts = 1.0
+                    soft = 1.0 - Ts ** mexp
+                # with a rate term, a zero time step admits no plastic increment (unbounded rate
+                # factor): the elastic trial with the committed history (start, reference reset)
+                rate_on = rate and dt > 0.0
+                sig0, dsig0 = _flow(ep[p], 0.0, dt, A, B, nexp, C, epsdot0, rate_on, soft)
+                f = q_tr - sig0
+                if f > 0.0 and not (rate and not rate_on):
+                    yielded = True
+                    if linear:
+                        dg = f / (3.0 * mu + B * soft)
+                    else:
+                        lo = 0.0
+                        hi = f / (3.0 * mu)  # residual <= 0 there: sigma_f is nondecreasing in dg
+                        x = hi
+                        conv = False
+                        for it in range(maxit):
+                            sig, dsig = _flow(ep[p] + x, x, dt, A, B, nexp, C, epsdot0, rate_on, soft)
+                            r = q_tr - 3.0 * mu * x - sig
+                            if abs(r) <= tol * q_tr:
+                                conv = True
+                                break
+                            if r > 0.0:
+                                lo = x
+                            else:
+                                hi = x
+                            if hi - lo <= 1e-15 * hi:
+                                conv = True
+                                break
+                            dr = -3.0 * mu - dsig
+                            xn = x - r / dr
+                            if not (xn > lo and xn < hi) or not np.isfinite(xn):
+                                xn = 0.5 * (lo + hi)
+                            x = xn
+                        dg = x
+                        if not conv:
+                            status[p] = NOT_CONVERGED
+                    factor = 1.5 * dg / q_tr
+                    e[0] -= factor * s0
+                    e[1] -= factor * s1
+                    e[2] -= factor * s2
+                    dw[p] = (q_tr - 3.0 * mu * dg) * dg
+                ep_new[p] = ep[p] + dg
+                if thermal:
+                    T_new[p] = T[p] + heat * dw[p]
+            # Kirchhoff stress, tau = sum_a tau_a n_a n_a^T
+            for i in range(3):
+                for j in range(3):
+                    acc = 0.0
+                    for a in range(3):
+                        acc += (lam * tr + 2.0 * mu * e[a]) * V[i, a] * V[j, a]
+                    tau[p, i, j] = acc
+            if plastic:
+                if not yielded:
+                    for i in range(3):
+                        for j in range(3):
+                            Cp_inv_new[p, i, j] = Cp_inv[p, i, j]
+                else:
+                    # be_{n+1} = V diag(exp(2 e)) V^T; Cp_inv = F^-1 be F^-T
+                    for i in range(3):
+                        for j in range(3):
+                            acc = 0.0
+                            for a in range(3):
+                                acc += np.exp(2.0 * e[a]) * V[i, a] * V[j, a]
+                            M[i, j] = acc
+                    # inverse of F by cofactors
+                    G[0, 0] = (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1]) / detF
+                    G[0, 1] = (F[p, 0, 2] * F[p, 2, 1] - F[p, 0, 1] * F[p, 2, 2]) / detF
+                    G[0, 2] = (F[p, 0, 1] * F[p, 1, 2] - F[p, 0, 2] * F[p, 1, 1]) / detF
+                    G[1, 0] = (F[p, 1, 2] * F[p, 2, 0] - F[p, 1, 0] * F[p, 2, 2]) / detF
+                    G[1, 1] = (F[p, 0, 0] * F[p, 2, 2] - F[p, 0, 2] * F[p, 2, 0]) / detF
+                    G[1, 2] = (F[p, 0, 2] * F[p, 1, 0] - F[p, 0, 0] * F[p, 1, 2]) / detF
+                    G[2, 0] = (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]) / detF
+                    G[2, 1] = (F[p, 0, 1] * F[p, 2, 0] - F[p, 0, 0] * F[p, 2, 1]) / detF
+                    G[2, 2] = (F[p, 0, 0] * F[p, 1, 1] - F[p, 0, 1] * F[p, 1, 0]) / detF
+                    for i in range(3):
+                        for j in range(3):
+                            acc = 0.0
+                            for k in range(3):
+                                for l in range(3):
+                                    acc += G[i, k] * M[k, l] * G[j, l]
+                            Cp_inv_new[p, i, j] = acc
+                    for i in range(3):
+                        for j in range(i + 1, 3):
+                            sym = 0.5 * (Cp_inv_new[p, i, j] + Cp_inv_new[p, j, i])
+                            Cp_inv_new[p, i, j] = sym
+                            Cp_inv_new[p, j, i] = sym
