@@ -20,7 +20,10 @@ points): in one process, with the same numba thread count, the spg internal forc
 the default scheme on a jittered hexahedral particle box, and the hexahedral FE internal force of
 :mod:`references.explicit_fe` (trilinear hex8, 2x2x2 Gauss points, Hencky/J2 return map in the
 elastic range, scatter) on the quarter-cylinder O-grid mesh with the closest node count, with
-F-bar and without. Both at a small smooth deformation, best of 3 repetitions of ``reps`` calls.
+F-bar and without, and the optimized hex8 force of :mod:`references.hex8_fast` on the same mesh
+(one fused parallel kernel, no allocation, Hencky elastic; the same forces as the F-bar-free
+``explicit_fe`` force): the issue's yardstick. All at a small smooth deformation, best of 3
+repetitions of ``reps`` calls.
 """
 from __future__ import annotations
 
@@ -128,12 +131,14 @@ def _best(fn, reps: int) -> float:
 
 
 def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dict:
-    """Internal-force time per node of an spg body (3D, elastic) and of the hex8 FE reference
-    (8 Gauss points, with and without F-bar) with the closest node count, measured side by side
+    """Internal-force time per node of an spg body (3D, elastic) and of the hex8 FE references
+    (8 Gauss points: ``explicit_fe`` with and without F-bar, and the optimized
+    :class:`references.hex8_fast.Hex8Force`) with the closest node count, measured side by side
     in this process."""
     import numba
 
     from references import explicit_fe as fe
+    from references.hex8_fast import Hex8Force
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     cloud = body.cloud
@@ -161,6 +166,11 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
         out[f"fe_{tag}_force_s"] = t_fe
         out[f"fe_{tag}_ns_per_node"] = 1e9 * t_fe / model.nodes
         out[f"ratio_vs_{tag}"] = out["spg_ns_per_node"] / out[f"fe_{tag}_ns_per_node"]
+    fast = Hex8Force.from_model(model)
+    t_fast = _best(lambda: fast(xfe), reps)
+    out["fe_fast_force_s"] = t_fast
+    out["fe_fast_ns_per_node"] = 1e9 * t_fast / model.nodes
+    out["ratio_vs_fast"] = out["spg_ns_per_node"] / out["fe_fast_ns_per_node"]
     return out
 
 
@@ -180,12 +190,14 @@ def write_report(table: pd.DataFrame, ratio: pd.DataFrame, threads: int) -> None
              table[["dim", "integration", "stabilization", "material", "particles", "points", "nnz", "setup_s",
                     "t_dt_s", "steps", "step_ms", "particle_steps_per_s", "frac_kinematics", "frac_material",
                     "frac_force", "frac_contact", "frac_other"]].to_markdown(index=False, floatfmt=".3g"), "",
-             "## Internal force per node: spg (default scheme) vs hexahedral FE (references/explicit_fe.py)", "",
+             "## Internal force per node: spg (default scheme) vs hexahedral FE (references/explicit_fe.py, references/hex8_fast.py)", "",
              "spg: `Body.internal_force` of a jittered hexahedral particle box (scni, GMF, dilation 1.5, deviatoric "
              "material stabilization; Hencky). FE: the Taylor-bar reference's force kernel on its quarter-cylinder "
              "O-grid with the closest node count, trilinear hexahedra with 2x2x2 Gauss points, with F-bar (`fbar`) "
-             "and without (`hex8`). `ratio_vs_*` = spg ns per node / FE ns per node (issue 7 target: <= 3 against "
-             "the 8-Gauss-point hexahedron).", "",
+             "and without (`hex8`); `fast`: the optimized hex8 force of references/hex8_fast.py on the same mesh "
+             "(one fused parallel numba kernel, no allocation; Hencky elastic, the same forces as `hex8`). "
+             "`ratio_vs_*` = spg ns per node / FE ns per node (issue 7 target: <= 3 against the optimized "
+             "8-Gauss-point hexahedron, `ratio_vs_fast`).", "",
              ratio.to_markdown(index=False, floatfmt=".3g") if len(ratio) else "(not measured yet)", ""]
     (out / "dynamics_benchmark.md").write_text("\n".join(lines) + "\n")
 
@@ -212,8 +224,9 @@ def run(quick: bool = False, threads: int = 1, progress=print, all_variants: boo
         r = r.pop("ratio")
         ratios.append(r)
         progress(f"force cost N={r['particles']}: spg {r['spg_ns_per_node']:.0f} ns/node, FE F-bar "
-                 f"{r['fe_fbar_ns_per_node']:.0f} ns/node ({r['fe_nodes']} nodes), hex8 {r['fe_hex8_ns_per_node']:.0f}: "
-                 f"ratio {r['ratio_vs_fbar']:.2f} / {r['ratio_vs_hex8']:.2f}")
+                 f"{r['fe_fbar_ns_per_node']:.0f} ns/node ({r['fe_nodes']} nodes), hex8 {r['fe_hex8_ns_per_node']:.0f}, "
+                 f"fast hex8 {r['fe_fast_ns_per_node']:.0f}: ratio {r['ratio_vs_fbar']:.2f} / {r['ratio_vs_hex8']:.2f} / "
+                 f"{r['ratio_vs_fast']:.2f}")
         write_report(pd.DataFrame(rows), pd.DataFrame(ratios), threads)  # after every case: partial results survive
     table, ratio = pd.DataFrame(rows), pd.DataFrame(ratios)
     write_report(table, ratio, threads)
