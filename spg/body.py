@@ -142,7 +142,9 @@ class Body:
         np.cumsum(np.bincount(p.indices, minlength=p.n_particles), out=self._col_ptr[1:])
         self._row_of = p.rows().astype(np.int64)
         assert self._row_of.shape[0] == nnz
-        self._col_row = np.ascontiguousarray(self._row_of[order])
+        # point of every entry in column order; int32 where it fits (a fifth less to stream in the gather)
+        row_type = np.int32 if p.n_points < 2**31 else np.int64
+        self._col_row = np.ascontiguousarray(self._row_of[order], dtype=row_type)
         self._col_trial = np.ascontiguousarray(p.trial[order])
         self._col_test = np.ascontiguousarray(p.test[order]) if p.petrov else self._col_trial
         # values at the particles, for the current positions x_I = X_I + u^h(X_I)
@@ -244,14 +246,19 @@ class Body:
     def F_acc(self, value) -> None:
         self._F_acc = np.ascontiguousarray(value, dtype=float)
         self._J_acc = np.linalg.det(self._F_acc)  # once per reference, not per force evaluation
+        # until the first reset F_acc = I: F F_acc = F exactly, so the product is skipped
+        self._F_acc_identity = bool(np.all(self._F_acc == np.eye(3)))
 
     def _stress(self, F, material, state, dt, effects):
         """Material update at the material points: (P (P_pts,3,3), sigma, J, tau, state, dw, bad)."""
         F_acc, J_acc = self._F_acc, self._J_acc
         nm = F_acc.shape[0]
         Fm = F[:nm]
-        Ft = np.empty_like(Fm)
-        nbx.compose(Fm, F_acc, Ft)
+        if self._F_acc_identity:
+            Ft = Fm
+        else:
+            Ft = np.empty_like(Fm)
+            nbx.compose(Fm, F_acc, Ft)
         tau, new_state, dw = material.update(Ft, state, dt, effects)
         P = np.empty_like(Fm)
         sig = np.empty_like(Fm)
