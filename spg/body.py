@@ -140,11 +140,11 @@ class Body:
         order = np.argsort(p.indices, kind="stable")
         self._col_ptr = np.zeros(p.n_particles + 1, dtype=np.int64)
         np.cumsum(np.bincount(p.indices, minlength=p.n_particles), out=self._col_ptr[1:])
-        self._row_of = p.rows().astype(np.int64)
-        assert self._row_of.shape[0] == nnz
-        # point of every entry in column order; int32 where it fits (a fifth less to stream in the gather)
+        row_of = p.rows()
+        assert row_of.shape[0] == nnz
+        # point of every entry in column order (int32 where it fits: half the memory)
         row_type = np.int32 if p.n_points < 2**31 else np.int64
-        self._col_row = np.ascontiguousarray(self._row_of[order], dtype=row_type)
+        self._col_row = np.ascontiguousarray(row_of[order], dtype=row_type)
         self._col_trial = np.ascontiguousarray(p.trial[order])
         self._col_test = np.ascontiguousarray(p.test[order]) if p.petrov else self._col_trial
         # values at the particles, for the current positions x_I = X_I + u^h(X_I)
