@@ -128,6 +128,18 @@ class Body:
         self._pending = None
         self.last = None  # the committed evaluation (F, P, Pst, tau, J)
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, also a body pickled (checkpointed) before ``F_acc`` became a property and
+        the force buffers scratch of the reference: the derived attributes are rebuilt."""
+        state = dict(state)
+        F_acc = state.pop("F_acc", None)
+        state.pop("_row_of", None)
+        self.__dict__.update(state)
+        self.F_acc = self._F_acc if F_acc is None else F_acc  # det F_acc and the identity flag
+        if "_loads" not in state:
+            p = self.points
+            self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
+
     # -- reference configuration --------------------------------------------------------------
     def _set_reference(self, cloud: ParticleCloud) -> None:
         t0 = time.perf_counter()
