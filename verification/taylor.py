@@ -356,13 +356,16 @@ def _plots(recs: list[dict], df: pd.DataFrame) -> list[str]:
             g = g.sort_values("spacing_mm")
             err = np.abs(g[f"{q}_mm"] - FE_EXTRAPOLATED[q]) / FE_EXTRAPOLATED[q]
             rate = fitted_rate(g["spacing_mm"], err)
-            ax.loglog(g["spacing_mm"], err, "o-", label=f"{scheme}" + (f" (rate {rate:.2f})" if np.isfinite(rate) else ""))
+            flips = np.unique(np.sign(g[f"{q}_mm"] - FE_EXTRAPOLATED[q])).size > 1
+            note = f" (fitted rate {rate:.2f}{'; the error changes sign' if flips else ''})" if np.isfinite(rate) else ""
+            ax.loglog(g["spacing_mm"], err, "o-", label=f"{scheme}{note}")
         fe = fe_table()
         axi = fe[fe["model"] == "axisymmetric"]
         hfe = R0 * 1e3 / axi["mesh"].str.split("x").str[0].astype(float)
         ax.loglog(hfe, np.abs(axi[f"{q}_mm"] - FE_EXTRAPOLATED[q]) / FE_EXTRAPOLATED[q], "ks--", ms=4,
                   label="FE axisymmetric")
-        log_axis(ax, "x", np.r_[c["spacing_mm"].to_numpy(float), hfe.to_numpy(float)], at_values=True)
+        # tick labels at the spacings (FE sizes rounded like them: R0 / 6 = 0.533 sits on 0.53)
+        log_axis(ax, "x", np.round(np.r_[c["spacing_mm"].to_numpy(float), hfe.to_numpy(float)], 2), at_values=True)
         ax.set_xlabel("spacing / radial element size (mm)")
         ax.set_ylabel(f"|{q} - FE extrapolated| / FE extrapolated")
         ax.grid(True, which="both", alpha=0.3)
@@ -373,7 +376,8 @@ def _plots(recs: list[dict], df: pd.DataFrame) -> list[str]:
 
 def _plastic_picture(recs: list[dict], fe_recs: list[dict]) -> str:
     """Effective plastic strain in the (r, z) half plane at the end: the spg particles of the
-    symmetry plane y = 0 beside the FE Gauss points (axisymmetric and hexahedra), one colour scale."""
+    symmetry plane y = 0 beside the FE Gauss points (axisymmetric: all; hexahedra: those next to
+    the plane y = 0), one colour scale."""
     spg_pick = [r for r in recs if r["status"] == "completed" and r["scheme"] == "spg"]
     spg_pick = sorted(spg_pick, key=lambda r: r["spacing_mm"])[:1] + \
         [r for r in recs if r["status"] == "completed" and r["scheme"] == "spg-elastic"][:1]
@@ -383,7 +387,7 @@ def _plastic_picture(recs: list[dict], fe_recs: list[dict]) -> str:
         if g:
             fe_pick.append(max(g, key=lambda r: r["nodes"]))
     panels = [(_label(r), r["plane"]) for r in spg_pick] + \
-        [(f"FE {'axisymmetric' if r['model'] == 'axi' else 'hexahedra (Gauss points next to y = 0)'} {r['mesh']}", r["plane"]) for r in fe_pick]
+        [(f"FE {'axi' if r['model'] == 'axi' else 'hex'} {r['mesh']}", r["plane"]) for r in fe_pick]
     vmax = max(max(p["eps"]) for _, p in panels if p["eps"])
     fig, axes = new_figure(len(panels), width=2.4, height=4.2)
     for ax, (title, p) in zip(axes, panels):
@@ -397,6 +401,19 @@ def _plastic_picture(recs: list[dict], fe_recs: list[dict]) -> str:
     fig.subplots_adjust(left=0.07, right=0.86, bottom=0.12, top=0.92, wspace=0.25)
     fig.colorbar(sc, cax=fig.add_axes([0.89, 0.15, 0.015, 0.72]), label="effective plastic strain")
     return save_figure(fig, STUDY, "plastic_strain.png", tight_layout=False)
+
+
+def _sign_notes(df: pd.DataFrame) -> list[str]:
+    """One line per scheme with two or more completed levels: its signed errors, coarse to fine."""
+    lines = []
+    for scheme, g in df[df["status"] == "completed"].groupby("scheme", sort=False):
+        if len(g) < 2:
+            continue
+        g = g.sort_values("spacing_mm", ascending=False)
+        for q in ("R_f", "L_f"):
+            v = ", ".join(f"{e:+.2f} % ({h:g} mm)" for h, e in zip(g["spacing_mm"], g[f"{q}_vs_fe_extrap_%"]))
+            lines.append(f"- {scheme} {q} against the extrapolated FE, coarse to fine: {v}.")
+    return lines
 
 
 def fe_runs(cases: dict, progress=print, use_cache: bool = True) -> list[dict]:
@@ -484,6 +501,7 @@ def run(quick: bool = False, progress=print, levels: dict | None = None) -> pd.D
         "different loads (compare `run_s`, the wall time, with `cpu_s`), so read factors below 1.5 as equal.",
         markdown_table(costs[["method", "level", "nodes", "steps", "run_s", "cpu_s", "run_us_per_node_step",
                               "force_us_per_node_step", "R_f_err_%", "L_f_err_%"]], index=False, floatfmt=".3g"),
+        *_sign_notes(df),
         "### CPU time to reach 1 % (against the extrapolated FE)",
         markdown_table(targets, index=False, floatfmt=".3g"),
         "### Cost per node and step, side by side in one process",

@@ -12,9 +12,11 @@ cores), so other work beside a report run stretches the wall time much more than
 the CPU seconds are what the plot and the time-to-target table use.
 
 The time to reach a target error is read off the piecewise log-log interpolation between the
-cheapest case at or below the target and the case before it; a method whose cases all miss the
-target gets its best error and, if its errors fall with cost, the cost extrapolated along the
-least-squares power law ``err = a * time^-s`` through its cases.
+cheapest case from which on every costlier case stays at or below the target, and the case before
+it. A method whose errors dip below the target at one level and rise above it at a costlier one
+has not reached it (no time given); a method whose cases all miss the target gets its best error
+and, if its errors fall with cost, the cost extrapolated along the least-squares power law
+``err = a * time^-s`` through its cases.
 """
 from __future__ import annotations
 
@@ -54,9 +56,12 @@ def time_to_target(g: pd.DataFrame, err_col: str, target: float, time_col: str =
     t = g[time_col].to_numpy(float)
     e = g[err_col].to_numpy(float)
     best = float(np.min(e)) if e.size else float("nan")
-    hit = np.flatnonzero(e <= target)
-    if hit.size:
-        k = int(hit[0])
+    # reached from case k on: k and every costlier case at or below the target (an error that
+    # dips below it at one level and rises above it at the next has not converged there)
+    inside = e <= target
+    stays = np.flatnonzero([bool(np.all(inside[k:])) for k in range(e.size)])
+    if stays.size:
+        k = int(stays[0])
         if k == 0:
             return dict(reached=True, time_s=float(t[0]), best_err=best,
                         how=f"cheapest case ({g['level'].iloc[0]}) already below the target")
@@ -66,6 +71,11 @@ def time_to_target(g: pd.DataFrame, err_col: str, target: float, time_col: str =
         return dict(reached=True, time_s=tt, best_err=best,
                     how=f"interpolated between {g['level'].iloc[k - 1]} and {g['level'].iloc[k]}")
     ok = (t > 0) & (e > 0)
+    if inside.any():
+        k = int(np.flatnonzero(inside)[-1])
+        return dict(reached=False, time_s=float("nan"), best_err=best,
+                    how=f"below the target at {', '.join(g['level'][inside])} but above it at a costlier case "
+                        f"({g['level'].iloc[-1]}: {e[-1]:.3g}); errors not monotone, no extrapolation")
     if ok.sum() >= 2:
         slope, icpt = np.polyfit(np.log(t[ok]), np.log(e[ok]), 1)
         if slope < 0:

@@ -44,3 +44,14 @@ def test_target_table_has_one_row_per_method_and_quantity():
     assert len(t) == 4
     row = t[(t["method"] == "m") & (t["quantity"] == "R_f")].iloc[0]
     assert not row["reached"] and row["cpu_s"] == pytest.approx(16.0)
+
+
+def test_an_error_that_dips_below_the_target_and_rises_again_has_not_reached_it():
+    g = pd.DataFrame(dict(level=["a", "b", "c"], cpu_s=[1.0, 10.0, 30.0], err=[5.0, 0.4, 1.3]))
+    r = time_to_target(g, "err", 1.0)
+    assert not r["reached"] and np.isnan(r["time_s"]) and "not monotone" in r["how"]
+    assert r["best_err"] == pytest.approx(0.4)
+    g = pd.DataFrame(dict(level=["a", "b", "c"], cpu_s=[1.0, 10.0, 100.0], err=[0.5, 2.0, 0.2]))
+    r = time_to_target(g, "err", 1.0)
+    assert r["reached"] and "between b and c" in r["how"]
+    assert r["time_s"] == pytest.approx(10.0 * 10.0 ** (np.log(0.5) / np.log(0.1)), rel=1e-12)
