@@ -474,7 +474,11 @@ def run(quick: bool = False, progress=print, levels: dict | None = None) -> pd.D
             "L_f_vs_fe_extrap_%", "R_f_vs_fe_extrap_%", "L_f_vs_published_%", "R_f_vs_published_%"]
     fe_cols = ["model", "mesh", "nodes", "L_f_mm", "R_f_mm", "R_f_plane_mm", "lip_mm", "peak_eps", "energy_error",
                "steps", "wall_s", "cpu_s", "data_wall_s", "force_us_per_node_step"]
+    total = float(df["wall_s"].sum() + sum(r["wall_s"] for r in fe_recs))
     body = [
+        f"The cases are cached as they finish (`reports/.cache/taylor`), so this page may be assembled after "
+        f"they were computed; their own run times are in the tables below and add up to {total / 3600:.1f} hours "
+        "of wall time on this machine.",
         "Taylor bar impact, case A (copper J2 bar, L0 = 32.4 mm, R0 = 3.2 mm, 227 m/s onto a rigid frictionless "
         "wall, 80 us), 3D quarter bar; see `verification/taylor.py` for the definitions. References: the explicit "
         "FE of `references/explicit_fe.py` (axisymmetric Q1 F-bar and F-bar hexahedra, run and timed in this "
