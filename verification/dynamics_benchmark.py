@@ -5,7 +5,7 @@ cost per node next to the hexahedral finite-element step of :mod:`references.exp
 ``reports/dynamics_benchmark/`` (``--quick``: ``reports/quick/dynamics_benchmark/``, small sizes).
 
 Step-loop variants: a jittered box of about ``n`` particles in 2D (plane strain) and 3D (hexahedral
-particle sets), either a J2 material falling onto a rigid wall (so the return map and the contact
+particle sets; the default scheme also on a tetrahedral set), either a J2 material falling onto a rigid wall (so the return map and the contact
 search run) or a free elastic body (the default scheme, nothing else built), timed over
 ``steps`` steps of :meth:`spg.job.Job.run` after one warm-up step (numba compilation cached).
 Reported: set-up time (discretization and lumped mass), particle-steps per second of the step loop,
@@ -17,7 +17,7 @@ iterations (its value does not change the cost of a step; ``t_dt_s`` is that est
 Internal-force cost per node (issue 7 target: at most 3x a hexahedral FE step with 8 Gauss
 points): in one process, with the same numba thread count, the spg internal force
 (:meth:`spg.body.Body.internal_force`: F at all points, Hencky update, stabilization, gather) of
-the default scheme on a jittered hexahedral particle box, and the hexahedral FE internal force of
+the default scheme on a jittered hexahedral (and a tetrahedral) particle box, and the hexahedral FE internal force of
 :mod:`references.explicit_fe` (trilinear hex8, 2x2x2 Gauss points, Hencky/J2 return map in the
 elastic range, scatter) on the quarter-cylinder O-grid mesh with the closest node count, with
 F-bar and without, and the optimized hex8 force of :mod:`references.hex8_fast` on the same mesh
@@ -55,22 +55,24 @@ VARIANTS_3D_J2 = [v for v in VARIANTS if v[0] == 3 and v[3] == "j2"]
 #: the 3D elastic cases also carry the force-cost ratio against the FE reference
 FULL = dict(n=10_000, steps=20, large=[(3, "scni", "material", "elastic", 100_000, 10)], reps=5)
 QUICK = dict(n=2_000, steps=10, large=[], reps=3)
+#: the default scheme on a tetrahedral particle set (6 tetrahedra per grid cell), with the force-cost ratio
+TET_VARIANT = (3, "scni", "material", "elastic")
 
 
-def _box(dim: int, n: int):
+def _box(dim: int, n: int, cell: str | None = None):
     k = int(round(n ** (1.0 / dim)))
     return spg.ParticleCloud.grid([0.0] * dim, [1.0] * dim, (k - 1,) * dim, jitter=0.2, seed=1,
-                                  cell="quad" if dim == 2 else "hex")
+                                  cell=cell or ("quad" if dim == 2 else "hex"))
 
 
 def run_variant(dim: int, integration: str, reading: str, material: str = "j2", n: int = 10_000, steps: int = 50,
-                threads: int = 1, reps: int = 0) -> dict:
+                threads: int = 1, reps: int = 0, cell: str | None = None) -> dict:
     """Time one variant of the step loop; returns a dict of the figures (times in s). With
     ``reps`` > 0 (3D elastic cases) also the internal-force cost ratio against the FE reference
     on the same body (:func:`force_cost_ratio`), under ``ratio``."""
     import spg.job as sj
 
-    cloud = _box(dim, n)
+    cloud = _box(dim, n, cell)
     t0 = time.perf_counter()
     if material == "j2":
         mat = spg.J2Plasticity(200e9, 0.3, 300e6, 1e9)
@@ -110,7 +112,8 @@ def run_variant(dim: int, integration: str, reading: str, material: str = "j2", 
     tm = body.timings
     split = {k: tm.get(k, 0.0) / wall for k in ("kinematics", "material", "force", "contact")}
     split["other"] = 1.0 - sum(split.values())
-    out = dict(dim=dim, integration=integration, stabilization=reading, material=material, particles=cloud.n,
+    out = dict(dim=dim, cell=cloud.cell_type, integration=integration, stabilization=reading, material=material,
+               particles=cloud.n,
                points=body.points.n_points, nnz=int(body.points.indices.shape[0]), setup_s=setup, t_dt_s=t_dt,
                steps=steps, step_ms=1e3 * wall / steps, particle_steps_per_s=cloud.n * steps / wall,
                **{f"frac_{k}": v for k, v in split.items()})
@@ -151,7 +154,7 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
     tot = sum(tm.values())
     model = fe.quarter_model(*fe.quarter_dims_for_nodes(cloud.n))
     xfe = model.X + 1e-4 * model.R0 * np.sin(model.X / model.R0)
-    out = dict(particles=cloud.n, spg_points=body.points.n_points, spg_nnz=int(body.points.indices.shape[0]),
+    out = dict(cell=cloud.cell_type, particles=cloud.n, spg_points=body.points.n_points, spg_nnz=int(body.points.indices.shape[0]),
                spg_setup_s=setup, spg_force_s=t_spg, spg_ns_per_node=1e9 * t_spg / cloud.n,
                spg_frac_kinematics=tm["kinematics"] / tot, spg_frac_material=tm["material"] / tot,
                spg_frac_force=tm["force"] / tot, fe_nodes=model.nodes, fe_elements=model.elements)
@@ -187,11 +190,12 @@ def write_report(table: pd.DataFrame, ratio: pd.DataFrame, threads: int) -> None
              "`material`: j2 = J2 plasticity falling at 50 m/s onto a rigid wall (return map and contact search "
              "run); elastic = free Hencky body, the default scheme (scni, material stress), nothing else built. "
              "`frac_*`: share of the step time.", "",
-             table[["dim", "integration", "stabilization", "material", "particles", "points", "nnz", "setup_s",
+             table[["dim", "cell", "integration", "stabilization", "material", "particles", "points", "nnz", "setup_s",
                     "t_dt_s", "steps", "step_ms", "particle_steps_per_s", "frac_kinematics", "frac_material",
                     "frac_force", "frac_contact", "frac_other"]].to_markdown(index=False, floatfmt=".3g"), "",
              "## Internal force per node: spg (default scheme) vs hexahedral FE (references/explicit_fe.py, references/hex8_fast.py)", "",
-             "spg: `Body.internal_force` of a jittered hexahedral particle box (scni, GMF, dilation 1.5, deviatoric "
+             "spg: `Body.internal_force` of a jittered hexahedral (`cell` hex) or tetrahedral (`tet`, 6 per grid cell) "
+             "particle box (scni, GMF, dilation 1.5, deviatoric "
              "material stabilization; Hencky). FE: the Taylor-bar reference's force kernel on its quarter-cylinder "
              "O-grid with the closest node count, trilinear hexahedra with 2x2x2 Gauss points, with F-bar (`fbar`) "
              "and without (`hex8`); `fast`: the optimized hex8 force of references/hex8_fast.py on the same mesh "
@@ -210,10 +214,12 @@ def run(quick: bool = False, threads: int = 1, progress=print, all_variants: boo
               + "; force-cost ratio on every 3D elastic case")
     begin_study(STUDY, quick, levels)
     rows = []
-    cases = [(d, i, r, m, cfg["n"], cfg["steps"]) for d, i, r, m in variants] + list(cfg["large"])
+    cases = [(d, i, r, m, cfg["n"], cfg["steps"], None) for d, i, r, m in variants] + \
+        [(*TET_VARIANT, cfg["n"], cfg["steps"], "tet")] + [(*c, None) for c in cfg["large"]]
     ratios = []
-    for dim, integ, reading, mat, n, steps in cases:
-        r = run_variant(dim, integ, reading, mat, n, steps, threads, cfg["reps"] if (dim, mat) == (3, "elastic") else 0)
+    for dim, integ, reading, mat, n, steps, cell in cases:
+        r = run_variant(dim, integ, reading, mat, n, steps, threads, cfg["reps"] if (dim, mat) == (3, "elastic") else 0,
+                        cell=cell)
         rows.append(r)
         progress(f"{dim}D {integ:5s} {reading:8s} {mat:7s} N={r['particles']:6d} P={r['points']:7d} setup "
                  f"{r['setup_s']:6.1f} s  {r['step_ms']:8.1f} ms/step  {r['particle_steps_per_s']:9.0f} particle-steps/s  "
