@@ -31,8 +31,8 @@ coarsest FE meshes, a few minutes, written to ``reports/quick/``; full: spg at 0
 0.4 mm (1230, 3596 and 7216 particles), the other schemes at 0.8 mm (dni also at 0.53 mm), the
 FE meshes of :data:`FE_CASES`: about two hours of one core, most of it the 0.4 mm case; cached
 per case in ``reports/.cache/taylor`` so the report can be built up over several runs). The
-finer spacings 0.27 and 0.2 mm (about 24k and 58k particles) are not run: at the measured cost
-they would take about 8 and 30 hours here.
+finer spacings 0.27 and 0.2 mm (23595 and 58354 particles) are not run: at the measured cost
+(scaled as particles x steps from 0.53 to 0.4 mm) they would take about 7 and 33 hours here.
 """
 from __future__ import annotations
 
