@@ -72,7 +72,6 @@ def time_to_target(g: pd.DataFrame, err_col: str, target: float, time_col: str =
                     how=f"interpolated between {g['level'].iloc[k - 1]} and {g['level'].iloc[k]}")
     ok = (t > 0) & (e > 0)
     if inside.any():
-        k = int(np.flatnonzero(inside)[-1])
         return dict(reached=False, time_s=float("nan"), best_err=best,
                     how=f"below the target at {', '.join(g['level'][inside])} but above it at a costlier case "
                         f"({g['level'].iloc[-1]}: {e[-1]:.3g}); errors not monotone, no extrapolation")
