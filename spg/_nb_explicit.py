@@ -245,29 +245,37 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
     ``lam_s = -2 mu / dim``. Zero for any rigid motion.
     """
     S = F.shape[0] - n_cons
-    for k in prange(S):
-        s = n_cons + k
-        a = anchor[s]
-        R = Ra[a]
+    for c in prange((S + CHUNK - 1) // CHUNK):
         E = np.zeros((3, 3))
-        _corotated_difference(F, R, s, a, dim, E)
-        tr = 0.0
-        for i in range(dim):
-            tr += E[i, i]
         Sg = np.zeros((3, 3))
-        for i in range(dim):
-            for j in range(dim):
-                Sg[i, j] = mu_s * (E[i, j] + E[j, i])
-            Sg[i, i] += lam_s * tr
-        for i in range(3):
-            for j in range(3):
-                Pst[k, i, j] = 0.0
-        for i in range(dim):
-            for j in range(dim):
-                acc = 0.0
-                for m in range(dim):
-                    acc += R[i, m] * Sg[m, j]
-                Pst[k, i, j] = acc
+        for k in range(c * CHUNK, min(S, (c + 1) * CHUNK)):
+            _elastic_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst, k, E, Sg)
+
+
+@njit(cache=True, inline="always")
+def _elastic_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst, k, E, Sg):
+    """One point of :func:`elastic_stabilization` (E, Sg: (3, 3) scratch; their in-plane
+    ``dim x dim`` blocks are overwritten before they are read)."""
+    s = n_cons + k
+    a = anchor[s]
+    R = Ra[a]
+    _corotated_difference(F, R, s, a, dim, E)
+    tr = 0.0
+    for i in range(dim):
+        tr += E[i, i]
+    for i in range(dim):
+        for j in range(dim):
+            Sg[i, j] = mu_s * (E[i, j] + E[j, i])
+        Sg[i, i] += lam_s * tr
+    for i in range(3):
+        for j in range(3):
+            Pst[k, i, j] = 0.0
+    for i in range(dim):
+        for j in range(dim):
+            acc = 0.0
+            for m in range(dim):
+                acc += R[i, m] * Sg[m, j]
+            Pst[k, i, j] = acc
 
 
 @njit(cache=True, parallel=True)
@@ -285,53 +293,67 @@ def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gam
     :func:`elastic_stabilization` exactly.
     """
     S = F.shape[0] - n_cons
-    for k in prange(S):
-        s = n_cons + k
-        a = anchor[s]
-        R = Ra[a]
+    for c in prange((S + CHUNK - 1) // CHUNK):
         E = np.zeros((3, 3))
-        _corotated_difference(F, R, s, a, dim, E)
         dE = np.zeros((3, 3))
-        for i in range(dim):
-            for j in range(dim):
-                e = 0.5 * (E[i, j] + E[j, i])
-                E_new[k, i, j] = e
-                dE[i, j] = e - E_old[k, i, j]
-        tr = 0.0
-        for i in range(dim):
-            tr += dE[i, i]
         Sg = np.zeros((3, 3))
-        for i in range(dim):
-            for j in range(dim):
-                Sg[i, j] = Sig_old[k, i, j] + 2.0 * mu_s * dE[i, j]
-            Sg[i, i] += lam_s * tr
-        g = gamma[a]
-        if g > 0.0:
-            nc = np.zeros((3, 3))
-            for i in range(dim):
-                for j in range(dim):
-                    acc = 0.0
-                    for m in range(3):
-                        for l in range(3):
-                            acc += R[m, i] * ndir[a, m, l] * R[l, j]
-                    nc[i, j] = acc
-            nde = 0.0
-            for i in range(dim):
-                for j in range(dim):
-                    nde += nc[i, j] * dE[i, j]
-            for i in range(dim):
-                for j in range(dim):
-                    Sg[i, j] -= 2.0 * mu * g * nde * nc[i, j]
-        for i in range(3):
-            for j in range(3):
-                Sig_new[k, i, j] = Sg[i, j]
-                Pst[k, i, j] = 0.0
+        nc = np.zeros((3, 3))
+        for k in range(c * CHUNK, min(S, (c + 1) * CHUNK)):
+            _tangent_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
+                                Sig_new, E_new, Pst, k, E, dE, Sg, nc)
+
+
+@njit(cache=True, inline="always")
+def _tangent_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
+                        Sig_new, E_new, Pst, k, E, dE, Sg, nc):
+    """One point of :func:`tangent_stabilization` (E, dE, Sg, nc: (3, 3) scratch; Sg is
+    zeroed here because all of it is stored, the others' in-plane blocks are overwritten
+    before they are read)."""
+    s = n_cons + k
+    a = anchor[s]
+    R = Ra[a]
+    _corotated_difference(F, R, s, a, dim, E)
+    for i in range(dim):
+        for j in range(dim):
+            e = 0.5 * (E[i, j] + E[j, i])
+            E_new[k, i, j] = e
+            dE[i, j] = e - E_old[k, i, j]
+    tr = 0.0
+    for i in range(dim):
+        tr += dE[i, i]
+    for i in range(3):
+        for j in range(3):
+            Sg[i, j] = 0.0
+    for i in range(dim):
+        for j in range(dim):
+            Sg[i, j] = Sig_old[k, i, j] + 2.0 * mu_s * dE[i, j]
+        Sg[i, i] += lam_s * tr
+    g = gamma[a]
+    if g > 0.0:
         for i in range(dim):
             for j in range(dim):
                 acc = 0.0
-                for m in range(dim):
-                    acc += R[i, m] * Sg[m, j]
-                Pst[k, i, j] = acc
+                for m in range(3):
+                    for l in range(3):
+                        acc += R[m, i] * ndir[a, m, l] * R[l, j]
+                nc[i, j] = acc
+        nde = 0.0
+        for i in range(dim):
+            for j in range(dim):
+                nde += nc[i, j] * dE[i, j]
+        for i in range(dim):
+            for j in range(dim):
+                Sg[i, j] -= 2.0 * mu * g * nde * nc[i, j]
+    for i in range(3):
+        for j in range(3):
+            Sig_new[k, i, j] = Sg[i, j]
+            Pst[k, i, j] = 0.0
+    for i in range(dim):
+        for j in range(dim):
+            acc = 0.0
+            for m in range(dim):
+                acc += R[i, m] * Sg[m, j]
+            Pst[k, i, j] = acc
 
 
 @njit(cache=True, parallel=True)
@@ -439,30 +461,38 @@ def gather_forces(col_ptr, col_row, col_grad, T, f):
 def incremental_stretch(F, dim, out_stretch, out_J):
     """Smallest and largest principal stretch (square roots of the eigenvalues of C = F^T F)
     and det F of the deformation F relative to the current reference (the reset trigger)."""
-    for p in prange(F.shape[0]):
-        C = np.zeros((3, 3))
-        for i in range(3):
-            for j in range(3):
-                acc = 0.0
-                for k in range(3):
-                    acc += F[p, k, i] * F[p, k, j]
-                C[i, j] = acc
-        # eigenvalue bounds of the symmetric in-plane block
-        if dim == 2:
-            tr = C[0, 0] + C[1, 1]
-            det = C[0, 0] * C[1, 1] - C[0, 1] * C[1, 0]
-            disc = max(tr * tr / 4.0 - det, 0.0)
-            lmax = tr / 2.0 + np.sqrt(disc)
-            lmin = tr / 2.0 - np.sqrt(disc)
-        else:
-            w = np.linalg.eigvalsh(C)
-            lmin = w[0]
-            lmax = w[2]
-        out_stretch[p, 0] = np.sqrt(max(lmin, 0.0))
-        out_stretch[p, 1] = np.sqrt(max(lmax, 0.0))
-        out_J[p] = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
-                    - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
-                    + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
+    n = F.shape[0]
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        C = np.empty((3, 3))
+        for p in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+            _stretch_point(F, dim, out_stretch, out_J, p, C)
+
+
+@njit(cache=True, inline="always")
+def _stretch_point(F, dim, out_stretch, out_J, p, C):
+    """One point of :func:`incremental_stretch` (C: (3, 3) scratch, overwritten)."""
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += F[p, k, i] * F[p, k, j]
+            C[i, j] = acc
+    # eigenvalue bounds of the symmetric in-plane block
+    if dim == 2:
+        tr = C[0, 0] + C[1, 1]
+        det = C[0, 0] * C[1, 1] - C[0, 1] * C[1, 0]
+        disc = max(tr * tr / 4.0 - det, 0.0)
+        lmax = tr / 2.0 + np.sqrt(disc)
+        lmin = tr / 2.0 - np.sqrt(disc)
+    else:
+        w = np.linalg.eigvalsh(C)
+        lmin = w[0]
+        lmax = w[2]
+    out_stretch[p, 0] = np.sqrt(max(lmin, 0.0))
+    out_stretch[p, 1] = np.sqrt(max(lmax, 0.0))
+    out_J[p] = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
+                - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
+                + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
 
 
 @njit(cache=True, parallel=True)
