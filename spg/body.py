@@ -14,7 +14,8 @@ integration seam :class:`spg.discretization.IntegrationPoints`, and every step o
 (identity until the first reset), so the material always sees the total deformation and
 its history is carried through resets unchanged.
 
-Stabilization (``stabilization_stress``):
+Stabilization (``stabilization_stress``; default reading (b) with the tangent modulus, see
+:data:`DEFAULT_STAB_READING`):
 
 * ``"material"`` (reading a): the material runs at every stabilization point with its own
   history, ``Pst_s = P_s - P_a``; for small strain elasticity this is the linear SPG
@@ -62,6 +63,30 @@ STAB_READINGS = ("material", "elastic")
 #: Modulus of the elastic reading (b): "elastic" (the elastic C_stab throughout, total form) or
 #: "tangent" (incremental, the anchor's elastic-plastic tangent; see the module docstring).
 STAB_MODULI = ("elastic", "tangent")
+#: Defaults: reading (b) with the tangent modulus, the only combination that completes the
+#: Taylor bar within 5 % of the FE reference (reports/taylor: reading (a) stops at J < 0 after
+#: 5.7 us, reading (b) with the elastic modulus gives a footprint 19 % too small). For elastic
+#: bodies without resets the tangent modulus is the elastic one exactly.
+DEFAULT_STAB_READING = "elastic"
+DEFAULT_STAB_MODULUS = "tangent"
+
+
+def resolve_stabilization(reading: str, modulus: str | None) -> str:
+    """Check a (reading, modulus) pair and return the modulus (``None``: the default of the
+    reading, "tangent" for "elastic"; reading "material" has no modulus of its own, "elastic"
+    stands for none)."""
+    if reading not in STAB_READINGS:
+        raise InputError(f"stabilization_stress must be one of {STAB_READINGS}, got {reading!r}")
+    if modulus is None:
+        return DEFAULT_STAB_MODULUS if reading == "elastic" else "elastic"
+    if modulus not in STAB_MODULI:
+        raise InputError(f"stabilization_modulus must be one of {STAB_MODULI}, got {modulus!r}")
+    if modulus != "elastic" and reading != "elastic":
+        raise InputError(f"stabilization_modulus = {modulus!r} applies to stabilization_stress = 'elastic' only, "
+                         f"got {reading!r}")
+    return modulus
+
+
 #: Relative step of the inward nudge of hull particles before evaluating u^h there (GMF
 #: functions have no Newton solution exactly on the convex hull; 1e-7 of the distance to the
 #: nodal-domain centroid moves the value by far less than round-off of the displacement).
@@ -78,7 +103,8 @@ class Body:
     density : mass density (> 0).
     options : :class:`spg.Options` (integration scheme, beta, stabilization, ...).
     effects : effects the material must supply (subset of :data:`spg.EFFECTS`).
-    stabilization_stress : "material" (a) or "elastic" (b), see the module docstring.
+    stabilization_stress : "elastic" (b, default) or "material" (a), see the module docstring.
+    stabilization_modulus : "tangent" (default with "elastic") or "elastic"; reading (b) only.
     temperature : initial temperature (with ``"thermal_softening"``).
 
     Attributes
@@ -90,16 +116,11 @@ class Body:
     """
 
     def __init__(self, cloud: ParticleCloud, material, density: float, options: Options | None = None,
-                 effects=frozenset(), stabilization_stress: str = "material", temperature=None,
-                 stabilization_modulus: str = "elastic"):
+                 effects=frozenset(), stabilization_stress: str = "elastic", temperature=None,
+                 stabilization_modulus: str | None = None):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
-        if stabilization_stress not in STAB_READINGS:
-            raise InputError(f"stabilization_stress must be one of {STAB_READINGS}, got {stabilization_stress!r}")
-        if stabilization_modulus not in STAB_MODULI:
-            raise InputError(f"stabilization_modulus must be one of {STAB_MODULI}, got {stabilization_modulus!r}")
-        if stabilization_modulus != "elastic" and stabilization_stress != "elastic":
-            raise InputError("stabilization_modulus applies to stabilization_stress = 'elastic' only")
+        stabilization_modulus = resolve_stabilization(stabilization_stress, stabilization_modulus)
         self.stabilization_modulus = stabilization_modulus
         self.options = Options() if options is None else options
         self.material = material

@@ -18,7 +18,8 @@ disk for the cylinder); optional ``jitter``, ``seed``, ``cell`` ("quad"/"hex" de
 or "tet" for boxes).
 
 ``[discretization]``: the keys of :class:`spg.Options`, ``stabilization_stress`` =
-"material" | "elastic" (the two readings of the stabilization, see :mod:`spg.body`) and
+"elastic" (default) | "material" (the two readings of the stabilization, see :mod:`spg.body`),
+``stabilization_modulus`` = "tangent" (default) | "elastic" (reading "elastic" only) and
 ``reset`` (table: the keys of :class:`spg.dynamics.ResetTrigger`).
 
 ``[material]``: ``model`` = "elastic" | "j2" | "johnson_cook"; ``density``, ``E``, ``nu``;
@@ -57,7 +58,7 @@ import tomllib
 
 import numpy as np
 
-from .body import Body, STAB_MODULI, STAB_READINGS
+from .body import DEFAULT_STAB_READING, STAB_MODULI, STAB_READINGS, Body, resolve_stabilization
 from .contact import Prescribed, RigidWall, select
 from .dynamics import SAFETY, ResetTrigger
 from .errors import InputError, InputTypeError
@@ -407,12 +408,14 @@ class Scene:
         disc = dict(_table(d, "discretization"))
         _keys(disc, "discretization", TABLES["discretization"])
         self.stabilization_stress = _str("discretization.stabilization_stress",
-                                         disc.pop("stabilization_stress", "material"), STAB_READINGS)
-        self.stabilization_modulus = _str("discretization.stabilization_modulus",
-                                          disc.pop("stabilization_modulus", "elastic"), STAB_MODULI)
-        if self.stabilization_modulus != "elastic" and self.stabilization_stress != "elastic":
-            raise InputError(f"discretization.stabilization_modulus = {self.stabilization_modulus!r} needs "
+                                         disc.pop("stabilization_stress", DEFAULT_STAB_READING), STAB_READINGS)
+        modulus = disc.pop("stabilization_modulus", None)
+        if modulus is not None:
+            modulus = _str("discretization.stabilization_modulus", modulus, STAB_MODULI)
+        if modulus not in (None, "elastic") and self.stabilization_stress != "elastic":
+            raise InputError(f"discretization.stabilization_modulus = {modulus!r} needs "
                              f"stabilization_stress = 'elastic', got {self.stabilization_stress!r}")
+        self.stabilization_modulus = resolve_stabilization(self.stabilization_stress, modulus)
         reset = disc.pop("reset", None)
         if reset is not None and not isinstance(reset, dict):
             _fail("discretization.reset", reset, "expected a table of " + str(list(ResetTrigger.KEYS)), InputTypeError)

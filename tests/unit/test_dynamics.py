@@ -706,7 +706,7 @@ def _tangent_pair(material, dim=3):
     cloud = _cloud(dim, (3, 3, 3) if dim == 3 else (5, 4))
     opts = spg.Options(integration="spg")
     eff = frozenset({"plasticity"}) if isinstance(material, spg.J2Plasticity) else frozenset()
-    a = Body(cloud, material, RHO, opts, effects=eff, stabilization_stress="elastic")
+    a = Body(cloud, material, RHO, opts, effects=eff, stabilization_stress="elastic", stabilization_modulus="elastic")
     b = Body(cloud, material, RHO, opts, effects=eff, stabilization_stress="elastic", stabilization_modulus="tangent")
     return cloud, a, b
 

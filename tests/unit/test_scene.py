@@ -72,7 +72,7 @@ BAD = [
     (dict(discretization={"reset": {"stretch": 0.9}}), spg.InputError, ["reset.stretch", "0.9", "> 1"]),
     (dict(discretization={"stabilization_modulus": "secant"}), spg.InputError,
      ["stabilization_modulus", "secant", "tangent"]),
-    (dict(discretization={"stabilization_modulus": "tangent"}), spg.InputError,
+    (dict(discretization={"stabilization_stress": "material", "stabilization_modulus": "tangent"}), spg.InputError,
      ["stabilization_modulus", "'tangent'", "stabilization_stress = 'elastic'", "'material'"]),
     (dict(boundary=WALL), spg.InputError, ["rigid_wall", "contact", "scene.effects"]),
     (dict(scene__effects=["contact"], boundary=[{"type": "rigid_wall", "point": [0.0, 0.0], "normal": [0.0, 0.0]}]),

@@ -26,7 +26,12 @@ def run_case(case, scheme, quick):
     return _run_case(case, scheme, quick)
 
 
-@pytest.mark.parametrize("case", CASES)
+#: the two high-velocity Taylor impacts cost about 2.5 minutes together: they run with ``-m slow``
+#: (and at full size in the stability report); the default run keeps the jittered Taylor bar
+SLOW_CASES = ("taylor-1.5x", "taylor-2x")
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES])
 def test_spg_stays_stable(case):
     r = run_case(case, "spg", quick=True)
     assert r["status"] == "completed", r["message"]
