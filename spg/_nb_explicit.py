@@ -18,7 +18,12 @@ reference configuration, weights, the consistency / stabilization split ``n_cons
   loads ``T_p`` gathered column-wise (a transposed CSR), so that no two threads write the same
   particle;
 * :func:`first_piola`: ``P = tau F^-T`` and the Cauchy stress ``tau / J`` (``tau`` per volume of
-  the current reference).
+  the current reference);
+* :func:`mean_row_defect`, :func:`consistency_from_means`, :func:`fold_consistency_loads`: where
+  every consistency gradient row is the weighted mean of its group's stabilization rows
+  (smoothing schemes), F at the consistency points is that mean of the stabilization points' F
+  and their loads are folded onto the stabilization points, so kinematics and gather stream
+  the stabilization rows only (the same sums regrouped: equal to round-off).
 
 Every kernel is ``parallel=True`` with ``prange`` over points, groups or particle columns, each
 iteration writing only its own rows (no races, results independent of the thread count). Kernels
@@ -249,7 +254,10 @@ def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
         E = np.zeros((3, 3))
         Sg = np.zeros((3, 3))
         for k in range(c * CHUNK, min(S, (c + 1) * CHUNK)):
-            _elastic_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst, k, E, Sg)
+            if dim == 3:  # a literal dimension in the inlined body: fixed-length loops the compiler unrolls
+                _elastic_stab_point(F, Ra, n_cons, anchor, 3, lam_s, mu_s, Pst, k, E, Sg)
+            else:
+                _elastic_stab_point(F, Ra, n_cons, anchor, 2, lam_s, mu_s, Pst, k, E, Sg)
 
 
 @njit(cache=True, inline="always")
@@ -299,8 +307,12 @@ def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gam
         Sg = np.zeros((3, 3))
         nc = np.zeros((3, 3))
         for k in range(c * CHUNK, min(S, (c + 1) * CHUNK)):
-            _tangent_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
-                                Sig_new, E_new, Pst, k, E, dE, Sg, nc)
+            if dim == 3:  # literal dimension, as in elastic_stabilization
+                _tangent_stab_point(F, Ra, n_cons, anchor, 3, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
+                                    Sig_new, E_new, Pst, k, E, dE, Sg, nc)
+            else:
+                _tangent_stab_point(F, Ra, n_cons, anchor, 2, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
+                                    Sig_new, E_new, Pst, k, E, dE, Sg, nc)
 
 
 @njit(cache=True, inline="always")
@@ -505,3 +517,87 @@ def compose(Finc, Facc, out):
                 for k in range(3):
                     acc += Finc[p, i, k] * Facc[p, k, j]
                 out[p, i, j] = acc
+
+
+@njit(cache=True, parallel=True)
+def mean_row_defect(indptr, indices, grad, weight, cons_ptr, stab_ptr, n_cons, out):
+    """Per group g with one consistency point c and stabilization points s: the largest
+    ``|w_c grad_c - sum_s w_s grad_s|`` over the particles and axes, divided by the largest
+    ``|w_c grad_c|`` (out (G,); -1 where a group has not exactly one consistency point or no
+    stabilization point). Zero to round-off where the consistency row is the weighted mean of
+    the group's stabilization rows (smoothing schemes: the divergence theorem on the sub-cells)."""
+    G = cons_ptr.shape[0] - 1
+    d = grad.shape[1]
+    for g in prange(G):
+        c = cons_ptr[g]
+        s0 = n_cons + stab_ptr[g]
+        s1 = n_cons + stab_ptr[g + 1]
+        if cons_ptr[g + 1] - c != 1 or s1 == s0:
+            out[g] = -1.0
+            continue
+        m = indptr[c + 1] - indptr[c]
+        for s in range(s0, s1):
+            m += indptr[s + 1] - indptr[s]
+        cols = np.empty(m, dtype=np.int64)
+        vals = np.empty((m, d))
+        k = 0
+        scale = 0.0
+        for q in range(indptr[c], indptr[c + 1]):
+            cols[k] = indices[q]
+            for a in range(d):
+                v = weight[c] * grad[q, a]
+                vals[k, a] = v
+                scale = max(scale, abs(v))
+            k += 1
+        for s in range(s0, s1):
+            for q in range(indptr[s], indptr[s + 1]):
+                cols[k] = indices[q]
+                for a in range(d):
+                    vals[k, a] = -weight[s] * grad[q, a]
+                k += 1
+        order = np.argsort(cols)
+        worst = 0.0
+        acc = np.zeros(d)
+        for i in range(m):
+            j = order[i]
+            for a in range(d):
+                acc[a] += vals[j, a]
+            if i == m - 1 or cols[order[i + 1]] != cols[j]:
+                for a in range(d):
+                    worst = max(worst, abs(acc[a]))
+                    acc[a] = 0.0
+        out[g] = worst / scale if scale > 0.0 else 0.0
+
+
+@njit(cache=True, parallel=True)
+def consistency_from_means(F, J, weight, cons_ptr, stab_ptr, n_cons):
+    """``F_c = I + sum_s (w_s / w_c) (F_s - I)`` and ``J_c = det F_c`` at the consistency point
+    c of every group from its stabilization points s (valid where the consistency gradient row
+    is the weighted mean of the stabilization rows, :func:`mean_row_defect`)."""
+    G = cons_ptr.shape[0] - 1
+    for g in prange(G):
+        c = cons_ptr[g]
+        inv = 1.0 / weight[c]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for s in range(n_cons + stab_ptr[g], n_cons + stab_ptr[g + 1]):
+                    acc += weight[s] * (F[s, i, j] - (1.0 if i == j else 0.0))
+                F[c, i, j] = acc * inv + (1.0 if i == j else 0.0)
+        J[c] = _det3(F[c])
+
+
+@njit(cache=True, parallel=True)
+def fold_consistency_loads(T, weight, cons_ptr, stab_ptr, n_cons, dim):
+    """Move the load of every consistency point c onto its group's stabilization points,
+    ``T_s += (w_s / w_c) T_c`` (where ``grad_c = sum_s (w_s / w_c) grad_s``, the same force),
+    so that the gather runs over the stabilization rows only."""
+    G = cons_ptr.shape[0] - 1
+    for g in prange(G):
+        c = cons_ptr[g]
+        inv = 1.0 / weight[c]
+        for s in range(n_cons + stab_ptr[g], n_cons + stab_ptr[g + 1]):
+            r = weight[s] * inv
+            for i in range(dim):
+                for j in range(dim):
+                    T[s, i, j] += r * T[c, i, j]

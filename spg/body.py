@@ -149,12 +149,19 @@ class Body:
         self._pending = None
         self.last = None  # the committed evaluation (F, P, Pst, tau, J)
 
+    def __getstate__(self) -> dict:
+        """Pickle (checkpoint) without the spare stabilization buffers (scratch, rebuilt on use)."""
+        state = dict(self.__dict__)
+        state.pop("_stab_spare", None)
+        return state
+
     def __setstate__(self, state: dict) -> None:
         """Unpickle, also a body pickled (checkpointed) before ``F_acc`` became a property and
         the force buffers scratch of the reference: the derived attributes are rebuilt."""
         state = dict(state)
         F_acc = state.pop("F_acc", None)
         state.pop("_row_of", None)
+        state.setdefault("_means", False)  # bodies pickled before the mean-row gather
         self.__dict__.update(state)
         self.F_acc = self._F_acc if F_acc is None else F_acc  # det F_acc and the identity flag
         if "_loads" not in state:
@@ -169,17 +176,7 @@ class Body:
         p = self.disc.points
         self.points = p
         self.n_cons = p.n_consistency
-        nnz = p.indices.shape[0]
-        order = np.argsort(p.indices, kind="stable")
-        self._col_ptr = np.zeros(p.n_particles + 1, dtype=np.int64)
-        np.cumsum(np.bincount(p.indices, minlength=p.n_particles), out=self._col_ptr[1:])
-        row_of = p.rows()
-        assert row_of.shape[0] == nnz
-        # point of every entry in column order (int32 where it fits: half the memory)
-        row_type = np.int32 if p.n_points < 2**31 else np.int64
-        self._col_row = np.ascontiguousarray(row_of[order], dtype=row_type)
-        self._col_trial = np.ascontiguousarray(p.trial[order])
-        self._col_test = np.ascontiguousarray(p.test[order]) if p.petrov else self._col_trial
+        self._build_gather(consistency_rows_are_means(p))
         # values at the particles, for the current positions x_I = X_I + u^h(X_I)
         self._Phi = self._particle_values(cloud)
         # consistency points of each particle, for particle fields (stress, J, plastic strain)
@@ -191,6 +188,27 @@ class Body:
         # per-point loads (consistency, stabilization) of the force gather: scratch of this reference
         self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
         self.timings["setup"] = self.timings.get("setup", 0.0) + time.perf_counter() - t0
+
+    def _build_gather(self, means: bool) -> None:
+        """Column-ordered copies of the gradient rows for the force gather. ``means``: the
+        consistency rows are the weighted means of their groups' stabilization rows
+        (:func:`consistency_rows_are_means`), so F at the consistency points comes from the
+        stabilization points and their loads are folded onto them: only the stabilization
+        rows are streamed (the consistency rows of a smoothing scheme, the union of their
+        sub-cells' neighbours, hold about a fifth of the entries in 3D)."""
+        p = self.points
+        self._means = bool(means)
+        start = int(p.indptr[self.n_cons]) if self._means else 0
+        idx = p.indices[start:]
+        order = np.argsort(idx, kind="stable")
+        self._col_ptr = np.zeros(p.n_particles + 1, dtype=np.int64)
+        np.cumsum(np.bincount(idx, minlength=p.n_particles), out=self._col_ptr[1:])
+        row_of = p.rows()[start:]
+        # point of every entry in column order (int32 where it fits: half the memory)
+        row_type = np.int32 if p.n_points < 2**31 else np.int64
+        self._col_row = np.ascontiguousarray(row_of[order], dtype=row_type)
+        self._col_trial = np.ascontiguousarray(p.trial[start:][order])
+        self._col_test = np.ascontiguousarray(p.test[start:][order]) if p.petrov else self._col_trial
 
     def _particle_values(self, cloud):
         """(N, N) CSR matrix of Psi_J(X_I) (the positions x_I = X_I + u^h(X_I)).
@@ -267,7 +285,13 @@ class Body:
         p = self.points
         F = np.empty((p.n_points, 3, 3))
         J = np.empty(p.n_points)
-        nbx.deformation_gradients(p.indptr, p.indices, p.trial, np.ascontiguousarray(d, dtype=float), F, J)
+        d = np.ascontiguousarray(d, dtype=float)
+        if self._means:
+            nc = self.n_cons
+            nbx.deformation_gradients(p.indptr[nc:], p.indices, p.trial, d, F[nc:], J[nc:])
+            nbx.consistency_from_means(F, J, p.weight, p.cons_ptr, p.stab_ptr, nc)
+        else:
+            nbx.deformation_gradients(p.indptr, p.indices, p.trial, d, F, J)
         return F, J
 
     @property
@@ -338,18 +362,22 @@ class Body:
     def _tangent_data(self, sig, new_state):
         """Flow direction and tangent factor of every anchor for the "tangent" modulus."""
         nc = self.n_cons
-        s = sig[:nc]
-        dev = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
-        nrm = np.sqrt(np.einsum("pij,pij->p", dev, dev))
-        ndir = np.where(nrm[:, None, None] > 0.0, dev / np.where(nrm > 0.0, nrm, 1.0)[:, None, None], 0.0)
         gamma = np.zeros(nc)
+        ndir = np.zeros((1, 3, 3))  # read only where gamma > 0: none without plastic flow
         if "plastic_strain" in new_state:
+            s = sig[:nc]
+            dev = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
+            nrm = np.sqrt(np.einsum("pij,pij->p", dev, dev))
+            ndir = np.where(nrm[:, None, None] > 0.0, dev / np.where(nrm > 0.0, nrm, 1.0)[:, None, None], 0.0)
             ep_new = new_state["plastic_strain"][:nc]
             flowing = ep_new > self.state["plastic_strain"][:nc]
             H = self._hardening(ep_new)
             gamma = np.where(flowing, 3.0 * self.mu / (3.0 * self.mu + H), 0.0)
-        S = self.points.n_points - nc
-        new = dict(Sigma=np.empty((S, 3, 3)), E=np.zeros((S, 3, 3)))
+        new = getattr(self, "_stab_spare", None)
+        if new is None:
+            S = self.points.n_points - nc
+            # E is written in the in-plane block only: the rest stays zero in every reuse
+            new = dict(Sigma=np.empty((S, 3, 3)), E=np.zeros((S, 3, 3)))
         return dict(ndir=np.ascontiguousarray(ndir), gamma=gamma, old=self.stab_state, new=new)
 
     def _hardening(self, ep):
@@ -384,6 +412,8 @@ class Body:
         nbx.point_loads(P, Pst, p.weight, nc, p.cons_ptr, p.stab_ptr, p.anchor, float(self.options.beta), dim,
                         not p.petrov, Tc, Ts)
         f = np.zeros((p.n_particles, dim))
+        if self._means:
+            nbx.fold_consistency_loads(Tc, p.weight, p.cons_ptr, p.stab_ptr, nc, dim)
         if p.petrov:
             nbx.gather_forces(self._col_ptr, self._col_row, self._col_test, Tc, f)
             nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Ts, f)
@@ -397,7 +427,8 @@ class Body:
             return
         self.state, self.last, stab = self._pending
         if stab is not None:
-            self.stab_state = stab
+            # the replaced state's arrays take the next evaluation (nothing else holds them)
+            self._stab_spare, self.stab_state = self.stab_state, stab
         self._pending = None
 
     def elastic_force(self, d: np.ndarray) -> np.ndarray:
@@ -496,8 +527,29 @@ class Body:
             R = Ra[self.points.anchor[nc:]]
             Sig = self.stab_state["Sigma"][perm[nc:] - nc]
             self.stab_state = dict(Sigma=np.einsum("sim,smn,sjn->sij", R, Sig, R), E=np.zeros_like(Sig))
+            self._stab_spare = None
         self.F_acc = np.ascontiguousarray(Fa)
         self.last = None
+
+
+#: largest relative defect of ``w_c grad_c = sum_s w_s grad_s`` taken as round-off (SCNI: about 1e-15)
+MEAN_ROW_RTOL = 1e-10
+
+
+def consistency_rows_are_means(points) -> bool:
+    """Whether every group's consistency gradient row is the weighted mean of its
+    stabilization rows, ``w_c grad Psi_J(x_c) = sum_s w_s grad Psi_J(x_s)`` for all J, to
+    :data:`MEAN_ROW_RTOL` (one consistency point and at least one stabilization point per group,
+    one gradient family). Smoothing schemes have it by the divergence theorem (the sub-cells tile
+    the nodal domain, their inner faces cancel); point rules do not. Read off the seam's
+    arrays, so a scheme needs no flag for it."""
+    nc = points.n_consistency
+    if points.petrov or points.n_points == nc or points.n_groups != nc:
+        return False
+    out = np.empty(points.n_groups)
+    nbx.mean_row_defect(points.indptr, points.indices, points.trial, points.weight, points.cons_ptr,
+                        points.stab_ptr, nc, out)
+    return bool(np.all(out >= 0.0) and out.max() <= MEAN_ROW_RTOL)
 
 
 def match_points(rel_old: np.ndarray, rel_new: np.ndarray, n_cons: int, stab_ptr: np.ndarray) -> np.ndarray:
@@ -543,4 +595,4 @@ def _nonadmissible(exc: InputError) -> InputError:
     return InputError(f"inadmissible deformation: {exc}")
 
 
-__all__ = ["Body", "STAB_READINGS", "match_points"]
+__all__ = ["Body", "STAB_READINGS", "consistency_rows_are_means", "match_points"]

@@ -773,3 +773,26 @@ def test_tangent_stabilization_softens_along_the_flow_direction_only():
     # and the flow direction is really softened: the same increment with the elastic modulus
     elastic = Sig0 + 2 * mu * dev
     assert np.abs(elastic - expect).max() > 0.1 * np.abs(expect - Sig0).max()
+
+
+@pytest.mark.parametrize("dim,integration,cell", [(2, "scni", "quad"), (2, "scni", "tri"), (3, "scni", "hex"),
+                                                  (3, "scni", "tet"), (2, "spg", "quad"), (3, "dni", "hex")])
+def test_gather_over_stabilization_rows_equals_the_full_gather(dim, integration, cell):
+    # Smoothing schemes: every consistency row is the weighted mean of its sub-cells' rows (the
+    # divergence theorem; the inner faces cancel), so the engine takes F at the consistency
+    # points from the sub-cells and folds their loads onto them. Point rules do not have it and
+    # keep the full gather. The two routes are the same sum regrouped: F to 1e-14 and f to 1e-12
+    # of its largest entry (round-off of some hundred terms; an O(h) mismatch would be 1e-2).
+    from spg.body import consistency_rows_are_means
+
+    shape = (7, 6) if dim == 2 else (4, 4, 3)
+    cloud = spg.ParticleCloud.grid([0.0] * dim, [1.0] * dim, shape, jitter=0.2, seed=3, cell=cell)
+    body = _body(cloud, integration, "elastic")
+    assert consistency_rows_are_means(body.points) == (integration == "scni")
+    assert body._means == (integration == "scni")
+    d = 1e-3 * np.sin(np.pi * cloud.X) * np.cos(2.0 * cloud.X[:, ::-1])
+    f_fold, r_fold = body.internal_force(d)
+    body._build_gather(False)
+    f_full, r_full = body.internal_force(d)
+    assert np.abs(r_fold["F"] - r_full["F"]).max() <= 1e-14
+    assert np.abs(f_fold - f_full).max() <= 1e-12 * np.abs(f_full).max()
