@@ -48,15 +48,16 @@ STUDY = "dynamics_benchmark"
 VARIANTS = [
     (2, "scni", "material", "j2"), (2, "scni", "elastic", "j2"), (2, "spg", "elastic", "j2"),
     (2, "dni", "elastic", "j2"), (3, "scni", "material", "j2"), (3, "scni", "elastic", "j2"),
-    (3, "spg", "elastic", "j2"), (3, "dni", "elastic", "j2"), (3, "scni", "material", "elastic"),
+    (3, "spg", "elastic", "j2"), (3, "dni", "elastic", "j2"), (3, "scni", "elastic", "elastic"),
+    (3, "scni", "material", "elastic"),
 ]
 #: 3D J2 variants of the step loop: only with ``--all`` (each costs minutes of set-up on a busy machine)
 VARIANTS_3D_J2 = [v for v in VARIANTS if v[0] == 3 and v[3] == "j2"]
 #: the 3D elastic cases also carry the force-cost ratio against the FE reference
-FULL = dict(n=10_000, steps=20, large=[(3, "scni", "material", "elastic", 100_000, 10)], reps=5)
+FULL = dict(n=10_000, steps=20, large=[(3, "scni", "elastic", "elastic", 100_000, 10)], reps=5)
 QUICK = dict(n=2_000, steps=10, large=[], reps=3)
 #: the default scheme on a tetrahedral particle set (6 tetrahedra per grid cell), with the force-cost ratio
-TET_VARIANT = (3, "scni", "material", "elastic")
+TET_VARIANT = (3, "scni", "elastic", "elastic")
 
 
 def _box(dim: int, n: int, cell: str | None = None):
@@ -112,7 +113,8 @@ def run_variant(dim: int, integration: str, reading: str, material: str = "j2", 
     tm = body.timings
     split = {k: tm.get(k, 0.0) / wall for k in ("kinematics", "material", "force", "contact")}
     split["other"] = 1.0 - sum(split.values())
-    out = dict(dim=dim, cell=cloud.cell_type, integration=integration, stabilization=reading, material=material,
+    out = dict(dim=dim, cell=cloud.cell_type, integration=integration, stabilization=reading,
+               modulus=body.stabilization_modulus if reading == "elastic" else "-", material=material,
                particles=cloud.n,
                points=body.points.n_points, nnz=int(body.points.indices.shape[0]), setup_s=setup, t_dt_s=t_dt,
                steps=steps, step_ms=1e3 * wall / steps, particle_steps_per_s=cloud.n * steps / wall,
@@ -154,7 +156,9 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
     tot = sum(tm.values())
     model = fe.quarter_model(*fe.quarter_dims_for_nodes(cloud.n))
     xfe = model.X + 1e-4 * model.R0 * np.sin(model.X / model.R0)
-    out = dict(cell=cloud.cell_type, particles=cloud.n, spg_points=body.points.n_points, spg_nnz=int(body.points.indices.shape[0]),
+    out = dict(cell=cloud.cell_type, stabilization=body.stabilization_stress, particles=cloud.n,
+               spg_points=body.points.n_points, spg_nnz=int(body.points.indices.shape[0]),
+               spg_streamed_nnz=int(body._col_row.shape[0]),
                spg_setup_s=setup, spg_force_s=t_spg, spg_ns_per_node=1e9 * t_spg / cloud.n,
                spg_frac_kinematics=tm["kinematics"] / tot, spg_frac_material=tm["material"] / tot,
                spg_frac_force=tm["force"] / tot, fe_nodes=model.nodes, fe_elements=model.elements)
@@ -174,6 +178,19 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
     out["fe_fast_force_s"] = t_fast
     out["fe_fast_ns_per_node"] = 1e9 * t_fast / model.nodes
     out["ratio_vs_fast"] = out["spg_ns_per_node"] / out["fe_fast_ns_per_node"]
+    # thread scaling: the same two forces on every thread numba has (2 here), alternated
+    nt = numba.config.NUMBA_NUM_THREADS
+    if nt > 1 and threads == 1:
+        numba.set_num_threads(nt)
+        try:
+            t_s = _best(lambda: body.internal_force(d, 1e-7), reps)
+            t_f = _best(lambda: fast(xfe), reps)
+        finally:
+            numba.set_num_threads(1)
+        out["threads_max"] = nt
+        out["spg_speedup_max_threads"] = t_spg / t_s
+        out["fast_speedup_max_threads"] = t_fast / t_f
+        out["ratio_vs_fast_max_threads"] = (t_s / cloud.n) / (t_f / model.nodes)
     return out
 
 
@@ -188,20 +205,24 @@ def write_report(table: pd.DataFrame, ratio: pd.DataFrame, threads: int) -> None
              "for what is timed.", "",
              "## Step loop (particle-steps per second)", "",
              "`material`: j2 = J2 plasticity falling at 50 m/s onto a rigid wall (return map and contact search "
-             "run); elastic = free Hencky body, the default scheme (scni, material stress), nothing else built. "
-             "`frac_*`: share of the step time.", "",
-             table[["dim", "cell", "integration", "stabilization", "material", "particles", "points", "nnz", "setup_s",
+             "run); elastic = free Hencky body, nothing else built. `stabilization` elastic = reading (b), "
+             "co-rotational, with `modulus` tangent: the default scheme with scni; material = reading (a), the "
+             "material at every stress point. `frac_*`: share of the step time.", "",
+             table[["dim", "cell", "integration", "stabilization", "modulus", "material", "particles", "points", "nnz", "setup_s",
                     "t_dt_s", "steps", "step_ms", "particle_steps_per_s", "frac_kinematics", "frac_material",
                     "frac_force", "frac_contact", "frac_other"]].to_markdown(index=False, floatfmt=".3g"), "",
              "## Internal force per node: spg (default scheme) vs hexahedral FE (references/explicit_fe.py, references/hex8_fast.py)", "",
              "spg: `Body.internal_force` of a jittered hexahedral (`cell` hex) or tetrahedral (`tet`, 6 per grid cell) "
-             "particle box (scni, GMF, dilation 1.5, deviatoric "
-             "material stabilization; Hencky). FE: the Taylor-bar reference's force kernel on its quarter-cylinder "
+             "particle box (scni, GMF, dilation 1.5, deviatoric stabilization, reading `stabilization`: elastic = "
+             "the default, reading (b) with the tangent modulus; material = reading (a); Hencky). `spg_streamed_nnz`: "
+             "gradient entries the kinematics and the gather stream (the sub-cell rows; the nodal rows of scni are "
+             "their weighted means, docs/method.md section 11). FE: the Taylor-bar reference's force kernel on its quarter-cylinder "
              "O-grid with the closest node count, trilinear hexahedra with 2x2x2 Gauss points, with F-bar (`fbar`) "
              "and without (`hex8`); `fast`: the optimized hex8 force of references/hex8_fast.py on the same mesh "
              "(one fused parallel numba kernel, no allocation; Hencky elastic, the same forces as `hex8`). "
              "`ratio_vs_*` = spg ns per node / FE ns per node (issue 7 target: <= 3 against the optimized "
-             "8-Gauss-point hexahedron, `ratio_vs_fast`).", "",
+             "8-Gauss-point hexahedron, `ratio_vs_fast`). `*_max_threads`: speed-up of each force and their "
+             "ratio on `threads_max` numba threads, measured right after in the same process.", "",
              ratio.to_markdown(index=False, floatfmt=".3g") if len(ratio) else "(not measured yet)", ""]
     (out / "dynamics_benchmark.md").write_text("\n".join(lines) + "\n")
 
