@@ -1,6 +1,7 @@
 """Numba kernels: the cubic B-spline window and its gradient (box and spherical supports).
 
-All functions are ``njit(inline)`` helpers called from other numba modules. A support is
+All functions are njit helpers called from other numba modules (:func:`windows`: all
+neighbours of a point at once). A support is
 described per particle and per axis by half-widths ``a[k] > 0``; a point ``x`` is inside the
 support of particle J when
 
@@ -21,24 +22,22 @@ SPHERE = 1
 
 @njit(cache=True, inline="always")
 def cubic(z):
-    """Cubic B-spline of the normalised distance ``z >= 0`` (zero for ``z >= 1``)."""
-    if z <= 0.5:
-        return 2.0 / 3.0 - 4.0 * z * z + 4.0 * z * z * z
-    if z < 1.0:
-        t = 1.0 - z  # 4/3 (1 - z)^3, written without cancellation near z = 1
-        return 4.0 / 3.0 * t * t * t
-    return 0.0
+    """Cubic B-spline of the normalised distance ``z >= 0`` (zero for ``z >= 1``).
+
+    Both pieces are evaluated and one is selected: no branch on ``z`` to mispredict."""
+    inner = 2.0 / 3.0 - 4.0 * z * z + 4.0 * z * z * z
+    t = 1.0 - z  # 4/3 (1 - z)^3, written without cancellation near z = 1
+    outer = 4.0 / 3.0 * t * t * t
+    return inner if z <= 0.5 else (outer if z < 1.0 else 0.0)
 
 
 @njit(cache=True, inline="always")
 def cubic_dz(z):
-    """Derivative of :func:`cubic` with respect to ``z``."""
-    if z <= 0.5:
-        return -8.0 * z + 12.0 * z * z
-    if z < 1.0:
-        t = 1.0 - z
-        return -4.0 * t * t
-    return 0.0
+    """Derivative of :func:`cubic` with respect to ``z`` (both pieces evaluated, one selected)."""
+    inner = -8.0 * z + 12.0 * z * z
+    t = 1.0 - z
+    outer = -4.0 * t * t
+    return inner if z <= 0.5 else (outer if z < 1.0 else 0.0)
 
 
 @njit(cache=True)
@@ -83,3 +82,59 @@ def window(dx, a, shape, grad):
         for m in range(d):
             grad[m] = 0.0
     return val
+
+
+@njit(cache=True)
+def windows(dx, nbr, support, shape, w, grad, want_grad):
+    """Window values ``w[j] = w(x - X_J)`` (n,) of the rows of ``dx`` (n, d) = x - X_J, with
+    ``J = nbr[j]`` and half-widths ``support[J]``, and, if ``want_grad``, their gradients into
+    ``grad`` (n, d) (not touched otherwise). The arithmetic of :func:`window`, row by row, with
+    no per-row array views."""
+    n, d = dx.shape
+    for j in range(n):
+        J = nbr[j]
+        if shape == BOX:
+            val = 1.0
+            outside = False
+            for k in range(d):
+                z = abs(dx[j, k]) / support[J, k]
+                if z >= 1.0:
+                    outside = True
+                    break
+                val *= cubic(z)
+            if outside:
+                w[j] = 0.0
+                if want_grad:
+                    for m in range(d):
+                        grad[j, m] = 0.0
+                continue
+            w[j] = val
+            if want_grad:
+                for m in range(d):
+                    sgn = 1.0 if dx[j, m] >= 0.0 else -1.0
+                    g = cubic_dz(abs(dx[j, m]) / support[J, m]) * sgn / support[J, m]
+                    for k in range(d):
+                        if k != m:
+                            g *= cubic(abs(dx[j, k]) / support[J, k])
+                    grad[j, m] = g
+            continue
+        s = 0.0
+        for k in range(d):
+            t = dx[j, k] / support[J, k]
+            s += t * t
+        z = np.sqrt(s)
+        if z >= 1.0:
+            w[j] = 0.0
+            if want_grad:
+                for m in range(d):
+                    grad[j, m] = 0.0
+            continue
+        w[j] = cubic(z)
+        if want_grad:
+            if z > 0.0:
+                dz = cubic_dz(z) / z
+                for m in range(d):
+                    grad[j, m] = dz * dx[j, m] / (support[J, m] * support[J, m])
+            else:
+                for m in range(d):
+                    grad[j, m] = 0.0
