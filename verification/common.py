@@ -88,6 +88,7 @@ def begin_study(study: str, quick: bool, levels: str) -> Path:
     that is not registered, so no file can be written without its provenance being known.
     """
     _RUNS[study] = StudyRun(study, bool(quick), levels, time.perf_counter())
+    git_commit()  # the commit the run starts from, even if HEAD moves before the first page is written
     return study_dir(study)
 
 
@@ -109,7 +110,7 @@ def study_dir(study: str) -> Path:
 def git_commit() -> str:
     """Short HEAD commit of the checkout, with a note if the sources differ from it.
 
-    Taken once per process (the first time a page is written)."""
+    Taken once per process, when the first study begins (:func:`begin_study`)."""
     try:
         head = _git("rev-parse", "--short", "HEAD", text=True).strip()
         dirty = [line for line in _git("status", "--porcelain", "--", "spg", "references", "verification",
