@@ -240,6 +240,18 @@ def _corotated_difference(F, R, s, a, dim, E):
             E[i, j] = acc
 
 
+@njit(cache=True, inline="always")
+def _rotate_into(R, Sg, dim, Pst, k):
+    """``Pst[k] = R Sg`` on the in-plane ``dim x dim`` block (the co-rotated stabilization
+    stress back in the spatial frame; the rest of ``Pst[k]`` is left as it is)."""
+    for i in range(dim):
+        for j in range(dim):
+            acc = 0.0
+            for m in range(dim):
+                acc += R[i, m] * Sg[m, j]
+            Pst[k, i, j] = acc
+
+
 @njit(cache=True, parallel=True)
 def elastic_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst):
     """Co-rotational elastic stabilization stress at the stabilization points.
@@ -278,12 +290,7 @@ def _elastic_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst, k, E, Sg):
     for i in range(3):
         for j in range(3):
             Pst[k, i, j] = 0.0
-    for i in range(dim):
-        for j in range(dim):
-            acc = 0.0
-            for m in range(dim):
-                acc += R[i, m] * Sg[m, j]
-            Pst[k, i, j] = acc
+    _rotate_into(R, Sg, dim, Pst, k)
 
 
 @njit(cache=True, parallel=True)
@@ -360,12 +367,7 @@ def _tangent_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma
         for j in range(3):
             Sig_new[k, i, j] = Sg[i, j]
             Pst[k, i, j] = 0.0
-    for i in range(dim):
-        for j in range(dim):
-            acc = 0.0
-            for m in range(dim):
-                acc += R[i, m] * Sg[m, j]
-            Pst[k, i, j] = acc
+    _rotate_into(R, Sg, dim, Pst, k)
 
 
 @njit(cache=True, parallel=True)
