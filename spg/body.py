@@ -71,18 +71,18 @@ DEFAULT_STAB_READING = "elastic"
 DEFAULT_STAB_MODULUS = "tangent"
 
 
-def resolve_stabilization(reading: str, modulus: str | None) -> str:
+def resolve_stabilization(reading: str, modulus: str | None, prefix: str = "") -> str:
     """Check a (reading, modulus) pair and return the modulus (``None``: the default of the
     reading, "tangent" for "elastic"; reading "material" has no modulus of its own, "elastic"
-    stands for none)."""
+    stands for none). ``prefix`` goes before the key names in the messages (a scene's table)."""
     if reading not in STAB_READINGS:
-        raise InputError(f"stabilization_stress must be one of {STAB_READINGS}, got {reading!r}")
+        raise InputError(f"{prefix}stabilization_stress must be one of {STAB_READINGS}, got {reading!r}")
     if modulus is None:
         return DEFAULT_STAB_MODULUS if reading == "elastic" else "elastic"
     if modulus not in STAB_MODULI:
-        raise InputError(f"stabilization_modulus must be one of {STAB_MODULI}, got {modulus!r}")
+        raise InputError(f"{prefix}stabilization_modulus must be one of {STAB_MODULI}, got {modulus!r}")
     if modulus != "elastic" and reading != "elastic":
-        raise InputError(f"stabilization_modulus = {modulus!r} applies to stabilization_stress = 'elastic' only, "
+        raise InputError(f"{prefix}stabilization_modulus = {modulus!r} needs stabilization_stress = 'elastic', "
                          f"got {reading!r}")
     return modulus
 
@@ -144,6 +144,7 @@ class Body:
         self.F_acc = np.tile(np.eye(3), (n, 1, 1))
         S = self.points.n_points - self.n_cons
         self.stab_state = None
+        self._stab_spare = None  # the arrays of the replaced tangent state, reused by the next evaluation
         if stabilization_modulus == "tangent":
             self.stab_state = dict(Sigma=np.zeros((S, 3, 3)), E=np.zeros((S, 3, 3)))
         self._pending = None
@@ -162,6 +163,7 @@ class Body:
         F_acc = state.pop("F_acc", None)
         state.pop("_row_of", None)
         state.setdefault("_means", False)  # bodies pickled before the mean-row gather
+        state.setdefault("_stab_spare", None)  # never pickled (__getstate__)
         self.__dict__.update(state)
         self.F_acc = self._F_acc if F_acc is None else F_acc  # det F_acc and the identity flag
         if "_loads" not in state:
@@ -373,7 +375,7 @@ class Body:
             flowing = ep_new > self.state["plastic_strain"][:nc]
             H = self._hardening(ep_new)
             gamma = np.where(flowing, 3.0 * self.mu / (3.0 * self.mu + H), 0.0)
-        new = getattr(self, "_stab_spare", None)
+        new = self._stab_spare
         if new is None:
             S = self.points.n_points - nc
             # E is written in the in-plane block only: the rest stays zero in every reuse

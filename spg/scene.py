@@ -412,10 +412,7 @@ class Scene:
         modulus = disc.pop("stabilization_modulus", None)
         if modulus is not None:
             modulus = _str("discretization.stabilization_modulus", modulus, STAB_MODULI)
-        if modulus not in (None, "elastic") and self.stabilization_stress != "elastic":
-            raise InputError(f"discretization.stabilization_modulus = {modulus!r} needs "
-                             f"stabilization_stress = 'elastic', got {self.stabilization_stress!r}")
-        self.stabilization_modulus = resolve_stabilization(self.stabilization_stress, modulus)
+        self.stabilization_modulus = resolve_stabilization(self.stabilization_stress, modulus, "discretization.")
         reset = disc.pop("reset", None)
         if reset is not None and not isinstance(reset, dict):
             _fail("discretization.reset", reset, "expected a table of " + str(list(ResetTrigger.KEYS)), InputTypeError)
