@@ -3,22 +3,22 @@
 Layers (one module each): particles -> neighbours -> shape functions -> integration ->
 assembly -> solvers. See README.md for the architecture.
 """
-from .boundary import Dirichlet, Traction
-from .errors import (InputError, InputTypeError, InvertedCellError, MeshError, ShapeFunctionError, SingularSystemError,
+from .statics.boundary import Dirichlet, Traction
+from .core.errors import (InputError, InputTypeError, InvertedCellError, MeshError, ShapeFunctionError, SingularSystemError,
                      SolverError, SPGError)
-from .integration import IntegrationRule, build_rule
-from .materials import EFFECTS, J2Plasticity, JohnsonCook, LinearElastic, von_mises
-from .options import Options
-from .discretization import Discretization, IntegrationPoints
-from .model import LinearModel, Solution
-from .neighbors import find_neighbors, support_sizes
-from .particles import BoundaryFacets, ParticleCloud
-from .shape import ShapeFunctions, evaluate
-from .body import Body
-from .dynamics import CentralDifference, EnergyMonitor, ResetTrigger, stable_step
-from .contact import Prescribed, RigidWall
-from .job import Job, RunError, RunResult
-from .scene import Scene
+from .integration.rules import IntegrationRule, build_rule
+from .materials.models import EFFECTS, J2Plasticity, JohnsonCook, LinearElastic, von_mises
+from .core.options import Options
+from .integration.discretization import Discretization, IntegrationPoints
+from .statics.model import LinearModel, Solution
+from .approximation.neighbors import find_neighbors, support_sizes
+from .geometry.particles import BoundaryFacets, ParticleCloud
+from .approximation.shape import ShapeFunctions, evaluate
+from .explicit.body import Body
+from .explicit.integrator import CentralDifference, EnergyMonitor, ResetTrigger, stable_step
+from .explicit.conditions import Prescribed, RigidWall
+from .explicit.job import Job, RunError, RunResult
+from .scene.scene import Scene
 
 __version__ = "0.1.0"
 

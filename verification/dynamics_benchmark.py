@@ -7,7 +7,7 @@ cost per node next to the hexahedral finite-element step of :mod:`references.exp
 Step-loop variants: a jittered box of about ``n`` particles in 2D (plane strain) and 3D (hexahedral
 particle sets; the default scheme also on a tetrahedral set), either a J2 material falling onto a rigid wall (so the return map and the contact
 search run) or a free elastic body (the default scheme, nothing else built), timed over
-``steps`` steps of :meth:`spg.job.Job.run` after one warm-up step (numba compilation cached).
+``steps`` steps of :meth:`spg.explicit.job.Job.run` after one warm-up step (numba compilation cached).
 Reported: set-up time (discretization and lumped mass), particle-steps per second of the step loop,
 and the split of the step time into kinematics (F at all points), material (return map + first
 Piola), force (stabilization + per-point loads + gather), contact (all kinematic conditions) and
@@ -16,7 +16,7 @@ iterations (its value does not change the cost of a step; ``t_dt_s`` is that est
 
 Internal-force cost per node (issue 7 target: at most 3x a hexahedral FE step with 8 Gauss
 points): in one process, with the same numba thread count, the spg internal force
-(:meth:`spg.body.Body.internal_force`: F at all points, Hencky update, stabilization, gather) of
+(:meth:`spg.explicit.body.Body.internal_force`: F at all points, Hencky update, stabilization, gather) of
 the default scheme on a jittered hexahedral (and a tetrahedral) particle box, and the hexahedral FE internal force of
 :mod:`references.explicit_fe` (trilinear hex8, 2x2x2 Gauss points, Hencky/J2 return map in the
 elastic range, scatter) on the quarter-cylinder O-grid mesh with the closest node count, with
@@ -36,9 +36,9 @@ import numpy as np
 import pandas as pd
 
 import spg
-from spg.body import Body
-from spg.contact import RigidWall
-from spg.job import Job
+from spg.explicit.body import Body
+from spg.explicit.conditions import RigidWall
+from spg.explicit.job import Job
 
 from .common import begin_study, command_line, provenance, set_command, study_dir
 
@@ -71,7 +71,7 @@ def run_variant(dim: int, integration: str, reading: str, material: str = "j2", 
     """Time one variant of the step loop; returns a dict of the figures (times in s). With
     ``reps`` > 0 (3D elastic cases) also the internal-force cost ratio against the FE reference
     on the same body (:func:`force_cost_ratio`), under ``ratio``."""
-    import spg.job as sj
+    import spg.explicit.job as sj
 
     cloud = _box(dim, n, cell)
     t0 = time.perf_counter()

@@ -12,7 +12,7 @@ Cases:
 * ``lshape``: [0, 2]^2 minus (1, 2]^2, n cells per unit length (quads, or each quad split in
   two triangles), clamped (u = 0) on the two re-entrant faces x = 1 and y = 1 (concave: the
   convex approximation does not interpolate there, so the data is imposed by Nitsche's method,
-  :mod:`spg.nitsche`), traction (0, -0.1) on the left edge x = 0.
+  :mod:`spg.statics.nitsche`), traction (0, -0.1) on the left edge x = 0.
 * ``slit``: the unit square with a slot of width 1e-3 from x = 0 to the tip (0.5, 0.5) (the
   nodes of the slot's lower face are duplicated 1e-3 below the upper ones; the last cell
   tapers to the tip), clamped on y = 0, traction (0, 0.1) on y = 1 (the slot opens). Kernel
@@ -324,7 +324,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         "first-order element (P1 / Q1) on the same mesh and nodes as the particles. Levels: cells per unit "
         "length (2D), uniform refinements of beams.msh (3D). `scni` is the library default; `+vis` adds "
         "`visibility=True` (supports do not cross the outside of the body); Dirichlet data on the concave "
-        "faces (lshape, beams-inner) is imposed by Nitsche's method (spg.nitsche), automatically.",
+        "faces (lshape, beams-inner) is imposed by Nitsche's method (spg.statics.nitsche), automatically.",
         "## Errors", markdown_table(show, index=False, floatfmt=".3g"),
         "## Fitted rates (L2 at the particles against h ~ particles^(-1/2), all levels)",
         markdown_table(rates(df), index=False, floatfmt=".2f"),

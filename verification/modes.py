@@ -41,7 +41,7 @@ import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 import spg
-from spg.boundary import rigid_modes as spg_rigid_modes
+from spg.statics.boundary import rigid_modes as spg_rigid_modes
 from references.modal import cut_between, fe_free_spectrum, intruder_count
 from references.rayleigh import checkerboard, q1_matrices, q1_rayleigh_quotient, sawtooth
 

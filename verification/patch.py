@@ -85,7 +85,7 @@ def affine_field(dim: int, seed: int = 11):
 
 def constant_stress(mat, dim: int, B: np.ndarray) -> np.ndarray:
     """Cauchy stress tensor (dim, dim) ``C : sym(B)`` of the affine field."""
-    from spg.model import tensor_to_voigt_strain, voigt_to_tensor
+    from spg.statics.model import tensor_to_voigt_strain, voigt_to_tensor
 
     eps = 0.5 * (B + B.T)
     return voigt_to_tensor(tensor_to_voigt_strain(eps[None]) @ mat.elasticity(dim).T, dim)[0]
@@ -242,7 +242,7 @@ def constraint_defect(model, equations=None) -> float:
     equations : (m,) int array or None
         Particles whose test functions enter the solved equations.
     """
-    from spg.diagnostics import constraint_residual
+    from spg.integration.diagnostics import constraint_residual
 
     d = model.cloud.dim
     # the uncorrected rule: trial gradients (VCI corrects only the test gradients)
@@ -555,7 +555,7 @@ def _report(df: pd.DataFrame, quick: bool, strong: pd.DataFrame | None = None) -
         body.append("## Dirichlet data on concave faces\n\nOn a concave face the convex approximation does "
                     "not interpolate (interior particles' functions do not vanish there), so data put on the "
                     "boundary coefficients alone is wrong along the face. The default (`essential='auto'`, "
-                    "spg.nitsche) keeps coefficient imposition where it is exact and uses Nitsche's method on "
+                    "spg.statics.nitsche) keeps coefficient imposition where it is exact and uses Nitsche's method on "
                     "the other Dirichlet facets, with the penalty from a local eigenvalue bound. Max relative "
                     "error of the dirichlet version:\n\n" + _concave_table(df, strong))
     bad = df[df.status != "ok"]

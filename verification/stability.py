@@ -5,7 +5,7 @@ elastic co-rotational stabilization, reference resets where the scene has them) 
 contrast, with direct nodal integration (``dni``, no stabilization), which may fail. A run
 *passes* when it reaches the end time with finite values, ``J > 0`` at every integration point
 in every step (the engine stops a run otherwise, naming the point) and an energy balance error
-(``history.energy_error``, see spg.dynamics.EnergyMonitor) below :data:`ENERGY_BOUND` at every
+(``history.energy_error``, see spg.explicit.integrator.EnergyMonitor) below :data:`ENERGY_BOUND` at every
 output step.
 
 Cases:
@@ -102,7 +102,7 @@ def spurious_pattern(cloud, mass: np.ndarray, E: float, nu: float) -> np.ndarray
     integration (reports/modes)."""
     import scipy.linalg as sla
     import spg
-    from spg.statics import stiffness
+    from spg.statics.solution import stiffness
 
     disc = spg.Discretization(cloud, spg.Options(integration="dni"))
     K = stiffness(disc, spg.LinearElastic(E, nu, plane="strain")).toarray()
@@ -114,7 +114,7 @@ def spurious_pattern(cloud, mass: np.ndarray, E: float, nu: float) -> np.ndarray
 def run_case(case: str, scheme: str, quick: bool) -> dict:
     """Run one case; returns the measured quantities (see the module docstring)."""
     import spg
-    from spg.job import RunError
+    from spg.explicit.job import RunError
 
     d = scene_of(case, scheme, quick)
     scene = spg.Scene.from_dict(d)

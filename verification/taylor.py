@@ -201,7 +201,7 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
         status = f"failed: {str(exc)[:300]}"
         import pandas as _pd
 
-        from spg.job import HISTORY_COLUMNS
+        from spg.explicit.job import HISTORY_COLUMNS
 
         hist = _pd.DataFrame(job.rows, columns=list(HISTORY_COLUMNS))
         steps, resets, info = job.integ.step, job.resets, {"reset_failures": job.reset_failures}

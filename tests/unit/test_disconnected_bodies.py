@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import spg
-from spg.boundary import dirichlet_dofs
-from spg.topology import check_components_constrained, components
+from spg.statics.boundary import dirichlet_dofs
+from spg.statics.topology import check_components_constrained, components
 
 pytestmark = pytest.mark.verification
 

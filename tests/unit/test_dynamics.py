@@ -8,11 +8,11 @@ import pytest
 import scipy.linalg as sl
 
 import spg
-from spg import assembly
-from spg.body import Body
-from spg.contact import RigidWall
-from spg.dynamics import SAFETY, ResetTrigger, stable_step
-from spg.job import Job, RunError
+from spg.statics import assembly
+from spg.explicit.body import Body
+from spg.explicit.conditions import RigidWall
+from spg.explicit.integrator import SAFETY, ResetTrigger, stable_step
+from spg.explicit.job import Job, RunError
 
 E, NU, RHO = 200e9, 0.3, 8000.0
 
@@ -103,7 +103,7 @@ def test_free_elastic_body_energy_1e4_steps(reading):
     # drift) plus the stored energy of the state: Hencky sum_c w_c W(F_c) at the consistency
     # points and the stabilization energy. Measured: |error| <= 2e-4 at safety 0.8 (1e5 steps
     # too); at safety 0.9 this body drifts secularly to 2.2e-3 (the three-wave numerical
-    # resonance of spg.dynamics.SAFETY), so the test fails if the default goes back there.
+    # resonance of spg.explicit.integrator.SAFETY), so the test fails if the default goes back there.
     cloud = _cloud(2, (8, 8))
     body = _body(cloud, "scni", reading)
     v0 = _smooth_velocity(cloud.X, 2.0)
@@ -284,7 +284,7 @@ def test_reset_trigger_on_stretch():
     # of 1.05 (trigger set low so the test stays short): at least one reset, by stretch.
     cloud = spg.ParticleCloud.grid([0, 0], [0.5, 0.05], (20, 2))
     body = _body(cloud)
-    from spg.contact import Prescribed, select
+    from spg.explicit.conditions import Prescribed, select
 
     conds = [Prescribed(select(cloud.X, 0, 0.0, 1e-9), [0], [0.0, 0.0]),
              Prescribed(select(cloud.X, 0, 0.5, 1e-9), [0], [50.0, 0.0])]
@@ -423,8 +423,8 @@ def test_elastic_wave_scene_front_speed():
 def test_failed_reset_keeps_the_old_reference():
     # A reference that cannot be rebuilt (here: forced) must leave the body unchanged, warn
     # once, and let the run go on in the old reference; the retry waits RESET_RETRY steps.
-    from spg.errors import ShapeFunctionError
-    from spg.job import RESET_RETRY
+    from spg.core.errors import ShapeFunctionError
+    from spg.explicit.job import RESET_RETRY
 
     cloud = _cloud(2, (5, 5))
     body = _body(cloud)
@@ -628,7 +628,7 @@ def test_reset_3d_scni_hex_deformed_boundary():
     # Issue 7: a jittered hexahedral cube spinning about z and expanding (v = w x r + 20 r), default
     # scni, a reference reset every 40 steps (3 resets). The deformed boundary quads warp; at some
     # boundary face points no neighbour is coplanar and the GMF facet evaluation has no solution
-    # (before the facet fallback of spg.smoothing.facet_fallback the reset was refused there: at
+    # (before the facet fallback of spg.integration.smoothing.facet_fallback the reset was refused there: at
     # steps 50, 70, 90 of the Total-Lagrangian run). Now every reset must build, and the fallback
     # must have been used (measured: 6 face points at the third reset), else this test no longer
     # exercises it. Mass: kept (bit-identical). Momentum: the velocity coefficients are unchanged by
@@ -783,7 +783,7 @@ def test_gather_over_stabilization_rows_equals_the_full_gather(dim, integration,
     # points from the sub-cells and folds their loads onto them. Point rules do not have it and
     # keep the full gather. The two routes are the same sum regrouped: F to 1e-14 and f to 1e-12
     # of its largest entry (round-off of some hundred terms; an O(h) mismatch would be 1e-2).
-    from spg.body import consistency_rows_are_means
+    from spg.explicit.body import consistency_rows_are_means
 
     shape = (7, 6) if dim == 2 else (4, 4, 3)
     cloud = spg.ParticleCloud.grid([0.0] * dim, [1.0] * dim, shape, jitter=0.2, seed=3, cell=cell)

@@ -1,11 +1,11 @@
-"""spg.facets (local facet queries) and spg.topology (connected parts)."""
+"""spg.geometry.facets (local facet queries) and spg.statics.topology (connected parts)."""
 import numpy as np
 import pytest
 import skfem
 
 import spg
-from spg import facets
-from spg.topology import components
+from spg.geometry import facets
+from spg.statics.topology import components
 
 
 def brute_pairs(plo, phi, flo, fhi):

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 import spg
-from spg import validate
-from spg.boundary import Dirichlet, Traction, as_conditions, body_force_values, dirichlet_dofs, traction_points
-from spg.errors import InputError, InputTypeError, MeshError, SingularSystemError, SolverError
-from spg.facets import facets_near
+from spg.core import validate
+from spg.statics.boundary import Dirichlet, Traction, as_conditions, body_force_values, dirichlet_dofs, traction_points
+from spg.core.errors import InputError, InputTypeError, MeshError, SingularSystemError, SolverError
+from spg.geometry.facets import facets_near
 from spg.integration import build_rule
-from spg.solvers import solve_linear
-from spg.topology import check_components_constrained, components
+from spg.statics.solvers import solve_linear
+from spg.statics.topology import check_components_constrained, components
 
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import spg
-from spg.boundary import dirichlet_dofs, traction_points
-from spg.errors import SPGError
+from spg.statics.boundary import dirichlet_dofs, traction_points
+from spg.core.errors import SPGError
 
 CASES = 300  # per target (about 15 s in all)
 
@@ -187,7 +187,7 @@ def mutate_mesh(rng, X, cells, ct):
         cn = np.concatenate([cells, (N + np.arange(nv))[None]])
         return Xn, cn, ct, "overlapping copy of a cell"
     if k == 5:
-        from spg import _dualcell
+        from spg.geometry import dualcell as _dualcell
 
         c = cells.copy()
         c[e] = c[e][_dualcell.FLIP[ct]]

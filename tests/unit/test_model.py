@@ -16,7 +16,7 @@ import pytest
 import scipy.sparse.linalg as spla
 
 import spg
-from spg.boundary import rigid_modes
+from spg.statics.boundary import rigid_modes
 
 
 def material(d, nu=0.3):
@@ -118,7 +118,7 @@ def test_vci_stiffness_is_nonsymmetric_and_conserves_rigid_modes():
 
 
 def constant_stress(mat, d, B):
-    from spg.model import tensor_to_voigt_strain, voigt_to_tensor
+    from spg.statics.model import tensor_to_voigt_strain, voigt_to_tensor
 
     eps = 0.5 * (B + B.T)
     return voigt_to_tensor(tensor_to_voigt_strain(eps[None]) @ mat.elasticity(d).T, d)[0]

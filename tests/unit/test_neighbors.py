@@ -1,5 +1,5 @@
-"""Tests of the cubic B-spline window (spg._nb_kernel) and the cell-list neighbour search
-(spg.neighbors) against numpy formulas, finite differences and brute-force / cKDTree oracles."""
+"""Tests of the cubic B-spline window (spg.approximation.kernels.window) and the cell-list neighbour search
+(spg.approximation.neighbors) against numpy formulas, finite differences and brute-force / cKDTree oracles."""
 from __future__ import annotations
 
 import os
@@ -13,8 +13,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from tests.unit import shape_reference as ref
-from spg._nb_kernel import BOX, SPHERE, cubic, cubic_dz, window
-from spg.neighbors import Neighbors, dilation_vector, find_neighbors, support_sizes
+from spg.approximation.kernels.window import BOX, SPHERE, cubic, cubic_dz, window
+from spg.approximation.neighbors import Neighbors, dilation_vector, find_neighbors, support_sizes
 
 SHAPES = {"box": BOX, "sphere": SPHERE}
 
@@ -309,7 +309,7 @@ def test_periodic_equals_nonperiodic_in_the_interior():
 
 _ONE_D_SCRIPT = r"""
 import numpy as np
-from spg.neighbors import find_neighbors
+from spg.approximation.neighbors import find_neighbors
 X = (np.arange(10) * 0.1)[:, None]
 nb = find_neighbors(np.array([[0.02], [0.97]]), X, np.full_like(X, 0.25), period=[1.0])
 for p, x in enumerate([0.02, 0.97]):

@@ -1,10 +1,10 @@
-"""spg.nitsche: Dirichlet data where the approximation does not interpolate (Nitsche's method)."""
+"""spg.statics.nitsche: Dirichlet data where the approximation does not interpolate (Nitsche's method)."""
 import numpy as np
 import pytest
 
 import spg
-from spg import nitsche
-from spg.boundary import dirichlet_table
+from spg.statics import nitsche
+from spg.statics.boundary import dirichlet_table
 from references.cylinder import annulus_mesh
 
 pytestmark = pytest.mark.usefixtures("single_thread")
@@ -78,7 +78,7 @@ def test_nitsche_system_is_positive_definite(integration, vci):
     cloud = annulus()
     mat = spg.LinearElastic(1.0, 0.45, plane="strain")
     disc = spg.Discretization(cloud, spg.Options(integration=integration, vci=vci))
-    K = spg.statics.stiffness(disc, mat)
+    K = spg.statics.solution.stiffness(disc, mat)
     table, source = dirichlet_table(cloud, [spg.Dirichlet(_boundary_mask(cloud), 0.0)])
     pl = nitsche.plan(disc, ~np.isnan(table), source)
     KN, _ = nitsche.terms(disc, mat.elasticity(2), pl, np.zeros((pl.count, 2)))

@@ -1,6 +1,6 @@
-"""Unit tests of spg.particles: exact median-dual nodal domains, facets, grids, validation.
+"""Unit tests of spg.geometry.particles: exact median-dual nodal domains, facets, grids, validation.
 
-The reference values are computed independently of spg._dualcell: analytic box moments,
+The reference values are computed independently of spg.geometry.dualcell: analytic box moments,
 polygon (shoelace) moments of explicitly built sub-cell polygons, tetrahedral
 decompositions of the tetrahedron sub-cells, and whole-element Gauss quadrature.
 """
@@ -14,8 +14,8 @@ import pytest
 import skfem
 from skfem.io.meshio import to_meshio
 
-import spg.particles as particles
-from spg.particles import BoundaryFacets, ParticleCloud
+import spg.geometry.particles as particles
+from spg.geometry.particles import BoundaryFacets, ParticleCloud
 
 CELLS_2D = ["quad", "tri"]
 CELLS_3D = ["hex", "tet"]
@@ -346,7 +346,7 @@ def test_curved_quad_and_hex_meshes_match_element_quadrature():
 
 @pytest.mark.parametrize("cell", ALL_CELLS)
 def test_closed_forms_agree_with_direct_subcell_gauss(cell):
-    from spg import _dualcell
+    from spg.geometry import dualcell as _dualcell
 
     cloud, _, _ = box_grid(cell, jitter=0.45, seed=2)
     X = cloud.X + 10.0  # away from the origin: the vertex-relative integrals must not care

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import spg
-from spg.cli import main
+from spg.scene.cli import main
 from spg.scene import build_cloud, disk
 
 SCENES = sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "..", "verification", "scenes", "*.toml")))
@@ -121,7 +121,7 @@ def test_bad_scene_is_refused_with_a_message(changes, exc, words):
 
 def test_bad_scene_fails_before_any_work(monkeypatch):
     # validation must not build particles: a failing build would mean work was done
-    import spg.scene as sc
+    import spg.scene.scene as sc
 
     def boom(*a, **k):  # pragma: no cover - must not be reached
         raise AssertionError("built particles before validation finished")

@@ -1,4 +1,4 @@
-"""Tests of the RK and GMF shape functions (spg.shape, docs/method.md section 3).
+"""Tests of the RK and GMF shape functions (spg.approximation.shape, docs/method.md section 3).
 
 Consistency (partition of unity, linear reproduction, gradient reproduction), central finite
 differences, agreement with the pure-numpy reference of ``tests/unit/shape_reference.py``, the
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from tests.unit import shape_reference as ref
-from spg.neighbors import find_neighbors
-from spg.shape import ShapeFunctionError, ShapeFunctions, evaluate
+from spg.approximation.neighbors import find_neighbors
+from spg.approximation.shape import ShapeFunctionError, ShapeFunctions, evaluate
 
 APPROX = ["rk", "gmf"]
 SHAPES = ["box", "sphere"]

@@ -1,11 +1,11 @@
 """scni face points on warped boundary facets: the facet-interpolation fallback
-(spg.smoothing.facet_fallback) where the GMF facet evaluation has no solution."""
+(spg.integration.smoothing.facet_fallback) where the GMF facet evaluation has no solution."""
 import numpy as np
 import pytest
 
 import spg
-from spg.errors import ShapeFunctionError
-from spg.smoothing import facet_fallback
+from spg.core.errors import ShapeFunctionError
+from spg.integration.smoothing import facet_fallback
 
 
 def _warped_cloud():

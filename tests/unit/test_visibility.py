@@ -1,11 +1,11 @@
-"""spg.visibility: the boundary is opaque to kernel supports (Organ et al. 1996)."""
+"""spg.approximation.visibility: the boundary is opaque to kernel supports (Organ et al. 1996)."""
 import numpy as np
 import pytest
 from matplotlib.path import Path
 
 import spg
-from spg.neighbors import find_neighbors, support_sizes
-from spg.visibility import blocked_pairs, visible
+from spg.approximation.neighbors import find_neighbors, support_sizes
+from spg.approximation.visibility import blocked_pairs, visible
 
 
 def pairs(nb):

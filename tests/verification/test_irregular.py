@@ -201,7 +201,7 @@ def test_evaluation_continuous_up_to_the_boundary(dim):
     model = spg.LinearModel(cloud, spg.LinearElastic(1.0, 0.3, plane="strain" if dim == 2 else None))
     A = np.random.default_rng(0).normal(size=(dim, dim))
     h = 1.0 / n
-    sol = spg.statics.Solution(model, cloud.X @ A.T)
+    sol = spg.statics.solution.Solution(model, cloud.X @ A.T)
     rng = np.random.default_rng(5)
     for eps in [1e-14, 1e-12, 1e-10, 1e-9, 1e-8, 1e-6, 1e-4, 1e-2]:
         for axis in range(dim):

@@ -93,7 +93,7 @@ def test_uncorrected_fail_on_jittered_sets(dim, cell, pset, version):
 
 @pytest.mark.parametrize("dim,version,pset,cell", CONCAVE_DIRICHLET)
 def test_coefficient_imposition_fails_on_concave_faces(dim, version, pset, cell):
-    # the reason for spg.nitsche: on a concave face interior particles' convex functions do not
+    # the reason for spg.statics.nitsche: on a concave face interior particles' convex functions do not
     # vanish, so the exact data on the boundary coefficients alone does not give the exact field
     # (measured 7e-5 .. 1e-1); with essential="auto" the same cases pass (test_*_passes_everywhere)
     for scheme in ("scni", "spg+vci"):

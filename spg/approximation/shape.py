@@ -1,0 +1,138 @@
+"""Meshfree shape functions at arbitrary points (layer 3 of spg).
+
+``evaluate`` returns a :class:`ShapeFunctions` table in CSR layout: for point p the
+particles ``indices[indptr[p]:indptr[p+1]]`` with values ``Psi_J(x_p)`` and gradients
+``grad Psi_J(x_p)`` (with respect to the reference coordinates). The explicit solver calls
+this once per kernel reset; statics once per model.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .kernels import shape as _nb_shape
+from ..core.errors import ShapeFunctionError
+from .neighbors import SUPPORT_SHAPES, Neighbors, find_neighbors
+
+APPROXIMATIONS = {"rk": _nb_shape.RK, "gmf": _nb_shape.GMF}
+
+_STATUS_TEXT = {
+    _nb_shape.SINGULAR_MOMENT: "too few or degenerate neighbours for a linear approximation "
+                               "(singular moment matrix; increase the dilation)",
+    _nb_shape.NEWTON_FAILED: "the convex (GMF) Newton solve did not converge: the point is on or "
+                             "outside the convex hull of its neighbours",
+    _nb_shape.NO_NEIGHBOURS: "no particle support covers the point",
+    _nb_shape.HULL_GRADIENT: "the point lies on the convex hull of its neighbours, where the convex "
+                             "approximation has values but no gradient (evaluate strains inside the body)",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class ShapeFunctions:
+    """Shape-function values and gradients at P points, CSR layout.
+
+    Attributes
+    ----------
+    indptr : (P+1,) int64
+    indices : (nnz,) int64     particle index J of each entry (sorted per row)
+    values : (nnz,) float64    Psi_J(x_p)
+    gradients : (nnz, d)       d Psi_J / dX (reference configuration); (0, d) if not requested
+    status : (P,) int64 status codes of :mod:`spg.approximation.kernels.shape` (0 = ok) when the evaluation was
+        asked to ``tolerate`` failures at some points (their rows are then not valid), else None
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    values: np.ndarray
+    gradients: np.ndarray
+    n_particles: int
+    status: np.ndarray | None = None
+
+    @property
+    def n_points(self) -> int:
+        return int(self.indptr.shape[0] - 1)
+
+    def matrix(self) -> sp.csr_matrix:
+        """Interpolation matrix (P, N): ``u(x_p) = (matrix @ coefficients)[p]``."""
+        return sp.csr_matrix((self.values, self.indices, self.indptr), shape=(self.n_points, self.n_particles))
+
+    def gradient_matrix(self, k: int) -> sp.csr_matrix:
+        """(P, N) matrix of ``d Psi_J / dX_k`` at the points."""
+        return sp.csr_matrix((self.gradients[:, k].copy(), self.indices, self.indptr),
+                             shape=(self.n_points, self.n_particles))
+
+    def interpolate(self, coefficients: np.ndarray) -> np.ndarray:
+        """Field values (P, m) from nodal coefficients (N, m)."""
+        return self.matrix() @ coefficients
+
+    def gradient(self, coefficients: np.ndarray) -> np.ndarray:
+        """Gradient tensor (P, m, d), ``G[p, i, k] = sum_J c_Ji dPsi_J/dX_k`` ((P, d) for 1-D c)."""
+        d = self.gradients.shape[1]
+        c = np.asarray(coefficients, dtype=float)
+        c2 = c[:, None] if c.ndim == 1 else c
+        G = np.stack([self.gradient_matrix(k) @ c2 for k in range(d)], axis=2)
+        return G[:, 0, :] if c.ndim == 1 else G
+
+
+def evaluate(points, centers, support, approximation: str = "gmf", shape: str = "box", period=None,
+             normals=None, gradients: bool = True, neighbors: Neighbors | None = None,
+             tolerate=None) -> ShapeFunctions:
+    """Evaluate RK or GMF shape functions of the particles at ``points``.
+
+    Parameters
+    ----------
+    points : (P, d) evaluation points (reference configuration).
+    centers : (N, d) particle coordinates.
+    support : (N, d) support half-widths (see :func:`spg.approximation.neighbors.support_sizes`).
+    approximation : "gmf" (convex, default) or "rk" (linear reproducing kernel).
+    shape : kernel support shape, "box" or "sphere".
+    period : (d,) periodic box lengths or None.
+    normals : (P, d) optional outward unit normals of boundary facets containing the points
+        (zero rows elsewhere). GMF points on the convex hull of their neighbours are then
+        evaluated with the lower-dimensional approximation of the facet plane's particles
+        (weak Kronecker property); values only.
+    gradients : whether to compute gradients.
+    neighbors : a precomputed neighbour CSR for ``points``.
+    tolerate : (P,) bool, optional: points where a failure is not an error; the result then
+        carries ``status`` and the caller replaces the rows of the failed points.
+
+    Raises
+    ------
+    ShapeFunctionError
+        Naming the first point where evaluation failed and why (points not tolerated).
+    """
+    if approximation not in APPROXIMATIONS:
+        raise ValueError(f"approximation must be one of {sorted(APPROXIMATIONS)}, got {approximation!r}")
+    points = np.ascontiguousarray(points, dtype=float)
+    centers = np.ascontiguousarray(centers, dtype=float)
+    support = np.ascontiguousarray(support, dtype=float)
+    if not np.all(np.isfinite(points)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(points), axis=1))[0])
+        raise ValueError(f"evaluation point {bad} has non-finite coordinates {points[bad]}")
+    if shape not in SUPPORT_SHAPES:
+        raise ValueError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
+    nb = neighbors if neighbors is not None else find_neighbors(points, centers, support, shape, period)
+    if normals is None:
+        normals = np.zeros_like(points)
+    normals = np.ascontiguousarray(normals, dtype=float)
+    if normals.shape != points.shape:
+        raise ValueError(f"normals must have the shape of points {points.shape}, got {normals.shape}")
+    vals, grads, status = _nb_shape.shape_functions(
+        nb.indptr, nb.indices, nb.dx, support, SUPPORT_SHAPES[shape],
+        APPROXIMATIONS[approximation], normals, bool(gradients))
+    bad = np.flatnonzero(status)
+    if tolerate is not None:
+        tolerate = np.asarray(tolerate, dtype=bool)
+        if tolerate.shape != (points.shape[0],):
+            raise ValueError(f"tolerate must be a bool array of shape ({points.shape[0]},), got {tolerate.shape}")
+        bad = bad[~tolerate[bad]]
+    if bad.size:
+        p = int(bad[0])
+        raise ShapeFunctionError(
+            f"{approximation.upper()} shape functions failed at {bad.size} of {len(points)} points; first: "
+            f"point {p} at {points[p]} with {nb.indptr[p + 1] - nb.indptr[p]} neighbours: "
+            f"{_STATUS_TEXT.get(int(status[p]), 'unknown status')}")
+    return ShapeFunctions(nb.indptr, nb.indices, vals, grads, int(centers.shape[0]),
+                          status=None if tolerate is None else status)

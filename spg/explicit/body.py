@@ -1,0 +1,600 @@
+"""A deformable body of the explicit engine: discretization + material + density + state.
+
+Total-Lagrangian SPG between reference resets (Wu, Wu, Liu, Wang 2018, FEAD 146): the shape
+functions and their reference gradients come once per reference configuration from the
+integration seam :class:`spg.integration.discretization.IntegrationPoints`, and every step only
+
+    F_p = I + sum_J d_J (x) grad Psi_J(x_p)                     (all points p)
+    tau_p = material.update(F_p F_acc,p)                          (Kirchhoff stress)
+    P_p = tau_p / J_acc,p F_p^-T                                  (first Piola, current reference)
+    f_J = sum_c w_c P_c grad Psi_J(x_c)
+          + beta sum_s w_s Pst_s (grad Psi_J(x_s) - grad Psi_J(x_a(s)))
+
+``F_acc`` is the deformation of the current reference from the original configuration
+(identity until the first reset), so the material always sees the total deformation and
+its history is carried through resets unchanged.
+
+Stabilization (``stabilization_stress``; default reading (b) with the tangent modulus, see
+:data:`DEFAULT_STAB_READING`):
+
+* ``"material"`` (reading a): the material runs at every stabilization point with its own
+  history, ``Pst_s = P_s - P_a``; for small strain elasticity this is the linear SPG
+  stabilization with the full C, and in plastic flow it softens with the material;
+* ``"elastic"`` (reading b): co-rotational elastic ``Pst_s = R_a [C_stab : sym(R_a^T (F_s - F_a))]``
+  with ``R_a`` from the polar decomposition of the anchor's F (zero for a rigid motion).
+
+Modulus of reading (b) (``stabilization_modulus``):
+
+* ``"elastic"``: the total form above, the elastic ``C_stab`` throughout. The strain difference
+  ``F_s - F_a`` of a smooth field is the strain gradient times the stress-point offset, so
+  the stabilization energy is about ``beta mu h^2 |grad eps|^2``: an O(h^2) perturbation in
+  elasticity, but in developed plastic flow, where the material's tangent is the hardening
+  modulus (orders of magnitude below ``mu``), it dominates the material's resistance and
+  stiffens the plastic zone (the Taylor bar footprint comes out far too small). Its memory
+  is erased by every reference reset (``F`` is relative to the current reference), so the
+  result also depends on how often resets happen;
+* ``"tangent"``: incremental and co-rotational, ``Sig += C_t : dE`` with
+  ``dE = d sym(R_a^T (F_s - F_a))``, ``Pst = R_a Sig``, where ``C_t`` is the anchor's continuum
+  elastic-plastic tangent of a Mises material, ``C_stab - 2 mu 3 mu / (3 mu + H) n (x) n``
+  while the anchor flows (``n`` the unit deviator of its stress, ``H`` the hardening slope of
+  the material's ``flow_stress``) and ``C_stab`` otherwise: elastic (and identical to
+  ``"elastic"``) for elastic bodies and for hourglass patterns orthogonal to the flow
+  direction, plastic along it. ``Sig`` is a state carried through resets.
+
+``Options.stabilization`` = "deviatoric" (default) keeps the deviatoric part only (no
+volumetric locking), "full" the whole tensor. Plane strain (``dim = 2``): F is 3x3 with
+``F_33 = 1``; the in-plane block of P makes the force.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .kernels import explicit as nbx
+from ..integration.mass import lumped_mass
+from ..integration.discretization import Discretization
+from ..core.errors import InputError, InputTypeError
+from ..materials.models import LinearElastic
+from ..core.options import Options
+from ..geometry.particles import ParticleCloud
+
+STAB_READINGS = ("material", "elastic")
+#: Modulus of the elastic reading (b): "elastic" (the elastic C_stab throughout, total form) or
+#: "tangent" (incremental, the anchor's elastic-plastic tangent; see the module docstring).
+STAB_MODULI = ("elastic", "tangent")
+#: Defaults: reading (b) with the tangent modulus, the only combination that completes the
+#: Taylor bar within 5 % of the FE reference (reports/taylor: reading (a) stops at J < 0 after
+#: 5.7 us, reading (b) with the elastic modulus gives a footprint 19 % too small). For elastic
+#: bodies without resets the tangent modulus is the elastic one exactly.
+DEFAULT_STAB_READING = "elastic"
+DEFAULT_STAB_MODULUS = "tangent"
+
+
+def resolve_stabilization(reading: str, modulus: str | None, prefix: str = "") -> str:
+    """Check a (reading, modulus) pair and return the modulus (``None``: the default of the
+    reading, "tangent" for "elastic"; reading "material" has no modulus of its own, "elastic"
+    stands for none). ``prefix`` goes before the key names in the messages (a scene's table)."""
+    if reading not in STAB_READINGS:
+        raise InputError(f"{prefix}stabilization_stress must be one of {STAB_READINGS}, got {reading!r}")
+    if modulus is None:
+        return DEFAULT_STAB_MODULUS if reading == "elastic" else "elastic"
+    if modulus not in STAB_MODULI:
+        raise InputError(f"{prefix}stabilization_modulus must be one of {STAB_MODULI}, got {modulus!r}")
+    if modulus != "elastic" and reading != "elastic":
+        raise InputError(f"{prefix}stabilization_modulus = {modulus!r} needs stabilization_stress = 'elastic', "
+                         f"got {reading!r}")
+    return modulus
+
+
+#: Relative step of the inward nudge of hull particles before evaluating u^h there (GMF
+#: functions have no Newton solution exactly on the convex hull; 1e-7 of the distance to the
+#: nodal-domain centroid moves the value by far less than round-off of the displacement).
+HULL_NUDGE = 1e-7
+
+
+class Body:
+    """One body: reference discretization, material, lumped mass and material state.
+
+    Parameters
+    ----------
+    cloud : ParticleCloud (reference configuration; SI units).
+    material : a finite-strain material of :mod:`spg.materials`.
+    density : mass density (> 0).
+    options : :class:`spg.Options` (integration scheme, beta, stabilization, ...).
+    effects : effects the material must supply (subset of :data:`spg.EFFECTS`).
+    stabilization_stress : "elastic" (b, default) or "material" (a), see the module docstring.
+    stabilization_modulus : "tangent" (default with "elastic") or "elastic"; reading (b) only.
+    temperature : initial temperature (with ``"thermal_softening"``).
+
+    Attributes
+    ----------
+    mass : (N,) lumped mass ``rho V_I`` (fixed for the whole run, also across resets).
+    state : material history of the material points (consistency points, plus the
+        stabilization points with ``"material"``).
+    timings : accumulated wall times ("kinematics", "material", "force").
+    """
+
+    def __init__(self, cloud: ParticleCloud, material, density: float, options: Options | None = None,
+                 effects=frozenset(), stabilization_stress: str = "elastic", temperature=None,
+                 stabilization_modulus: str | None = None):
+        if not isinstance(cloud, ParticleCloud):
+            raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
+        stabilization_modulus = resolve_stabilization(stabilization_stress, stabilization_modulus)
+        self.stabilization_modulus = stabilization_modulus
+        self.options = Options() if options is None else options
+        self.material = material
+        self.effects = frozenset(effects)
+        self.stabilization_stress = stabilization_stress
+        self.dim = cloud.dim
+        self.X0 = cloud.X.copy()
+        self.density = float(density)
+        self.timings = {"kinematics": 0.0, "material": 0.0, "force": 0.0, "setup": 0.0}
+        lam, mu = material.elastic_moduli()
+        self.lam, self.mu = lam, mu
+        if self.options.stabilization == "deviatoric":
+            self.lam_s, self.mu_s = -2.0 * mu / self.dim, mu
+        else:
+            self.lam_s, self.mu_s = lam, mu
+        self._elastic_twin = LinearElastic(material.E, material.nu, plane="strain" if self.dim == 2 else None)
+        self._set_reference(cloud)
+        self.mass = lumped_mass(self.points, self.density)
+        n = self.n_material_points
+        self.state = material.initial_state(n, self.effects, temperature=temperature)
+        self.F_acc = np.tile(np.eye(3), (n, 1, 1))
+        S = self.points.n_points - self.n_cons
+        self.stab_state = None
+        self._stab_spare = None  # the arrays of the replaced tangent state, reused by the next evaluation
+        if stabilization_modulus == "tangent":
+            self.stab_state = dict(Sigma=np.zeros((S, 3, 3)), E=np.zeros((S, 3, 3)))
+        self._pending = None
+        self.last = None  # the committed evaluation (F, P, Pst, tau, J)
+
+    def __getstate__(self) -> dict:
+        """Pickle (checkpoint) without the spare stabilization buffers (scratch, rebuilt on use)."""
+        state = dict(self.__dict__)
+        state.pop("_stab_spare", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, also a body pickled (checkpointed) before ``F_acc`` became a property and
+        the force buffers scratch of the reference: the derived attributes are rebuilt."""
+        state = dict(state)
+        F_acc = state.pop("F_acc", None)
+        state.pop("_row_of", None)
+        state.setdefault("_means", False)  # bodies pickled before the mean-row gather
+        state.setdefault("_stab_spare", None)  # never pickled (__getstate__)
+        self.__dict__.update(state)
+        self.F_acc = self._F_acc if F_acc is None else F_acc  # det F_acc and the identity flag
+        if "_loads" not in state:
+            p = self.points
+            self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
+
+    # -- reference configuration --------------------------------------------------------------
+    def _set_reference(self, cloud: ParticleCloud) -> None:
+        t0 = time.perf_counter()
+        self.cloud = cloud
+        self.disc = Discretization(cloud, self.options)
+        p = self.disc.points
+        self.points = p
+        self.n_cons = p.n_consistency
+        self._build_gather(consistency_rows_are_means(p))
+        # values at the particles, for the current positions x_I = X_I + u^h(X_I)
+        self._Phi = self._particle_values(cloud)
+        # consistency points of each particle, for particle fields (stress, J, plastic strain)
+        par = p.parent[: self.n_cons]
+        own = par >= 0
+        self._cons_owner = par
+        cnt = np.bincount(par[own], minlength=p.n_particles).astype(float)
+        self._cons_count = np.maximum(cnt, 1.0)
+        # per-point loads (consistency, stabilization) of the force gather: scratch of this reference
+        self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
+        self.timings["setup"] = self.timings.get("setup", 0.0) + time.perf_counter() - t0
+
+    def _build_gather(self, means: bool) -> None:
+        """Column-ordered copies of the gradient rows for the force gather. ``means``: the
+        consistency rows are the weighted means of their groups' stabilization rows
+        (:func:`consistency_rows_are_means`), so F at the consistency points comes from the
+        stabilization points and their loads are folded onto them: only the stabilization
+        rows are streamed (the consistency rows of a smoothing scheme, the union of their
+        sub-cells' neighbours, hold about a fifth of the entries in 3D)."""
+        p = self.points
+        self._means = bool(means)
+        start = int(p.indptr[self.n_cons]) if self._means else 0
+        idx = p.indices[start:]
+        order = np.argsort(idx, kind="stable")
+        self._col_ptr = np.zeros(p.n_particles + 1, dtype=np.int64)
+        np.cumsum(np.bincount(idx, minlength=p.n_particles), out=self._col_ptr[1:])
+        row_of = p.rows()[start:]
+        # point of every entry in column order (int32 where it fits: half the memory)
+        row_type = np.int32 if p.n_points < 2**31 else np.int64
+        self._col_row = np.ascontiguousarray(row_of[order], dtype=row_type)
+        self._col_trial = np.ascontiguousarray(p.trial[start:][order])
+        self._col_test = np.ascontiguousarray(p.test[start:][order]) if p.petrov else self._col_trial
+
+    def _particle_values(self, cloud):
+        """(N, N) CSR matrix of Psi_J(X_I) (the positions x_I = X_I + u^h(X_I)).
+
+        Boundary particles are evaluated on their facet plane (the facet-plane approximation
+        that the weak Kronecker property says the full one tends to there: exact, so an affine
+        motion keeps the boundary particles on their facet planes through a reset). Where that
+        has no solution (edges and corners of the hull, concave spots) they are nudged towards
+        their nodal-domain centroid by HULL_NUDGE (an error of |grad u| HULL_NUDGE h in the
+        position); where the convex approximation still has no solution (a concave spot of a
+        deformed boundary after a reset) larger nudges are tried and finally the particle takes
+        its own coefficient (Psi_J(X_I) = delta_IJ, the weak Kronecker value at a hull vertex)."""
+        import scipy.sparse as sp
+
+        from ..core.errors import ShapeFunctionError
+        from ..geometry.facets import boundary_normals
+
+        b = np.asarray(cloud.boundary_particles, dtype=np.int64)
+        on_plane = None
+        nrm = boundary_normals(cloud, cloud.X[b]) if b.size else None
+        if nrm is not None and self.options.approximation == "gmf":
+            sfb = self.disc.evaluate(cloud.X[b], gradients=False, normals=nrm, tolerate=np.ones(b.size, bool))
+            good = (sfb.status == 0) & np.any(nrm != 0.0, axis=1)
+            if good.any():
+                on_plane = (b[good], sfb.matrix().tocsr()[np.flatnonzero(good)])
+        X = cloud.X.copy()
+        X[b] += HULL_NUDGE * (cloud.centroid[b] - cloud.X[b])
+        try:
+            M = self.disc.evaluate(X, gradients=False).matrix().tocsr()
+            return M if on_plane is None else _replace_rows(M, *on_plane)
+        except ShapeFunctionError:
+            pass
+        inner = np.ones(cloud.n, dtype=bool)
+        inner[b] = False
+        rows = [None] * cloud.n
+        ii = np.flatnonzero(inner)
+        M = self.disc.evaluate(X[ii], gradients=False).matrix().tocsr()
+        for k, i in enumerate(ii):
+            rows[i] = M[k]
+        for i in b:
+            row = None
+            for nudge in (HULL_NUDGE, 1e-4, 1e-2, 1e-1):
+                xi = cloud.X[i] + nudge * (cloud.centroid[i] - cloud.X[i])
+                try:
+                    row = self.disc.evaluate(xi[None, :], gradients=False).matrix().tocsr()
+                    break
+                except ShapeFunctionError:
+                    continue
+            if row is None:
+                row = sp.csr_matrix(([1.0], ([0], [i])), shape=(1, cloud.n))
+            rows[i] = row
+        M = sp.vstack(rows).tocsr()
+        return M if on_plane is None else _replace_rows(M, *on_plane)
+
+    @property
+    def n_particles(self) -> int:
+        return self.points.n_particles
+
+    @property
+    def n_material_points(self) -> int:
+        return self.points.n_points if self.stabilization_stress == "material" else self.n_cons
+
+    def positions(self, d: np.ndarray) -> np.ndarray:
+        """Current particle positions ``x_I = X_I + u^h(X_I)`` (N, dim)."""
+        return self.cloud.X + self._Phi @ d
+
+    def displacement(self, d: np.ndarray) -> np.ndarray:
+        """Particle displacements from the original configuration (N, dim)."""
+        return self.positions(d) - self.X0
+
+    # -- forces --------------------------------------------------------------------------------
+    def _kinematics(self, d):
+        """F (P, 3, 3) at all points and J = det F (P,)."""
+        p = self.points
+        F = np.empty((p.n_points, 3, 3))
+        J = np.empty(p.n_points)
+        d = np.ascontiguousarray(d, dtype=float)
+        if self._means:
+            nc = self.n_cons
+            nbx.deformation_gradients(p.indptr[nc:], p.indices, p.trial, d, F[nc:], J[nc:])
+            nbx.consistency_from_means(F, J, p.weight, p.cons_ptr, p.stab_ptr, nc)
+        else:
+            nbx.deformation_gradients(p.indptr, p.indices, p.trial, d, F, J)
+        return F, J
+
+    @property
+    def F_acc(self) -> np.ndarray:
+        """(n_material_points, 3, 3) deformation of the current reference from the original one."""
+        return self._F_acc
+
+    @F_acc.setter
+    def F_acc(self, value) -> None:
+        self._F_acc = np.ascontiguousarray(value, dtype=float)
+        self._J_acc = np.linalg.det(self._F_acc)  # once per reference, not per force evaluation
+        # until the first reset F_acc = I: F F_acc = F exactly, so the product is skipped
+        self._F_acc_identity = bool(np.all(self._F_acc == np.eye(3)))
+
+    def _stress(self, F, material, state, dt, effects):
+        """Material update at the material points: (P (P_pts,3,3), sigma, J, tau, state, dw, bad)."""
+        F_acc, J_acc = self._F_acc, self._J_acc
+        nm = F_acc.shape[0]
+        Fm = F[:nm]
+        if self._F_acc_identity:
+            Ft = Fm
+        else:
+            Ft = np.empty_like(Fm)
+            nbx.compose(Fm, F_acc, Ft)
+        tau, new_state, dw = material.update(Ft, state, dt, effects)
+        P = np.empty_like(Fm)
+        sig = np.empty_like(Fm)
+        Jinc = np.empty(nm)
+        bad = np.empty(nm, dtype=np.int64)
+        nbx.first_piola(Fm, tau, J_acc, P, sig, Jinc, bad)
+        return P, sig, Jinc * J_acc, new_state, dw / J_acc, bad
+
+    def internal_force(self, d: np.ndarray, dt: float = 0.0):
+        """Internal force (N, dim) at coefficients ``d`` and the evaluation record.
+
+        The new material state is kept pending until :meth:`commit`; a second call before
+        it starts again from the committed state. Returns ``(f, rec)`` where ``rec`` has
+        ``F`` (P,3,3), ``P`` (material points), ``Pst`` (stabilization points), ``sigma``
+        (Cauchy), ``J``, ``dw`` (plastic work per reference volume, material points) and
+        ``bad`` (points with J <= 0 or non-finite).
+        """
+        p = self.points
+        t0 = time.perf_counter()
+        F, Jp = self._kinematics(d)
+        t1 = time.perf_counter()
+        bad = np.flatnonzero(~(Jp > 0.0) | ~np.isfinite(Jp))
+        if bad.size:
+            q = int(bad[0])
+            raise InputError(f"J = {Jp[q]:.4g} <= 0 (or not finite) at integration point {q} of particle "
+                             f"{int(p.parent[q])} ({bad.size} point(s))")
+        try:
+            P, sig, J, new_state, dw, bad = self._stress(F, self.material, self.state, dt, self.effects)
+        except InputError as exc:
+            raise _nonadmissible(exc) from None
+        t2 = time.perf_counter()
+        tangent = None
+        if self.stab_state is not None:
+            tangent = self._tangent_data(sig, new_state)
+        f, Pst = self._assemble(F, P, tangent)
+        t3 = time.perf_counter()
+        self.timings["kinematics"] += t1 - t0
+        self.timings["material"] += t2 - t1
+        self.timings["force"] += t3 - t2
+        rec = dict(F=F, P=P, Pst=Pst, sigma=sig, J=J, dw=dw, bad=bad)
+        self._pending = (new_state, rec, None if tangent is None else tangent["new"])
+        return f, rec
+
+    def _tangent_data(self, sig, new_state):
+        """Flow direction and tangent factor of every anchor for the "tangent" modulus."""
+        nc = self.n_cons
+        gamma = np.zeros(nc)
+        ndir = np.zeros((1, 3, 3))  # read only where gamma > 0: none without plastic flow
+        if "plastic_strain" in new_state:
+            s = sig[:nc]
+            dev = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
+            nrm = np.sqrt(np.einsum("pij,pij->p", dev, dev))
+            ndir = np.where(nrm[:, None, None] > 0.0, dev / np.where(nrm > 0.0, nrm, 1.0)[:, None, None], 0.0)
+            ep_new = new_state["plastic_strain"][:nc]
+            flowing = ep_new > self.state["plastic_strain"][:nc]
+            H = self._hardening(ep_new)
+            gamma = np.where(flowing, 3.0 * self.mu / (3.0 * self.mu + H), 0.0)
+        new = self._stab_spare
+        if new is None:
+            S = self.points.n_points - nc
+            # E is written in the in-plane block only: the rest stays zero in every reuse
+            new = dict(Sigma=np.empty((S, 3, 3)), E=np.zeros((S, 3, 3)))
+        return dict(ndir=np.ascontiguousarray(ndir), gamma=gamma, old=self.stab_state, new=new)
+
+    def _hardening(self, ep):
+        """Hardening slope ``d sigma_f / d ep`` (0 where the material has no flow stress)."""
+        fs = getattr(self.material, "flow_stress", None)
+        if fs is None:
+            return np.zeros_like(ep)
+        h = 1e-6
+        return np.maximum((np.asarray(fs(ep + h)) - np.asarray(fs(ep))) / h, 0.0)
+
+    def _assemble(self, F, P, tangent=None):
+        p = self.points
+        nc, dim = self.n_cons, self.dim
+        S = p.n_points - nc
+        Pst = np.empty((S, 3, 3))  # every kernel below writes all of it
+        if S:
+            dev = self.options.stabilization == "deviatoric"
+            Ra = np.empty((nc, 3, 3))
+            if self.stabilization_stress == "elastic" or dev:
+                nbx.polar_rotations(F[:nc], dim, Ra)
+            if self.stabilization_stress == "material":
+                nbx.material_stabilization(P, Ra, nc, p.anchor, dim, dev, Pst)
+            else:
+                if tangent is not None:
+                    o, n = tangent["old"], tangent["new"]
+                    nbx.tangent_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, float(self.mu),
+                                              tangent["ndir"], tangent["gamma"], o["Sigma"], o["E"],
+                                              n["Sigma"], n["E"], Pst)
+                else:
+                    nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
+        Tc, Ts = self._loads
+        nbx.point_loads(P, Pst, p.weight, nc, p.cons_ptr, p.stab_ptr, p.anchor, float(self.options.beta), dim,
+                        not p.petrov, Tc, Ts)
+        f = np.zeros((p.n_particles, dim))
+        if self._means:
+            nbx.fold_consistency_loads(Tc, p.weight, p.cons_ptr, p.stab_ptr, nc, dim)
+        if p.petrov:
+            nbx.gather_forces(self._col_ptr, self._col_row, self._col_test, Tc, f)
+            nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Ts, f)
+        else:
+            nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Tc, f)
+        return f, Pst
+
+    def commit(self) -> None:
+        """Accept the pending evaluation (its material state becomes the state)."""
+        if self._pending is None:
+            return
+        self.state, self.last, stab = self._pending
+        if stab is not None:
+            # the replaced state's arrays take the next evaluation (nothing else holds them)
+            self._stab_spare, self.stab_state = self.stab_state, stab
+        self._pending = None
+
+    def elastic_force(self, d: np.ndarray) -> np.ndarray:
+        """Internal force of the elastic twin (same E, nu, Hencky, no history) at ``d``:
+        the stiffness seen by the stable-step estimate."""
+        F, _ = self._kinematics(d)
+        P, *_ = self._stress(F, self._elastic_twin, {}, 0.0, frozenset())
+        f, _ = self._assemble(F, P)
+        return f
+
+    def energies(self, rec_old, rec_new):
+        """Work increments of one step by the trapezoidal rule on the point stresses:
+        ``(consistency work, stabilization work, plastic work)``."""
+        p = self.points
+        nc, dim = self.n_cons, self.dim
+        w = p.weight
+        dF = rec_new["F"][:, :dim, :dim] - rec_old["F"][:, :dim, :dim]
+        Pm = 0.5 * (rec_new["P"][:nc, :dim, :dim] + rec_old["P"][:nc, :dim, :dim])
+        cons = float(np.einsum("p,pij,pij->", w[:nc], Pm, dF[:nc]))
+        stab = 0.0
+        S = p.n_points - nc
+        if S:
+            a = p.anchor[nc:]
+            dD = dF[nc:] - dF[a]
+            Ps = 0.5 * (rec_new["Pst"][:, :dim, :dim] + rec_old["Pst"][:, :dim, :dim])
+            stab = float(self.options.beta * np.einsum("s,sij,sij->", w[nc:], Ps, dD))
+        plastic = float(w[:nc] @ rec_new["dw"][:nc])
+        return cons, stab, plastic
+
+    # -- particle fields -----------------------------------------------------------------------
+    def particle_average(self, values: np.ndarray) -> np.ndarray:
+        """Mean of per-consistency-point values over each particle's consistency points."""
+        own = self._cons_owner >= 0
+        v = values[: self.n_cons][own]
+        out = np.zeros((self.n_particles,) + v.shape[1:])
+        np.add.at(out, self._cons_owner[own], v)
+        return out / self._cons_count.reshape((-1,) + (1,) * (v.ndim - 1))
+
+    # -- reference reset -----------------------------------------------------------------------
+    def reset(self, d: np.ndarray) -> None:
+        """Make the current configuration the reference (updated Lagrangian kernel).
+
+        The particles move to ``x_I = X_I + u^h(X_I)``; the source mesh keeps its
+        connectivity, so the nodal domains and their sub-cells are rebuilt on the moved
+        vertices (they move with the material) together with volumes, centroids, moments,
+        supports, neighbours and shape functions. The material history is carried over
+        point by point and ``F_acc <- F F_acc``; the lumped mass is kept (mass and the
+        momentum ``sum m v`` are unchanged to round-off). The caller sets d to zero.
+
+        "Point by point" needs the new points of a group to be the old ones moved with the
+        material. Sub-cells keep their mesh order, but a point rule lays its stress points out
+        afresh along the principal axes of the new moments (eigenvalue order and eigenvector
+        signs change under rotation and stretch), so each new stabilization point takes the
+        history of the old point of its group nearest to it in the current configuration
+        (:func:`match_points`).
+
+        If the new reference cannot be built (an inverted or degenerate deformed mesh, or
+        shape functions that fail where the deformed boundary is no longer convex) the body
+        is left unchanged and the error (``InputError`` / ``ValueError``) is raised.
+        """
+        if self.last is None:
+            raise InputError("reset needs a committed force evaluation")
+        x = self.positions(d)
+        F = self.last["F"]
+        nm = self.n_material_points
+        Fa = np.empty_like(self.F_acc)
+        nbx.compose(np.ascontiguousarray(F[:nm]), self.F_acc, Fa)
+        old = self.points
+        # current positions of the old points, relative to their particle (first order in F)
+        rel_old = np.einsum("pij,pj->pi", F[:, : self.dim, : self.dim], old.x - self.cloud.X[old.parent])
+        saved = dict(self.__dict__)
+        try:
+            cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
+            self._set_reference(cloud)
+            new = self.points
+            if (new.n_points != old.n_points or not np.array_equal(new.stab_ptr, old.stab_ptr)
+                    or not np.array_equal(new.cons_ptr, old.cons_ptr)):
+                raise InputError(f"reference reset changed the integration points "
+                                 f"({old.n_points} -> {new.n_points} or their grouping)")
+        except (InputError, ValueError):
+            self.__dict__.clear()
+            self.__dict__.update(saved)  # the body is unchanged when a reset fails
+            raise
+        perm = None
+        if nm > self.n_cons or self.stab_state is not None:  # stabilization points carry history
+            perm = match_points(rel_old, new.x - cloud.X[new.parent], new.n_consistency, new.stab_ptr)
+        if nm > self.n_cons:
+            Fa = Fa[perm]
+            self.state = {k: v[perm] for k, v in self.state.items()}
+        if self.stab_state is not None:
+            # the incremental stabilization stress lives in the frame of the anchor's rotation
+            # R_a; the new reference starts at R_a = I, so rotate it into the spatial frame
+            nc = self.n_cons
+            Ra = np.empty((nc, 3, 3))
+            nbx.polar_rotations(np.ascontiguousarray(F[:nc]), self.dim, Ra)
+            R = Ra[self.points.anchor[nc:]]
+            Sig = self.stab_state["Sigma"][perm[nc:] - nc]
+            self.stab_state = dict(Sigma=np.einsum("sim,smn,sjn->sij", R, Sig, R), E=np.zeros_like(Sig))
+            self._stab_spare = None
+        self.F_acc = np.ascontiguousarray(Fa)
+        self.last = None
+
+
+#: largest relative defect of ``w_c grad_c = sum_s w_s grad_s`` taken as round-off (SCNI: about 1e-15)
+MEAN_ROW_RTOL = 1e-10
+
+
+def consistency_rows_are_means(points) -> bool:
+    """Whether every group's consistency gradient row is the weighted mean of its
+    stabilization rows, ``w_c grad Psi_J(x_c) = sum_s w_s grad Psi_J(x_s)`` for all J, to
+    :data:`MEAN_ROW_RTOL` (one consistency point and at least one stabilization point per group,
+    one gradient family). Smoothing schemes have it by the divergence theorem (the sub-cells tile
+    the nodal domain, their inner faces cancel); point rules do not. Read off the seam's
+    arrays, so a scheme needs no flag for it."""
+    nc = points.n_consistency
+    if points.petrov or points.n_points == nc or points.n_groups != nc:
+        return False
+    out = np.empty(points.n_groups)
+    nbx.mean_row_defect(points.indptr, points.indices, points.trial, points.weight, points.cons_ptr,
+                        points.stab_ptr, nc, out)
+    return bool(np.all(out >= 0.0) and out.max() <= MEAN_ROW_RTOL)
+
+
+def match_points(rel_old: np.ndarray, rel_new: np.ndarray, n_cons: int, stab_ptr: np.ndarray) -> np.ndarray:
+    """Index map ``new point -> old point`` pairing the stabilization points of every group by
+    position (``rel_*``: (P, d) positions relative to the parent particle, old ones moved to the
+    current configuration); consistency points map to themselves. Groups of equal size ``s``:
+    nearest old point per new point, and an optimal assignment where that is not one-to-one."""
+    from scipy.optimize import linear_sum_assignment
+
+    P = rel_new.shape[0]
+    perm = np.arange(P)
+    sizes = np.diff(stab_ptr)
+    for s in np.unique(sizes):
+        if s <= 1:
+            continue
+        g = np.flatnonzero(sizes == s)
+        idx = n_cons + stab_ptr[g][:, None] + np.arange(s)[None, :]  # (G, s)
+        a, b = rel_new[idx], rel_old[idx]
+        dist = np.linalg.norm(a[:, :, None, :] - b[:, None, :, :], axis=-1)  # (G, new, old)
+        near = np.argmin(dist, axis=2)
+        ok = np.all(np.sort(near, axis=1) == np.arange(s)[None, :], axis=1)
+        for k in np.flatnonzero(~ok):
+            near[k] = linear_sum_assignment(dist[k])[1]
+        perm[idx] = np.take_along_axis(idx, near, axis=1)
+    return perm
+
+
+def _replace_rows(M, rows: np.ndarray, R):
+    """CSR matrix M with rows ``rows`` replaced by the rows of R."""
+    import scipy.sparse as sp
+
+    keep = np.ones(M.shape[0], dtype=bool)
+    keep[rows] = False
+    D = sp.diags(keep.astype(float)) @ M
+    P = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(M.shape[0], rows.size))
+    out = (D + P @ R).tocsr()
+    out.eliminate_zeros()
+    out.sort_indices()
+    return out
+
+
+def _nonadmissible(exc: InputError) -> InputError:
+    return InputError(f"inadmissible deformation: {exc}")
+
+
+__all__ = ["Body", "STAB_READINGS", "consistency_rows_are_means", "match_points"]

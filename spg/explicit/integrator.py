@@ -1,0 +1,318 @@
+"""Explicit time integration: stable step, central difference, energy monitor, reset trigger.
+
+* :func:`stable_step`: ``dt = safety * 2 / omega_max`` with ``omega_max^2`` the largest
+  eigenvalue of ``M^-1 K`` from power iterations on ``M^-1/2 K M^-1/2`` (Rayleigh quotient),
+  where ``K v`` is the central difference of the elastic-twin internal force about the current
+  coefficients (so the current geometry and the reference gradients of the scheme enter, not
+  a particle spacing). Warm-started from the last vector.
+* :class:`CentralDifference`: the central-difference method in its velocity-Verlet form
+  (Belytschko, Liu, Moran 2000, *Nonlinear Finite Elements*, sec. 6.2):
+  ``v^{n+1/2} = v^{n-1/2} + (dt^{n-1/2} + dt^{n+1/2})/2 a^n``, ``d^{n+1} = d^n + dt v^{n+1/2}``,
+  force, ``v^{n+1} = v^{n+1/2} + dt/2 a^{n+1}`` (output velocity); kinematic conditions (walls, symmetry, prescribed
+  velocities) correct the mid-step velocity and the coefficients; the work of each
+  correction is booked as external or contact work.
+* :class:`EnergyMonitor`: energy balance of the same book (sec. 6.2.3): internal and
+  stabilization work by the trapezoidal rule on the point stresses, external work by the
+  trapezoidal rule on the coefficient displacements, and the balance error
+  ``|K + W_int + W_stab + W_p - W_ext - W_contact - E_0| / max(E_0, |W_ext|, max K)``.
+* :class:`ResetTrigger`: incremental principal stretch outside ``[1/s, s]``, incremental J
+  outside ``[J_min, J_max]`` or a step interval.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kernels import explicit as nbx
+from ..core.errors import InputError, SolverError
+
+#: Safety factor on the stable step 2 / omega_max (default of :func:`stable_step`, :class:`spg.explicit.job.Job`
+#: and the scenes' ``control.safety``).
+#:
+#: Why 0.8 and not the customary 0.9: ``omega_max`` here is the power-iteration estimate of the
+#: assembled ``M^-1 K`` (within 0.1 % of the dense eigenvalue on the test bodies), not an
+#: element-by-element bound that overestimates it, so ``safety`` is the real fraction of the
+#: limit. The central difference conserves ``1/2 v^{n-1/2} M v^{n+1/2} + U`` exactly only for a
+#: quadratic ``U``; with a nonlinear force (Hencky, finite rotation) the highest modes interact.
+#: A mode of phase ``theta = 2 asin(omega dt / 2)`` per step and its products alias back into the
+#: resolved band once ``3 theta_max > 2 pi`` (three-wave numerical resonance), i.e. for
+#: ``omega_max dt > sqrt 3``, safety > 0.866. Measured on a free, jittered 8x8 plane-strain body
+#: (tests/unit/test_dynamics.py::test_free_elastic_body_energy_1e4_steps, physical energy:
+#: kinetic at the mid-step product plus the Hencky and stabilization energy of the state):
+#: safety 0.9 drifts secularly (+0.21 % after 1e4 steps, linear in the step count, amplitude-
+#: dependent: 0.2 % at 2 m/s, 0.06 % at 4 m/s, none at 1 m/s); 0.88 and below stays within
+#: 2e-4 over 1e4 steps and 0.8 within 2e-4 over 1e5 steps, with no growth (at 0.8 the 1e4-step
+#: error grows with the speed, roughly in proportion: 6e-5, 1e-4, 2e-4, 4e-4, 8e-4 at 0.5, 1, 2, 4,
+#: 8 m/s; the elastic stabilization reading stays at 4e-5 at 2 m/s). 0.8 leaves margin
+#: for the estimate's tolerance and for the step going stale between refreshes (``dt_every``).
+#: The cost is 12 % more steps than 0.9.
+SAFETY = 0.8
+
+
+@dataclass
+class StableStep:
+    """Result of :func:`stable_step`: ``dt``, ``omega`` (rad/s), the vector and iterations used."""
+
+    dt: float
+    omega: float
+    vector: np.ndarray
+    iterations: int
+
+
+def stable_step(body, d, vector=None, iterations: int = 200, min_iterations: int = 8, tol: float = 1e-4,
+                safety: float = SAFETY, seed: int = 0) -> StableStep:
+    """Stable time step of the current configuration by power iteration on ``M^-1 K``.
+
+    Parameters
+    ----------
+    body : :class:`spg.explicit.body.Body`.
+    d : (N, dim) current coefficients.
+    vector : warm start (N, dim) (e.g. the previous result's ``vector``); random otherwise.
+    iterations, min_iterations : bounds on the number of iterations (each costs two force
+        evaluations); stops when the Rayleigh quotient changes by less than ``tol``.
+    safety : factor on ``2 / omega_max``.
+    """
+    m = body.mass[:, None]
+    sq = np.sqrt(m)
+    N, dim = d.shape
+    if vector is None:
+        z = np.random.default_rng(seed).standard_normal((N, dim))
+    else:
+        z = np.array(vector, dtype=float, copy=True)
+    z /= np.linalg.norm(z)
+    h = float(np.min(body.cloud.spacing))
+    lam_old = 0.0
+    lam = 0.0
+    it = 0
+    for it in range(1, iterations + 1):
+        u = z / sq
+        eps = 1e-6 * h / max(float(np.abs(u).max()), 1e-300)
+        Ku = (body.elastic_force(d + eps * u) - body.elastic_force(d - eps * u)) / (2.0 * eps)
+        y = Ku / sq
+        lam = float(np.sum(z * y))
+        ny = float(np.linalg.norm(y))
+        if not np.isfinite(ny) or ny == 0.0:
+            raise SolverError(f"stable-step power iteration failed (|K v| = {ny})")
+        z = y / ny
+        if it >= min_iterations and abs(lam - lam_old) <= tol * abs(lam):
+            break
+        lam_old = lam
+    if not lam > 0.0:
+        raise SolverError(f"stable-step estimate found no positive eigenvalue of M^-1 K (got {lam})")
+    omega = float(np.sqrt(lam))
+    return StableStep(dt=safety * 2.0 / omega, omega=omega, vector=z, iterations=it)
+
+
+class CentralDifference:
+    """State and step of the central difference on the coefficients (staggered form).
+
+    Attributes: ``d`` (N, dim) at the integer step, ``u`` the mid-step velocity
+    ``v^{n-1/2}`` that moved them, ``v`` the integer-step velocity ``u + dt/2 a`` (output),
+    ``a``, ``f_int``, ``f_ext``, ``time``, ``step``. ``conditions`` are objects with
+    ``apply(integ, dt, stage)`` (see :mod:`spg.explicit.conditions`): at stage "half" they correct ``u``
+    and ``d`` (``d += dt * change of u``), at "full" the output velocity ``v``;
+    ``external(t) -> (N, dim)`` the external force (or None).
+
+    The work of a correction ``D`` of the mid-step velocity is ``M D . (u^{n+1/2} + u^{n-1/2}) / 2``:
+    with it, the kinetic energy ``1/2 u^{n-1/2} . M (u^{n-1/2} + dt a^n)`` and trapezoidal
+    internal and external work, the energy balance of the scheme is exact for a conservative
+    system (the balance error then measures round-off, the material's energy consistency and
+    the conditions).
+    """
+
+    def __init__(self, body, v0, conditions=(), external=None):
+        self.body = body
+        N, dim = body.n_particles, body.dim
+        self.d = np.zeros((N, dim))
+        self.v = np.array(v0, dtype=float).reshape(N, dim)
+        self.u = None
+        self.dt_prev = 0.0
+        self.time = 0.0
+        self.step = 0
+        self.conditions = list(conditions)
+        self.external = external
+        self.f_ext = self._external(0.0)
+        self.f_int, self.rec = body.internal_force(self.d, 0.0)
+        body.commit()
+        self.a = (self.f_ext - self.f_int) / body.mass[:, None]
+        for c in self.conditions:
+            c.apply(self, 0.0, "start")
+
+    def _external(self, t):
+        N, dim = self.body.n_particles, self.body.dim
+        if self.external is None:
+            return np.zeros((N, dim))
+        return self.external(t)
+
+    def kinetic(self, dt: float | None = None) -> float:
+        """Kinetic energy of the scheme at the current integer step (see the class docstring)."""
+        m = self.body.mass[:, None]
+        if self.u is None:
+            h = 0.0 if dt is None else dt
+            return float(0.5 * np.sum(m * self.v * self.v) - h * h / 8.0 * np.sum(m * self.a * self.a))
+        return float(0.5 * np.sum(m * self.u * (self.u + self.dt_prev * self.a)))
+
+    def advance(self, dt: float):
+        """One step; returns ``(rec_old, rec_new, d_old, work)`` with ``work`` a dict of the
+        condition works by kind ("external", "contact")."""
+        body = self.body
+        m = body.mass[:, None]
+        work = {"external": 0.0, "contact": 0.0}
+        if self.u is None:
+            self.u = self.v - 0.5 * dt * self.a
+            self.dt_prev = dt
+        u_prev = self.u
+        self.u = u_prev + 0.5 * (self.dt_prev + dt) * self.a
+        d_old = self.d
+        self.d = d_old + dt * self.u
+        tc = time.perf_counter()
+        changes = []
+        for c in self.conditions:
+            before = self.u.copy()
+            c.apply(self, dt, "half")
+            changes.append((c.kind, self.u - before))
+        for kind, D in changes:
+            work[kind] += float(np.sum(m * D * 0.5 * (self.u + u_prev)))
+        body.timings["contact"] = body.timings.get("contact", 0.0) + time.perf_counter() - tc
+        t_new = self.time + dt
+        f_ext_old = self.f_ext
+        self.f_ext = self._external(t_new)
+        rec_old = self.rec
+        self.f_int, self.rec = body.internal_force(self.d, dt)
+        body.commit()
+        self.a = (self.f_ext - self.f_int) / m
+        self.v = self.u + 0.5 * dt * self.a
+        for c in self.conditions:
+            c.apply(self, dt, "full")
+        work["external"] += float(np.sum(0.5 * (f_ext_old + self.f_ext) * (self.d - d_old)))
+        self.dt_prev = dt
+        self.time = t_new
+        self.step += 1
+        return rec_old, self.rec, d_old, work
+
+    def after_reset(self):
+        """Coefficients after a reference reset: zero displacement, same velocities; forces of
+        the new reference (equal to the old ones up to the change of quadrature)."""
+        self.d = np.zeros_like(self.d)
+        self.f_int, self.rec = self.body.internal_force(self.d, 0.0)
+        self.body.commit()
+        self.a = (self.f_ext - self.f_int) / self.body.mass[:, None]
+
+
+class EnergyMonitor:
+    """Running energy book of a run (all energies in J for SI input).
+
+    ``kinetic`` (at integer steps, :meth:`CentralDifference.kinetic`), ``internal`` (consistency work minus plastic work: the
+    stored elastic energy), ``plastic_work``, ``stabilization``, ``external_work``,
+    ``contact_work``; ``error()`` is the balance error (see the module docstring).
+    """
+
+    def __init__(self, mass, kinetic0: float):
+        self.mass = mass
+        self.kinetic = float(kinetic0)
+        self.initial_total = self.kinetic
+        self.peak_kinetic = self.kinetic
+        self.cons_work = 0.0
+        self.plastic_work = 0.0
+        self.stabilization = 0.0
+        self.external_work = 0.0
+        self.contact_work = 0.0
+
+    @property
+    def internal(self) -> float:
+        return self.cons_work - self.plastic_work
+
+    def update(self, body, rec_old, rec_new, kinetic, work):
+        cons, stab, plastic = body.energies(rec_old, rec_new)
+        self.cons_work += cons
+        self.stabilization += stab
+        self.plastic_work += plastic
+        self.external_work += work["external"]
+        self.contact_work += work["contact"]
+        self.kinetic = float(kinetic)
+        self.peak_kinetic = max(self.peak_kinetic, self.kinetic)
+
+    def error(self) -> float:
+        bal = (self.kinetic + self.internal + self.stabilization + self.plastic_work - self.external_work
+               - self.contact_work - self.initial_total)
+        scale = max(self.initial_total, abs(self.external_work), self.peak_kinetic)
+        return abs(bal) / scale if scale > 0 else 0.0
+
+    def row(self):
+        return dict(kinetic=self.kinetic, internal=self.internal, plastic_work=self.plastic_work,
+                    stabilization=self.stabilization, external_work=self.external_work,
+                    contact_work=self.contact_work, energy_error=self.error())
+
+    def to_dict(self):
+        return dict(kinetic=self.kinetic, initial_total=self.initial_total, peak_kinetic=self.peak_kinetic,
+                    cons_work=self.cons_work, plastic_work=self.plastic_work, stabilization=self.stabilization,
+                    external_work=self.external_work, contact_work=self.contact_work)
+
+    def load(self, d):
+        for k, v in d.items():
+            setattr(self, k, float(v))
+
+
+@dataclass(frozen=True)
+class ResetTrigger:
+    """When to make the current configuration the reference.
+
+    ``stretch``: incremental principal stretches must stay in ``[1/stretch, stretch]``;
+    ``J_min``, ``J_max``: bounds of the incremental J; ``interval``: reset every that many
+    steps (0: never by count); ``check_every``: steps between checks of the stretch
+    criteria; ``enabled``: False turns resets off (pure Total Lagrangian).
+    """
+
+    enabled: bool = True
+    stretch: float = 1.5
+    J_min: float = 0.7
+    J_max: float = 1.4
+    interval: int = 0
+    check_every: int = 10
+
+    KEYS = ("enabled", "stretch", "J_min", "J_max", "interval", "check_every")
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "ResetTrigger":
+        d = {} if d is None else dict(d)
+        unknown = sorted(set(d) - set(cls.KEYS))
+        if unknown:
+            raise InputError(f"discretization.reset: unknown key(s) {unknown}; allowed: {list(cls.KEYS)}")
+        t = cls(**d)
+        if not isinstance(t.enabled, bool):
+            raise InputError(f"discretization.reset.enabled must be true or false, got {t.enabled!r}")
+        if not (isinstance(t.stretch, (int, float)) and t.stretch > 1.0):
+            raise InputError(f"discretization.reset.stretch must be a number > 1, got {t.stretch!r}")
+        if not (isinstance(t.J_min, (int, float)) and isinstance(t.J_max, (int, float)) and 0 < t.J_min < 1 < t.J_max):
+            raise InputError(f"discretization.reset needs 0 < J_min < 1 < J_max, got J_min={t.J_min!r}, "
+                             f"J_max={t.J_max!r}")
+        for k in ("interval", "check_every"):
+            v = getattr(t, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "interval" else 1):
+                raise InputError(f"discretization.reset.{k} must be an integer >= {0 if k == 'interval' else 1}, "
+                                 f"got {v!r}")
+        return t
+
+    def due(self, step: int, steps_since: int, F: np.ndarray, dim: int) -> str | None:
+        """Reason for a reset now (a string) or None."""
+        if not self.enabled:
+            return None
+        if self.interval and steps_since >= self.interval:
+            return f"interval of {self.interval} steps"
+        if step % self.check_every:
+            return None
+        st = np.empty((F.shape[0], 2))
+        J = np.empty(F.shape[0])
+        nbx.incremental_stretch(F, dim, st, J)
+        lo, hi = float(st[:, 0].min()), float(st[:, 1].max())
+        if lo < 1.0 / self.stretch or hi > self.stretch:
+            return f"incremental principal stretch {lo:.3f}..{hi:.3f} outside [{1 / self.stretch:.3f}, {self.stretch}]"
+        jl, jh = float(J.min()), float(J.max())
+        if jl < self.J_min or jh > self.J_max:
+            return f"incremental J {jl:.3f}..{jh:.3f} outside [{self.J_min}, {self.J_max}]"
+        return None
+
+
+__all__ = ["CentralDifference", "EnergyMonitor", "ResetTrigger", "SAFETY", "StableStep", "stable_step"]

@@ -1,0 +1,319 @@
+"""The explicit run loop: steps, stable-step refresh, resets, energy history, output,
+checkpoints and resume, progress, and the stop conditions.
+
+:class:`Job` owns a :class:`spg.explicit.body.Body`, the central-difference state, the kinematic
+conditions and the energy monitor. :meth:`Job.run` advances to ``end_time`` and returns a
+:class:`RunResult` with ``history`` (pandas DataFrame, one row per output step), ``final``
+(particle arrays), ``wall_time``, ``steps`` and ``resets``.
+
+Stop conditions (:class:`RunError`, naming the particle, the time and the quantity): a
+non-finite coefficient, force or velocity; J <= 0 at an integration point; an energy
+balance error above ``energy_limit`` (default 5 %, a warning at ``energy_warning``, 2 %).
+
+Checkpoints (``checkpoint_every`` steps, into ``checkpoint_dir``) hold the complete state
+(body, material history, coefficients, energy book, history rows, stable-step vector), so
+``run(resume=True)`` continues with bit-identical results.
+"""
+from __future__ import annotations
+
+import os
+import pickle
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+
+from .integrator import SAFETY, CentralDifference, EnergyMonitor, ResetTrigger, stable_step
+from ..core.errors import InputError, SolverError
+
+HISTORY_COLUMNS = ("time", "dt", "kinetic", "internal", "plastic_work", "stabilization", "external_work",
+                   "contact_work", "energy_error")
+CHECKPOINT_NAME = "checkpoint.pkl"
+#: Steps before a failed reference reset is tried again.
+RESET_RETRY = 200
+
+
+class RunError(SolverError):
+    """A run stopped: non-finite values, J <= 0, or an energy balance error above the limit."""
+
+
+@dataclass
+class RunResult:
+    """Result of :meth:`Job.run`."""
+
+    history: pd.DataFrame
+    final: SimpleNamespace
+    wall_time: float
+    steps: int
+    resets: int
+    info: dict = field(default_factory=dict)
+
+
+def _progress_default() -> bool:
+    if os.environ.get("CI") or os.environ.get("PYTEST_CURRENT_TEST"):
+        return False
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+class Job:
+    """An explicit dynamics run of one body.
+
+    Parameters
+    ----------
+    body : :class:`spg.explicit.body.Body`.
+    velocity : (N, dim) initial velocity coefficients.
+    end_time : end time (s).
+    conditions : kinematic conditions (:mod:`spg.explicit.conditions`).
+    external : ``f(t) -> (N, dim)`` external force, or None.
+    reset : :class:`spg.explicit.integrator.ResetTrigger` (None: no resets).
+    output_every : time between history rows / output frames (default end_time / 100).
+    writer : an output writer (:class:`spg.explicit.output.SeriesWriter`) or None.
+    checkpoint_every : steps between checkpoints (0: none); ``checkpoint_dir`` where.
+    dt_every : steps between warm-started stable-step refreshes (3 to 10 iterations).
+    energy_limit, energy_warning : balance-error stop and warning levels.
+    callback : ``callback(job)`` after every step (diagnostics, tests).
+    threads : numba threads during the run (default 1, or the environment variable
+        ``SPG_THREADS``): the force kernels are serial, and the parallel material kernel's
+        launch overhead outweighs its gain on small models and busy machines.
+    """
+
+    def __init__(self, body, velocity, end_time: float, conditions=(), external=None, reset=None,
+                 output_every: float | None = None, writer=None, checkpoint_every: int = 0,
+                 checkpoint_dir: str | None = None, dt_every: int = 300, energy_limit: float = 0.05,
+                 energy_warning: float = 0.02, callback=None, name: str = "run", safety: float = SAFETY,
+                 threads: int | None = None):
+        self.body = body
+        self.end_time = float(end_time)
+        self.conditions = list(conditions)
+        self.external = external
+        self.reset_trigger = reset if reset is not None else ResetTrigger(enabled=False)
+        self.output_every = float(output_every) if output_every else self.end_time / 100.0
+        self.writer = writer
+        self.checkpoint_every = int(checkpoint_every)
+        self.checkpoint_dir = checkpoint_dir
+        self.dt_every = int(dt_every)
+        self.energy_limit = float(energy_limit)
+        self.energy_warning = float(energy_warning)
+        self.callback = callback
+        self.name = name
+        self.safety = float(safety)
+        self.threads = int(os.environ.get("SPG_THREADS", "1")) if threads is None else int(threads)
+        self._v0 = np.asarray(velocity, dtype=float)
+        self._started = False
+
+    # -- state ---------------------------------------------------------------------------------
+    def _start(self):
+        body = self.body
+        self.integ = CentralDifference(body, self._v0, self.conditions, self.external)
+        self.stable = stable_step(body, self.integ.d, safety=self.safety)
+        self.dt = self.stable.dt
+        self.monitor = EnergyMonitor(body.mass, self.integ.kinetic(self.dt))
+        self.dt_estimates = [(0.0, self.stable.dt, self.stable.iterations)]
+        self.rows = []
+        self.resets = 0
+        self.steps_since_reset = 0
+        self.next_output = 0.0
+        self.frame = 0
+        self.warned = False
+        self.reset_failures = 0
+        self.reset_blocked_until = 0
+        self.wall_before = 0.0
+        self._record()
+        self._started = True
+
+    def _record(self):
+        row = dict(time=self.integ.time, dt=self.dt)
+        row.update(self.monitor.row())
+        self.rows.append(row)
+        if self.writer is not None:
+            self.writer.write(self.frame, self.integ.time, self.fields())
+        self.frame += 1
+        self.next_output = self.frame * self.output_every
+
+    def fields(self) -> dict:
+        """Particle fields of the current state (point data for the output)."""
+        body, integ = self.body, self.integ
+        rec = integ.rec
+        dim = body.dim
+        out = {"displacement": body.displacement(integ.d), "velocity": body._Phi @ integ.v,
+               "coefficient_velocity": integ.v.copy()}
+        sig = rec["sigma"][: body.n_cons, :dim, :dim]
+        out["stress"] = body.particle_average(sig)
+        out["J"] = body.particle_average(rec["J"][: body.n_cons])
+        st = body.state
+        if "plastic_strain" in st:
+            out["plastic_strain"] = body.particle_average(st["plastic_strain"][: body.n_cons])
+        if "temperature" in st:
+            out["temperature"] = body.particle_average(st["temperature"][: body.n_cons])
+        return out
+
+    # -- checkpoint ----------------------------------------------------------------------------
+    def _checkpoint_path(self):
+        return os.path.join(self.checkpoint_dir, CHECKPOINT_NAME)
+
+    def save_checkpoint(self, wall):
+        os.makedirs(self.checkpoint_dir, exist_ok=True)
+        tmp = self._checkpoint_path() + ".tmp"
+        data = dict(body=self.body, integ=self.integ, monitor=self.monitor, stable=self.stable, dt=self.dt,
+                    dt_estimates=self.dt_estimates, rows=self.rows, resets=self.resets,
+                    steps_since_reset=self.steps_since_reset, next_output=self.next_output, frame=self.frame,
+                    warned=self.warned, reset_failures=self.reset_failures,
+                    reset_blocked_until=self.reset_blocked_until, wall=wall, frames=None if self.writer is None else list(self.writer.frames))
+        with open(tmp, "wb") as fh:
+            pickle.dump(data, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, self._checkpoint_path())
+
+    def load_checkpoint(self):
+        path = self._checkpoint_path()
+        if not os.path.exists(path):
+            raise InputError(f"--resume: no checkpoint at {path}")
+        with open(path, "rb") as fh:
+            data = pickle.load(fh)
+        self.body = data["body"]
+        self.integ = data["integ"]
+        self.integ.conditions = self.conditions = list(self.integ.conditions)
+        self.integ.external = self.external
+        for k in ("monitor", "stable", "dt", "dt_estimates", "rows", "resets", "steps_since_reset", "next_output",
+                  "frame", "warned", "reset_failures", "reset_blocked_until"):
+            setattr(self, k, data[k])
+        self.wall_before = data["wall"]
+        if self.writer is not None and data.get("frames") is not None:
+            self.writer.frames = list(data["frames"])
+        self._started = True
+
+    # -- checks --------------------------------------------------------------------------------
+    def _check(self):
+        integ, body = self.integ, self.body
+        t = integ.time
+        for name, arr in (("displacement coefficient", integ.d), ("velocity coefficient", integ.v),
+                          ("internal force", integ.f_int)):
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                J = int(np.flatnonzero(bad.any(axis=1))[0])
+                raise RunError(f"{self.name}: non-finite {name} at particle {J} at t = {t:.6g} s "
+                               f"(step {integ.step})")
+        badJ = np.flatnonzero(integ.rec["bad"])
+        if badJ.size:
+            p = int(badJ[0])
+            par = int(body.points.parent[p])
+            raise RunError(f"{self.name}: J = {integ.rec['J'][p]:.4g} <= 0 (or not finite) at integration point {p} "
+                           f"of particle {par} at t = {t:.6g} s (step {integ.step}); {badJ.size} point(s)")
+        err = self.monitor.error()
+        if err > self.energy_limit:
+            raise RunError(f"{self.name}: energy balance error {100 * err:.3g} % exceeds the limit "
+                           f"{100 * self.energy_limit:.3g} % at t = {t:.6g} s (step {integ.step}); "
+                           f"particle with the largest velocity: {int(np.argmax(np.abs(integ.v).max(axis=1)))}")
+        if err > self.energy_warning and not self.warned:
+            self.warned = True
+            warnings.warn(f"{self.name}: energy balance error {100 * err:.3g} % above "
+                          f"{100 * self.energy_warning:.3g} % at t = {t:.6g} s", RuntimeWarning, stacklevel=3)
+
+    # -- loop ----------------------------------------------------------------------------------
+    def run(self, progress=None, resume: bool = False, max_steps: int | None = None) -> RunResult:
+        """Advance to ``end_time`` (``max_steps``: stop early after that many steps of this call,
+        e.g. to test a resume). The run ends at the first full step at or after ``end_time``."""
+        import numba
+
+        old = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS)))
+        try:
+            return self._run(progress, resume, max_steps)
+        finally:
+            numba.set_num_threads(old)
+
+    def _run(self, progress, resume, max_steps) -> RunResult:
+        if progress is None:
+            progress = _progress_default()
+        if resume:
+            if not self.checkpoint_dir:
+                raise InputError("resume needs a checkpoint directory (output.dir)")
+            self.load_checkpoint()
+        elif not self._started:
+            self._start()
+        integ, body = self.integ, self.body
+        t0 = time.perf_counter()
+        last_print = t0
+        steps_here = 0
+        eps_t = 1e-12 * self.end_time
+        while integ.time < self.end_time - eps_t:
+            if max_steps is not None and steps_here >= max_steps:
+                break
+            dt = self.dt  # full steps: the run ends at the first step at or after end_time
+            try:
+                rec_old, rec_new, d_old, work = integ.advance(dt)
+            except InputError as exc:
+                raise RunError(f"{self.name}: step {integ.step + 1} from t = {integ.time:.6g} s failed: {exc}") from None
+            self.monitor.update(body, rec_old, rec_new, integ.kinetic(), work)
+            steps_here += 1
+            self.steps_since_reset += 1
+            self._check()
+            if self.callback is not None:
+                self.callback(self)
+            reason = self.reset_trigger.due(integ.step, self.steps_since_reset, rec_new["F"], body.dim)
+            if reason is not None and integ.step < self.reset_blocked_until:
+                reason = None
+            reset_done = False
+            if reason is not None:
+                try:
+                    body.reset(integ.d)
+                    reset_done = True
+                except (InputError, ValueError) as exc:
+                    # keep going Total Lagrangian; retry only after RESET_RETRY steps
+                    self.reset_failures += 1
+                    self.reset_blocked_until = integ.step + RESET_RETRY
+                    if self.reset_failures == 1:
+                        warnings.warn(f"{self.name}: reference reset at t = {integ.time:.6g} s ({reason}) "
+                                      f"failed, continuing in the old reference: {str(exc)[:300]}",
+                                      RuntimeWarning, stacklevel=3)
+            if reset_done:
+                integ.after_reset()
+                self.resets += 1
+                self.steps_since_reset = 0
+                self.stable = stable_step(body, integ.d, vector=self.stable.vector, safety=self.safety)
+                self.dt = self.stable.dt
+                self.dt_estimates.append((integ.time, self.dt, self.stable.iterations))
+            elif self.dt_every and integ.step % self.dt_every == 0:
+                self.stable = stable_step(body, integ.d, vector=self.stable.vector, iterations=10,
+                                          min_iterations=3, safety=self.safety)
+                self.dt = self.stable.dt
+                self.dt_estimates.append((integ.time, self.dt, self.stable.iterations))
+            if integ.time >= self.next_output - eps_t or integ.time >= self.end_time - eps_t:
+                self._record()
+            if self.checkpoint_every and self.checkpoint_dir and integ.step % self.checkpoint_every == 0:
+                self.save_checkpoint(self.wall_before + time.perf_counter() - t0)
+            if progress:
+                now = time.perf_counter()
+                if now - last_print > 2.0:
+                    last_print = now
+                    rate = steps_here / (now - t0)
+                    left = (self.end_time - integ.time) / max(self.dt, 1e-300) / max(rate, 1e-300)
+                    print(f"[{self.name}] step {integ.step}  t = {integ.time:.4e} s  dt = {self.dt:.3e} s  "
+                          f"energy error {100 * self.monitor.error():.3f} %  {rate:.1f} steps/s  "
+                          f"ETA {left:.0f} s", file=sys.stderr, flush=True)
+        wall = self.wall_before + time.perf_counter() - t0
+        if self.writer is not None:
+            self.writer.close(pd.DataFrame(self.rows, columns=list(HISTORY_COLUMNS)))
+        return RunResult(history=pd.DataFrame(self.rows, columns=list(HISTORY_COLUMNS)), final=self.final(),
+                         wall_time=wall, steps=integ.step, resets=self.resets,
+                         info=dict(dt_estimates=list(self.dt_estimates), timings=dict(body.timings),
+                                   completed=integ.time >= self.end_time - eps_t,
+                                   reset_failures=self.reset_failures))
+
+    def final(self) -> SimpleNamespace:
+        body, integ = self.body, self.integ
+        f = self.fields()
+        x = body.positions(integ.d)
+        out = dict(X=body.X0.copy(), x=x, u=x - body.X0, v=integ.v.copy(), mass=body.mass.copy(),
+                   stress=f["stress"], J=f["J"], time=integ.time)
+        if "plastic_strain" in f:
+            out["plastic_strain"] = f["plastic_strain"]
+        if "temperature" in f:
+            out["temperature"] = f["temperature"]
+        return SimpleNamespace(**out)
+
+
+__all__ = ["HISTORY_COLUMNS", "Job", "RunError", "RunResult"]

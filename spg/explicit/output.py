@@ -1,0 +1,74 @@
+"""Output of explicit runs: a ParaView time series of the particles and the energy history.
+
+:class:`SeriesWriter` writes one VTU file per output step through meshio (the particles as
+vertex cells at their current positions, with point data: displacement, velocity, stress
+(Cauchy), J, and effective plastic strain / temperature when the run has them) and a ParaView
+collection ``<name>.pvd`` listing the frames with their times, plus the history as
+``history.csv`` (the columns of :data:`spg.explicit.job.HISTORY_COLUMNS`).
+"""
+from __future__ import annotations
+
+import os
+from xml.sax.saxutils import quoteattr
+
+import meshio
+import numpy as np
+
+FIELDS = ("displacement", "velocity", "stress", "J", "plastic_strain", "temperature")
+
+
+class SeriesWriter:
+    """VTU frames + PVD collection + history CSV in ``directory``.
+
+    Parameters
+    ----------
+    directory : output directory (created).
+    name : file stem of the frames and the collection.
+    X : (N, dim) original particle positions (the displacement field moves them).
+    fields : field names to write (default all of :data:`FIELDS` that the run has).
+    """
+
+    def __init__(self, directory: str, name: str, X: np.ndarray, fields=None):
+        self.directory = directory
+        self.name = name
+        self.X = np.asarray(X, dtype=float)
+        self.fields = tuple(FIELDS if fields is None else fields)
+        self.frames: list[tuple[float, str]] = []
+        os.makedirs(directory, exist_ok=True)
+
+    def write(self, frame: int, t: float, data: dict) -> str:
+        N, dim = self.X.shape
+        x = self.X + data["displacement"]
+        pts = np.zeros((N, 3))
+        pts[:, :dim] = x
+        point_data = {}
+        for k in self.fields:
+            if k not in data:
+                continue
+            a = np.asarray(data[k], dtype=float)
+            if a.ndim == 2 and a.shape[1] == dim and dim == 2:
+                a = np.column_stack([a, np.zeros(N)])
+            elif a.ndim == 3:
+                a = a.reshape(N, -1)
+            point_data[k] = a
+        mesh = meshio.Mesh(pts, [("vertex", np.arange(N).reshape(-1, 1))], point_data=point_data)
+        fname = f"{self.name}_{frame:05d}.vtu"
+        mesh.write(os.path.join(self.directory, fname))
+        self.frames = [f for f in self.frames if f[1] != fname] + [(float(t), fname)]
+        self._write_pvd()
+        return fname
+
+    def _write_pvd(self):
+        lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1">', "  <Collection>"]
+        for t, f in self.frames:
+            lines.append(f'    <DataSet timestep="{t!r}" part="0" file={quoteattr(f)}/>')
+        lines += ["  </Collection>", "</VTKFile>", ""]
+        with open(os.path.join(self.directory, f"{self.name}.pvd"), "w") as fh:
+            fh.write("\n".join(lines))
+
+    def close(self, history) -> None:
+        """Write the history CSV."""
+        history.to_csv(os.path.join(self.directory, "history.csv"), index=False)
+
+
+__all__ = ["FIELDS", "SeriesWriter"]

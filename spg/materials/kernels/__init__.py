@@ -1,0 +1,1 @@
+"""Numba kernels of this layer: jitted array code only (no Python objects)."""
