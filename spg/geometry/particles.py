@@ -34,6 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from . import dualcell as _dc
+from .jitter import repair
 from ..core import validate as _val
 from ..core.errors import InputError, InputTypeError, InvertedCellError, MeshError
 
@@ -411,10 +412,6 @@ _FROM_MESHIO = {v: k for k, v in _MESHIO_NAME.items()}
 _SKFEM_TO_VTK_HEX = np.array([0, 3, 6, 2, 1, 5, 7, 4])
 _VTK_TO_SKFEM_HEX = np.argsort(_SKFEM_TO_VTK_HEX)
 _GRID_CELLS = {2: ("quad", "tri"), 3: ("hex", "tet")}
-_QUALITY_MIN = 1e-3
-_RESAMPLE_ROUNDS = 200  # jitter repair rounds (see from_axes)
-_REDRAW_ROUNDS = 20
-_SHRINK = 0.8
 _COINCIDENT_REL = 1e-12
 _DEGENERATE_REL = 1e-12
 _WINDING_PAIRS = 2e7  # facet-pair budget of the overlap check (see _check_conforming)
@@ -838,7 +835,7 @@ def _grid_cell_measure(axes, cell_type: str) -> np.ndarray:
     return np.repeat(vol / scale, nsub)
 
 
-def _cell_quality(x: np.ndarray, cells: np.ndarray, cell_type: str) -> np.ndarray:
+def cell_quality(x: np.ndarray, cells: np.ndarray, cell_type: str) -> np.ndarray:
     """Per-cell quality: signed volume (simplices), smallest corner Jacobian (quads: exact
     minimum of the bilinear det J), smallest det J at corners, mid-points and sub-cell Gauss
     points (hexes: the same points :func:`_orient` checks)."""
@@ -928,27 +925,8 @@ def _grid_cloud(axes, jitter, seed, periodic, cell) -> ParticleCloud:
         q0 = _grid_cell_measure(axes, cell)  # the quality of the undistorted cells
         amplitude = np.full(n_out, jitter)
         owners = cells_u if fold is None else fold[cells_u]  # particles of each cell
-        Xj = Xu + (offsets if fold is None else offsets[fold])
-        q = _cell_quality(Xj, cells_u, cell)
-        bad = np.flatnonzero(q < _QUALITY_MIN * q0)
-        rounds = 0
-        while bad.size:
-            nodes = np.unique(owners[bad])
-            nodes = nodes[movable[nodes]]
-            if rounds == _RESAMPLE_ROUNDS or nodes.size == 0:
-                e = int(bad[0])
-                raise InputError(f"jitter={jitter} keeps producing inverted or flat {cell} cells (e.g. cell {e}, "
-                                 f"quality {q[e] / q0[e]:.3g}); use a smaller jitter")
-            if rounds >= _REDRAW_ROUNDS:  # redrawing alone does not converge: shrink locally
-                amplitude[nodes] *= _SHRINK
-            offsets[nodes] = rng.uniform(-1.0, 1.0, size=(nodes.size, d)) * (amplitude[nodes, None] * hloc[nodes])
-            changed = np.zeros(n_out, dtype=bool)
-            changed[nodes] = True
-            affected = np.flatnonzero(changed[owners].any(axis=1))
-            Xj = Xu + (offsets if fold is None else offsets[fold])
-            q[affected] = _cell_quality(Xj, cells_u[affected], cell)
-            bad = np.flatnonzero(q < _QUALITY_MIN * q0)
-            rounds += 1
+        offsets, Xj = repair(Xu, cells_u, cell, offsets, amplitude, hloc, movable, rng, q0, owners=owners, fold=fold,
+                             jitter=jitter)
         Xu = Xj
 
     # |offset| < h/2 on every axis keeps the nodes strictly ordered, hence distinct, and every
