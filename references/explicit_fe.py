@@ -106,7 +106,7 @@ __all__ = [
     "quarter_cylinder_mesh", "axisymmetric_model", "quarter_model", "simulate", "run_taylor",
     "elastic_stiffness", "stable_step", "Run", "taylor_run", "extrapolate",
     "quarter_dims_for_nodes",
-    "richardson",
+    "richardson", "fe_model", "mesh_model", "Forces",
 ]
 
 
@@ -221,7 +221,7 @@ class Model:
         return self.kind == "axisymmetric"
 
 
-def _model(kind, mesh, element, material, R0, L0, weight_factor):
+def fe_model(kind, mesh, element, material, R0, L0, weight_factor):
     basis = skfem.Basis(mesh, element, intorder=3)  # 2x2 (quad) / 2x2x2 (hex) Gauss
     conn = np.ascontiguousarray(basis.element_dofs.T.astype(np.int64))
     nen = conn.shape[1]
@@ -255,13 +255,13 @@ def _model(kind, mesh, element, material, R0, L0, weight_factor):
 
 
 def axisymmetric_model(nr, nz, R0=CASE_A["R0"], L0=CASE_A["L0"], material=CASE_A["material"]):
-    return _model("axisymmetric", axisymmetric_mesh(nr, nz, R0, L0), skfem.ElementQuad1(),
+    return fe_model("axisymmetric", axisymmetric_mesh(nr, nz, R0, L0), skfem.ElementQuad1(),
                   material, R0, L0, 1.0)
 
 
 def quarter_model(nc, nring, nz, R0=CASE_A["R0"], L0=CASE_A["L0"], material=CASE_A["material"],
                   core=0.5):
-    return _model("3d", quarter_cylinder_mesh(nc, nring, nz, R0, L0, core), skfem.ElementHex1(),
+    return fe_model("3d", quarter_cylinder_mesh(nc, nring, nz, R0, L0, core), skfem.ElementHex1(),
                   material, R0, L0, 4.0)
 
 
@@ -383,7 +383,7 @@ def _scatter(conn, fe, f):
                 f[na, i] += fe[e, a, i]
 
 
-class _Forces:
+class Forces:
     """Internal force evaluation with committed history and scratch buffers."""
 
     def __init__(self, model: Model, fbar: bool = True):
@@ -435,7 +435,7 @@ class _Forces:
         return self.f, float(self.psie.sum())
 
 
-def stable_step(forces: _Forces, x, mass, fixed, v0=None, iterations=40, safety=0.9, rng=None,
+def stable_step(forces: Forces, x, mass, fixed, v0=None, iterations=40, safety=0.9, rng=None,
                 f0=None):
     """``safety * 2 / sqrt(lambda_max)`` of ``M^-1 K`` (elastic tangent at ``x``) by power
     iteration with the Rayleigh quotient; returns ``(dt, lambda_max, eigenvector)``.
@@ -464,7 +464,7 @@ def stable_step(forces: _Forces, x, mass, fixed, v0=None, iterations=40, safety=
 def elastic_stiffness(model: Model, x=None, fbar: bool = True, eps: float = 1e-7):
     """Dense elastic tangent ``K = d f_int / d x`` at ``x`` (reference by default) by central
     differences of the internal force, over all ``nodes * dim`` components (node-major)."""
-    forces = _Forces(model, fbar)
+    forces = Forces(model, fbar)
     x = model.X.copy() if x is None else np.array(x, dtype=float)
     h = eps * max(model.R0, model.L0)
     n = x.size
@@ -531,7 +531,7 @@ class Run:
         self.x = m.X.copy()
         self.v = np.array(velocity, dtype=float, copy=True)
         self.v[m.fixed] = 0.0
-        self.forces = _Forces(m, fbar)
+        self.forces = Forces(m, fbar)
         self.f, self.U = self.forces.step(self.x)
         self.f = self.f.copy()
         self.forces.seconds, self.forces.calls = 0.0, 0   # the first call compiles: not timed
@@ -735,7 +735,7 @@ def extrapolate(axi_results):
     return out
 
 
-def _mesh_model(kind, spec):
+def mesh_model(kind, spec):
     dims = tuple(int(k) for k in spec.split("x"))
     return axisymmetric_model(*dims) if kind == "axi" else quarter_model(*dims)
 
@@ -770,7 +770,7 @@ def main(argv=None):
             with open(run_path, "rb") as fh:
                 run = pickle.load(fh)
         else:
-            run = taylor_run(_mesh_model(kind, spec), label=spec)
+            run = taylor_run(mesh_model(kind, spec), label=spec)
         left = None if args.budget is None else args.budget - (time.perf_counter() - t_start)
         if left is not None and left <= 0 or not run.advance(left):
             with open(run_path, "wb") as fh:

@@ -8,12 +8,12 @@ Gauss points, total Lagrangian, isotropic Hencky elasticity:
     tau = sum_k (K ln J + 2 G dev(e)_k) n_k n_k^T,  e_k = ln lam_k
     P = tau F^-T,   f_a = sum_g w_g P_g grad_0 N_a(xi_g)
 
-This is the elastic range of the force of :class:`references.explicit_fe._Forces` without
+This is the elastic range of the force of :class:`references.explicit_fe.Forces` without
 F-bar (``fbar=False``), with its arithmetic in its order except in the Jacobi sweeps: here the
 annihilated entry is set to zero and the matrix kept symmetric (``explicit_fe`` keeps the
 round-off residue of ``a_pq``). Both eigen-decompositions are accurate to round-off of ``b``
 (entries ~ 1), so the log strains, and the nodal forces, agree to about ``1e-16 / strain``
-relative (1e-13 at strains of 1e-3). After steps that committed a history ``_Forces`` forms
+relative (1e-13 at strains of 1e-3). After steps that committed a history ``Forces`` forms
 ``b`` as ``F F_old^-1 b_old F_old^-T F^T``: equal to the same round-off.
 
 What makes it fast (compared with ``explicit_fe._element_forces`` + ``_scatter``):

@@ -425,7 +425,7 @@ _STYLE = {"scni": ("C1", "*", "-"), "dni": ("C3", "v", "-"), "spg": ("C0", "o", 
           "P1": ("0.45", "^", "--"), "Q1": ("k", "D", "--"), "P2": ("C5", "x", ":")}
 
 
-def _style(method):
+def line_style(method):
     return _STYLE.get(method, ("C1", "o", "-"))
 
 
@@ -437,7 +437,7 @@ def plot_convergence(df: pd.DataFrame, rates: pd.DataFrame, particles: str, name
         for method, g in sub.groupby("method", sort=False):
             g = g.sort_values("h")
             r = rates[(rates["particles"] == particles) & (rates["method"] == method)][f"rate_{key}"].iloc[0]
-            c, m, ls = _style(method)
+            c, m, ls = line_style(method)
             ax.loglog(g["h"], g[key], ls, color=c, marker=m, ms=5, label=f"{method} (rate {r:.2f})")
         hmin, hmax = sub["h"].min(), sub["h"].max()
         ymin = sub[key][sub[key] > 0].min()

@@ -98,7 +98,7 @@ def plot_work_precision(df: pd.DataFrame, problem: str, particles: str, name: st
     for ax, key, ideal in ((axes[0], "energy", -1.0 / dim), (axes[1], "l2", -2.0 / dim)):
         for method, g in sub.groupby("method", sort=False):
             g = g.sort_values("h", ascending=False)
-            c, m, ls = cant._style(method)
+            c, m, ls = cant.line_style(method)
             ax.loglog(g["t_total"], g[key], ls, color=c, marker=m, ms=5,
                       label=f"{method} (slope {_slopes(g, key):.2f})")
         if key == "energy":

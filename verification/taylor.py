@@ -101,8 +101,8 @@ def fe_simulate(kind: str, spec: str) -> dict:
     from references import explicit_fe as fe
 
     numba.set_num_threads(1)
-    model = fe._mesh_model(kind, spec)
-    warm = fe.taylor_run(fe._mesh_model(kind, FE_CASES_QUICK[kind][0]), label="warm-up", t_end=2e-7)
+    model = fe.mesh_model(kind, spec)
+    warm = fe.taylor_run(fe.mesh_model(kind, FE_CASES_QUICK[kind][0]), label="warm-up", t_end=2e-7)
     warm.advance()  # compile the kernels outside the timed run
     t0, c0 = time.perf_counter(), time.process_time()
     res = fe.run_taylor(model, label=spec)

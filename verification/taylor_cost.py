@@ -134,7 +134,7 @@ def step_cost(spacing_mm: float, fe_spec: str, scene_dict, steps: int = 20, repe
     job._start()
     job.end_time = job.dt * 2.5  # warm-up: compiles every kernel of the step
     job.run(progress=False)
-    model = fe._mesh_model("hex", fe_spec)
+    model = fe.mesh_model("hex", fe_spec)
     best_spg = best_fe = np.inf
     for _ in range(repeats):
         t_now = job.integ.time

@@ -20,7 +20,7 @@ import pytest
 import skfem
 from scipy.linalg import expm
 
-from references.explicit_fe import (CASE_A, Material, _Forces, _model, axisymmetric_model,
+from references.explicit_fe import (CASE_A, Material, Forces, fe_model, axisymmetric_model,
                                     elastic_stiffness, quarter_dims_for_nodes, quarter_model,
                                     richardson, run_taylor,
                                     simulate, stable_step)
@@ -104,10 +104,10 @@ def test_homogeneous_patch_axisymmetric_distorted():
     inner = (X[:, 0] > 1e-9) & (X[:, 0] < 1 - 1e-9) & (X[:, 1] > 1e-9) & (X[:, 1] < 2 - 1e-9)
     X[inner] += 0.12 * np.random.default_rng(3).uniform(-1, 1, (inner.sum(), 2))
     mesh = skfem.MeshQuad(np.ascontiguousarray(X.T), base.mesh.t)
-    m = _model("axisymmetric", mesh, skfem.ElementQuad1(), ELASTIC, 1.0, 2.0, 1.0)
+    m = fe_model("axisymmetric", mesh, skfem.ElementQuad1(), ELASTIC, 1.0, 2.0, 1.0)
     lr, lz = 1.07, 0.9
     x = m.X * np.array([lr, lz])
-    fo = _Forces(m)
+    fo = Forces(m)
     f, U = fo.step(x)
     assert np.abs(fo.Fo - np.diag([lr, lz, lr])).max() <= 1e-12  # F-bar = F, hoop = r / R
     assert np.abs(f[inner]).max() <= 1e-9 * np.abs(f).max()
@@ -124,7 +124,7 @@ def test_homogeneous_patch_quarter_cylinder():
     m = quarter_model(2, 2, 3, R0=1.0, L0=1.0, material=ELASTIC)
     st = np.array([1.05, 1.05, 0.92])
     x = m.X * st
-    fo = _Forces(m)
+    fo = Forces(m)
     f, U = fo.step(x)
     tau = hencky_tau(ELASTIC, st)
     r = np.hypot(m.X[:, 0], m.X[:, 1])
@@ -160,7 +160,7 @@ def test_power_iteration_stable_step():
     K = elastic_stiffness(m)[np.ix_(free, free)]
     s = 1.0 / np.sqrt(np.repeat(m.mass, 2)[free])
     lam_exact = np.linalg.eigvalsh(s[:, None] * K * s[None, :]).max()
-    dt, lam, _ = stable_step(_Forces(m), m.X, m.mass, m.fixed, iterations=100)
+    dt, lam, _ = stable_step(Forces(m), m.X, m.mass, m.fixed, iterations=100)
     assert lam <= lam_exact * (1 + 1e-6)
     assert lam >= 0.97 * lam_exact
     assert dt <= 0.9 * 2.0 / np.sqrt(lam_exact) / np.sqrt(0.97)

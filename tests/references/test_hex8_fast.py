@@ -1,10 +1,10 @@
 """The optimized hex8 internal force (references.hex8_fast) against the FE reference it speeds up.
 
-``hex8_fast`` is the elastic, F-bar-free force of :class:`references.explicit_fe._Forces` in one
-fused kernel. From the reference state (a first step of ``_Forces``) the nodal forces must be the
+``hex8_fast`` is the elastic, F-bar-free force of :class:`references.explicit_fe.Forces` in one
+fused kernel. From the reference state (a first step of ``Forces``) the nodal forces must be the
 same to 1e-12 relative at strains of 1e-3 (the two Jacobi sweeps differ in round-off of ``b``
 only, so the agreement is about 1e-16 / strain: 1e-13 measured here); after a committed history
-(``_Forces`` then forms ``b`` incrementally) the same to 1e-9; no force in the reference
+(``Forces`` then forms ``b`` incrementally) the same to 1e-9; no force in the reference
 configuration or under a rigid rotation; a result independent of the numba thread count
 (race-free gather).
 """
@@ -14,7 +14,7 @@ import numba
 import numpy as np
 import pytest
 
-from references.explicit_fe import _Forces, quarter_model
+from references.explicit_fe import Forces, quarter_model
 from references.hex8_fast import Hex8Force
 
 
@@ -39,14 +39,14 @@ def _deformed(model, scale=1e-3, angle=0.0):
 @pytest.mark.parametrize("angle", [0.0, 0.7])
 def test_same_forces_as_explicit_fe_first_step(model, angle):
     x = _deformed(model, angle=angle)
-    ref = _Forces(model, fbar=False).step(x)[0].copy()
+    ref = Forces(model, fbar=False).step(x)[0].copy()
     f = Hex8Force.from_model(model)(x)
     assert np.max(np.abs(ref)) > 0.0
     assert np.max(np.abs(f - ref)) <= 1e-12 * np.max(np.abs(ref))
 
 
 def test_same_forces_as_explicit_fe_after_history(model):
-    forces = _Forces(model, fbar=False)
+    forces = Forces(model, fbar=False)
     forces.step(_deformed(model, scale=5e-4))
     forces.step(_deformed(model, scale=8e-4, angle=0.3))
     x = _deformed(model, scale=1e-3, angle=0.5)
