@@ -2,7 +2,7 @@
 
 One loop serves every generator that jitters mesh nodes (:meth:`spg.ParticleCloud.grid` /
 ``from_axes`` and the O-grid cylinders of scenes, :mod:`spg.geometry.shapes`): a cell whose
-quality (:func:`spg.geometry.particles.cell_quality`, signed like the undistorted cell's) falls
+quality (signed like the undistorted cell's) falls
 below :data:`QUALITY_MIN` of the undistorted cell's has its movable nodes redrawn from the same
 generator; after :data:`REDRAW_ROUNDS` rounds their amplitude shrinks by :data:`SHRINK` per round,
 and after :data:`RESAMPLE_ROUNDS` rounds the jitter is refused. Deterministic for a seed.
@@ -23,8 +23,8 @@ REDRAW_ROUNDS = 20
 SHRINK = 0.8
 
 
-def repair(X, cells, cell_type: str, offsets, amplitude, hloc, movable, rng, q0, owners=None, fold=None,
-           quality=None, what: str = "jitter", jitter: float | None = None):
+def repair(X, cells, cell_type: str, offsets, amplitude, hloc, movable, rng, q0, quality, owners=None, fold=None,
+           what: str = "jitter", jitter: float | None = None):
     """Redraw offsets until every cell passes the quality check; returns ``(offsets, X + offsets)``.
 
     Parameters
@@ -41,11 +41,10 @@ def repair(X, cells, cell_type: str, offsets, amplitude, hloc, movable, rng, q0,
     q0 : (E,) quality of the undistorted cells (its sign is the cells' orientation).
     owners : (E, nv) particle of every cell node (default ``cells``); ``fold`` (n,) maps nodes to
         particles when they differ (periodic grids), default the identity.
-    quality : ``quality(x, cells, cell_type) -> (E,)`` (default the cloud's cell quality).
+    quality : ``quality(x, cells, cell_type) -> (E,)``, the cell quality
+        (:func:`spg.geometry.particles.cell_quality`).
     what, jitter : the key and its value named in the refusal.
     """
-    if quality is None:
-        from .particles import cell_quality as quality
     owners = cells if owners is None else owners
     n, d = offsets.shape
     sign = np.sign(q0)

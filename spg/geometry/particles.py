@@ -925,8 +925,8 @@ def _grid_cloud(axes, jitter, seed, periodic, cell) -> ParticleCloud:
         q0 = _grid_cell_measure(axes, cell)  # the quality of the undistorted cells
         amplitude = np.full(n_out, jitter)
         owners = cells_u if fold is None else fold[cells_u]  # particles of each cell
-        offsets, Xj = repair(Xu, cells_u, cell, offsets, amplitude, hloc, movable, rng, q0, owners=owners, fold=fold,
-                             jitter=jitter)
+        offsets, Xj = repair(Xu, cells_u, cell, offsets, amplitude, hloc, movable, rng, q0, cell_quality,
+                             owners=owners, fold=fold, jitter=jitter)
         Xu = Xj
 
     # |offset| < h/2 on every axis keeps the nodes strictly ordered, hence distinct, and every

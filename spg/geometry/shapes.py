@@ -25,7 +25,7 @@ from ..core.errors import InputError
 from ..core.registry import Registry
 from ..core.schema import Key, fail, real, string, vector
 from .jitter import repair
-from .particles import ParticleCloud
+from .particles import ParticleCloud, cell_quality
 
 SHAPES = Registry("geometry shape", "geometry.shape")
 
@@ -125,8 +125,6 @@ def jitter_interior(P, cells, cell_type, jitter, seed, h=None):
     shortest distance to another node of their cells, which on an O-grid is smaller than the
     nominal spacing near the axis), with the repair of :func:`spg.geometry.jitter.repair`
     (deterministic for a seed). ``P`` (N, d) nodes, ``cells`` (E, nv); returns the moved nodes."""
-    from .particles import cell_quality
-
     cloud = ParticleCloud.from_arrays(P, cells, cell_type, orientation="any")
     N, d = P.shape
     inner = np.ones(N, dtype=bool)
@@ -141,7 +139,8 @@ def jitter_interior(P, cells, cell_type, jitter, seed, h=None):
     off = rng.uniform(-1.0, 1.0, size=(N, d)) * (amplitude * hloc)[:, None]
     q0 = cell_quality(P, cells, cell_type)
     hl = np.repeat(hloc[:, None], d, axis=1)
-    off, Pj = repair(P, cells, cell_type, off, amplitude, hl, inner, rng, q0, what="geometry.jitter", jitter=jitter)
+    off, Pj = repair(P, cells, cell_type, off, amplitude, hl, inner, rng, q0, cell_quality, what="geometry.jitter",
+                     jitter=jitter)
     return Pj
 
 
