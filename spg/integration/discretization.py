@@ -42,14 +42,24 @@ class Discretization:
     ----------
     cloud : ParticleCloud
     options : Options (default ``spg.Options()``).
+    pair_filters : sequence of callables ``f(disc, points, neighbors) -> neighbors`` (default
+        none), applied in order by :meth:`neighbors` after the visibility filter: each may drop
+        (point, particle) pairs of the :class:`spg.approximation.neighbors.Neighbors` list of the
+        evaluation points ``points`` (P, d), which sets that pair's kernel weight to zero. Every
+        shape-function evaluation of this discretization (integration points, particle values,
+        facet points, and the rebuild of a reference reset, :meth:`rebuild`) sees them. An
+        effect's ``approximation`` hook (:mod:`spg.explicit.effects`) is such a filter.
 
     Attributes
     ----------
     support : (N, d) support half-widths ``a = D h`` (length).
+    pair_filters : tuple of the pair filters.
     timings : dict of wall times (s) of the set-up stages.
     """
 
-    def __init__(self, cloud: ParticleCloud, options: Options | None = None):
+    pair_filters: tuple = ()  # (class default: discretizations pickled before the filters)
+
+    def __init__(self, cloud: ParticleCloud, options: Options | None = None, pair_filters=()):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         options = Options() if options is None else options
@@ -59,25 +69,27 @@ class Discretization:
         self.options = options
         self.dilation = dilation_vector(options.dilation, cloud.dim)
         self.support = support_sizes(cloud.spacing, self.dilation)
+        self.pair_filters = tuple(pair_filters)
         self.timings: dict[str, float] = {}
 
     def rebuild(self, cloud: ParticleCloud) -> "Discretization":
-        """The same options on a new reference configuration (a kernel reset)."""
-        return Discretization(cloud, self.options)
+        """The same options and pair filters on a new reference configuration (a kernel reset)."""
+        return Discretization(cloud, self.options, self.pair_filters)
 
     # -- shape functions at arbitrary points ---------------------------------------------------
     def evaluate(self, points, gradients: bool = True, normals=None, neighbors=None, tolerate=None) -> ShapeFunctions:
         """Shape functions of this discretization at points (P, d) (``tolerate``: see
         :func:`spg.approximation.shape.evaluate`)."""
         o = self.options
-        if neighbors is None and o.visibility:
+        if neighbors is None and (o.visibility or self.pair_filters):
             neighbors = self.neighbors(points)
         return evaluate(points, self.cloud.X, self.support, o.approximation, o.support, self.cloud.period,
                         normals=normals, gradients=gradients, neighbors=neighbors, tolerate=tolerate)
 
     def neighbors(self, points):
         """Neighbour lists of points (P, d): the particles whose support covers each point (and,
-        with ``Options.visibility``, that see it without crossing the outside of the body)."""
+        with ``Options.visibility``, that see it without crossing the outside of the body),
+        less the pairs the :attr:`pair_filters` drop."""
         o = self.options
         points = np.ascontiguousarray(points, dtype=float)
         nb = find_neighbors(points, self.cloud.X, self.support, o.support, self.cloud.period)
@@ -85,6 +97,8 @@ class Discretization:
             from ..approximation.visibility import visible
 
             nb = visible(nb, points, self.cloud.X, self.cloud)
+        for f in self.pair_filters:
+            nb = f(self, points, nb)
         return nb
 
     def timed_evaluate(self, points, gradients=True, normals=None, stage="shape_functions",
