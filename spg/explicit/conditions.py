@@ -16,15 +16,78 @@ corrections of the mid-step velocity; the integrator books their work by ``kind`
   ``friction`` times the normal one (Coulomb).
 * :class:`Prescribed`: components of the velocity prescribed on a set of particles (symmetry
   planes: the normal component zero; fixed: all components zero).
+
+Scene types (``[[boundary]] type``), registered in :data:`CONDITIONS`: "rigid_wall"
+(:class:`RigidWall`), "symmetry" (:class:`SymmetryPlane`), "velocity"
+(:class:`PrescribedVelocity`), "fixed" (:class:`Fixed`). Each declares the keys of its
+``[[boundary]]`` table and reads, checks and builds itself (:class:`Condition`); a scene calls
+:func:`read_boundary` and :func:`build_conditions`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..core.errors import InputError
+from ..core.errors import InputError, InputTypeError
+from ..core.registry import Registry
+from ..core.schema import Key, check_keys, fail, real, string, vector
+
+#: Kinematic conditions by scene name (``[[boundary]] type``).
+CONDITIONS = Registry("boundary condition", "boundary[].type")
+
+AXES = {"x": 0, "y": 1, "z": 2}
 
 
-class RigidWall:
+class Condition:
+    """Base class of the kinematic conditions.
+
+    Class attributes: ``name`` (the registered scene type, set by ``CONDITIONS.register``),
+    ``kind`` (how the integrator books the work of its corrections: "contact" or "external"),
+    ``SCENE_KEYS`` (the keys of its ``[[boundary]]`` table besides ``type``, tuple of
+    :class:`spg.core.schema.Key`).
+
+    An instance is applied by :class:`spg.explicit.integrator.CentralDifference` through
+    :meth:`apply` (see the module docstring).
+    """
+
+    name: str = ""
+    kind: str = "external"
+    SCENE_KEYS: tuple = ()
+
+    # -- scene --------------------------------------------------------------------------------
+    @classmethod
+    def check_scene_keys(cls, table: dict, key: str) -> None:
+        """Refuse unknown and missing keys of the table ``key`` (e.g. "boundary[0]")."""
+        names = {"type"} | {k.name for k in cls.SCENE_KEYS}
+        required = sorted(k.name for k in cls.SCENE_KEYS if k.required)
+        check_keys(table, f"{key} (type = {cls.name!r})", names, tuple(required))
+
+    @classmethod
+    def read_scene(cls, table: dict, key: str, dim: int) -> dict:
+        """Check the ``[[boundary]]`` table ``table`` (``key`` like "boundary[0]" names it in the
+        messages) and return the spec (a dict with ``type`` and the checked values) that
+        :meth:`from_scene` builds from."""
+        cls.check_scene_keys(table, key)
+        return {"type": cls.name}
+
+    @classmethod
+    def scene_requirements(cls, spec: dict, key: str) -> list:
+        """``(effect, message)`` pairs: the scene refuses the condition with ``message`` if it
+        does not name ``effect`` in ``scene.effects``."""
+        return []
+
+    @classmethod
+    def from_scene(cls, spec: dict, X: np.ndarray, dim: int, tol: float):
+        """The condition of ``spec`` on the particles ``X`` (N, dim) (``tol``: distance within
+        which a particle lies on a selection plane); InputError if it selects no particle."""
+        raise NotImplementedError
+
+    def apply(self, integ, dt: float, stage: str) -> None:  # pragma: no cover - interface
+        """Correct ``integ`` at ``stage`` ("start", "half", "full"; see the module docstring)."""
+        raise NotImplementedError
+
+
+@CONDITIONS.register("rigid_wall")
+class RigidWall(Condition):
     """Rigid plane through ``point`` with unit ``normal`` pointing into the body.
 
     Attributes after each step: ``active`` (number of coefficients in contact in the last
@@ -32,6 +95,34 @@ class RigidWall:
     """
 
     kind = "contact"
+    SCENE_KEYS = (
+        Key("point", "vector", required=True, length="dim", doc="a point of the wall plane (m)"),
+        Key("normal", "vector", required=True, length="dim", doc="wall normal into the body (non-zero)"),
+        Key("friction", "real", default=0.0, lo=0.0, doc="Coulomb friction coefficient (needs 'friction' if > 0)"),
+    )
+
+    @classmethod
+    def read_scene(cls, table, key, dim):
+        cls.check_scene_keys(table, key)
+        spec = {"type": cls.name, "point": vector(f"{key}.point", table["point"], dim)}
+        nrm = vector(f"{key}.normal", table["normal"], dim)
+        if not np.linalg.norm(nrm) > 0:
+            fail(f"{key}.normal", table["normal"], "the wall normal must have non-zero length")
+        spec["normal"] = nrm
+        spec["friction"] = real(f"{key}.friction", table.get("friction", 0.0), 0.0)
+        return spec
+
+    @classmethod
+    def scene_requirements(cls, spec, key):
+        out = [("contact", f"[{key}] type = 'rigid_wall' needs 'contact' in scene.effects")]
+        fr = spec["friction"]
+        if fr > 0:
+            out.append(("friction", f"{key}.friction = {fr!r} > 0 needs 'friction' in scene.effects"))
+        return out
+
+    @classmethod
+    def from_scene(cls, spec, X, dim, tol):
+        return cls(spec["point"], spec["normal"], spec["friction"])
 
     def __init__(self, point, normal, friction: float = 0.0, particles=None):
         n = np.asarray(normal, dtype=float)
@@ -80,7 +171,7 @@ class RigidWall:
         self.force = self.impulse / dt
 
 
-class Prescribed:
+class Prescribed(Condition):
     """Velocity components prescribed on particles ``particles``.
 
     ``components``: axes (ints) whose velocity is set to ``velocity[k]``; the coefficient
@@ -116,9 +207,138 @@ class Prescribed:
             integ.v[np.ix_(i, c)] = target
 
 
+    @classmethod
+    def _selected(cls, cond, spec):
+        if cond.particles.size == 0:
+            raise InputError(f"boundary {spec['type']!r} selects no particle (axis {'xyz'[spec['axis']]} = "
+                             f"{spec.get('value', spec.get('position'))})")
+        return cond
+
+    @classmethod
+    def _read_where(cls, table, key, dim, spec):
+        w = table["where"]
+        if not isinstance(w, dict):
+            fail(f"{key}.where", w, "expected a table {axis = 'x'|'y'|'z', value = number}", InputTypeError)
+        check_keys(w, f"{key}.where", {"axis", "value"}, ("axis", "value"))
+        spec["axis"] = AXES[string(f"{key}.where.axis", w["axis"], tuple("xyz"[:dim]))]
+        spec["value"] = real(f"{key}.where.value", w["value"])
+        return spec
+
+
+@CONDITIONS.register("symmetry")
+class SymmetryPlane(Prescribed):
+    """Symmetry plane ``X[axis] = position``: zero normal velocity, the coefficients held on the
+    plane (scene type "symmetry", needs the effect "symmetry")."""
+
+    SCENE_KEYS = (
+        Key("plane", "str", required=True, choices=("x", "y", "z"), doc="axis normal to the plane"),
+        Key("position", "real", default=0.0, doc="coordinate of the plane (m)"),
+    )
+
+    @classmethod
+    def read_scene(cls, table, key, dim):
+        cls.check_scene_keys(table, key)
+        return {"type": cls.name, "axis": AXES[string(f"{key}.plane", table["plane"], tuple("xyz"[:dim]))],
+                "position": real(f"{key}.position", table.get("position", 0.0))}
+
+    @classmethod
+    def scene_requirements(cls, spec, key):
+        return [("symmetry", f"[{key}] type = 'symmetry' needs 'symmetry' in scene.effects")]
+
+    @classmethod
+    def from_scene(cls, spec, X, dim, tol):
+        a = spec["axis"]
+        return cls._selected(cls(select(X, a, spec["position"], tol), [a], np.zeros(dim), label="symmetry",
+                                 position=[spec["position"]]), spec)
+
+
+@CONDITIONS.register("velocity")
+class PrescribedVelocity(Prescribed):
+    """Velocity components prescribed on the particles of a plane ``X[axis] = value`` (scene
+    type "velocity")."""
+
+    SCENE_KEYS = (
+        Key("where", "table", required=True, doc="{axis = 'x'|'y'|'z', value = number}: the selection plane"),
+        Key("velocity", "vector", required=True, length="dim", doc="velocity (m/s)"),
+        Key("components", "strings", choices=("x", "y", "z"), doc="the prescribed components (default all)"),
+    )
+
+    @classmethod
+    def read_scene(cls, table, key, dim):
+        cls.check_scene_keys(table, key)
+        spec = cls._read_where(table, key, dim, {"type": cls.name})
+        spec["velocity"] = vector(f"{key}.velocity", table["velocity"], dim)
+        comps = table.get("components", list("xyz"[:dim]))
+        if not isinstance(comps, list) or not comps:
+            fail(f"{key}.components", comps, f"expected a list out of {list('xyz'[:dim])}", InputTypeError)
+        spec["components"] = [AXES[string(f"{key}.components", c, tuple("xyz"[:dim]))] for c in comps]
+        return spec
+
+    @classmethod
+    def from_scene(cls, spec, X, dim, tol):
+        return cls._selected(cls(select(X, spec["axis"], spec["value"], tol), spec["components"],
+                                 spec["velocity"]), spec)
+
+
+@CONDITIONS.register("fixed")
+class Fixed(Prescribed):
+    """All velocity components zero on the particles of a plane ``X[axis] = value`` (scene type
+    "fixed")."""
+
+    SCENE_KEYS = (
+        Key("where", "table", required=True, doc="{axis = 'x'|'y'|'z', value = number}: the selection plane"),
+    )
+
+    @classmethod
+    def read_scene(cls, table, key, dim):
+        cls.check_scene_keys(table, key)
+        return cls._read_where(table, key, dim, {"type": cls.name})
+
+    @classmethod
+    def from_scene(cls, spec, X, dim, tol):
+        return cls._selected(cls(select(X, spec["axis"], spec["value"], tol), list(range(dim)), np.zeros(dim),
+                                 label="fixed"), spec)
+
+
 def select(X: np.ndarray, axis: int, value: float, tol: float) -> np.ndarray:
     """Particles with ``|X[:, axis] - value| <= tol``."""
     return np.flatnonzero(np.abs(X[:, axis] - value) <= tol)
 
 
-__all__ = ["Prescribed", "RigidWall", "select"]
+# -- scene helpers -----------------------------------------------------------------------------
+def read_boundary(entries, dim: int, effects) -> list:
+    """Read a scene's ``[[boundary]]`` array (a list of tables, or one table) into specs.
+
+    Each entry: a table with ``type`` out of :data:`CONDITIONS`, read by the type's
+    :meth:`Condition.read_scene`; then the effects it needs (:meth:`Condition.scene_requirements`)
+    must be in ``effects`` (the names of ``scene.effects``). Returns the specs (dicts with
+    ``type``) in order; :func:`build_conditions` builds them.
+    """
+    if isinstance(entries, dict):
+        entries = [entries]
+    if not isinstance(entries, list):
+        fail("boundary", entries, "expected an array of tables [[boundary]]", InputTypeError)
+    specs = []
+    for i, b in enumerate(entries):
+        key = f"boundary[{i}]"
+        if not isinstance(b, dict):
+            fail(key, b, "expected a table", InputTypeError)
+        if "type" not in b:
+            raise InputError(f"[{key}]: missing key 'type' (one of {list(CONDITIONS.names())})")
+        cls = CONDITIONS.get(b["type"], f"{key}.type")
+        spec = cls.read_scene(b, key, dim)
+        for effect, message in cls.scene_requirements(spec, key):
+            if effect not in effects:
+                raise InputError(message)
+        specs.append(spec)
+    return specs
+
+
+def build_conditions(specs, X: np.ndarray, dim: int, tol: float) -> list:
+    """The conditions of the specs of :func:`read_boundary` on the particles ``X`` (N, dim);
+    ``tol``: the selection distance (the scenes use 1e-8 of the body's largest extent)."""
+    return [CONDITIONS.get(s["type"]).from_scene(s, X, dim, tol) for s in specs]
+
+
+__all__ = ["AXES", "CONDITIONS", "Condition", "Fixed", "Prescribed", "PrescribedVelocity", "RigidWall",
+           "SymmetryPlane", "build_conditions", "read_boundary", "select"]
