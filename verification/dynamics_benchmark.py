@@ -98,7 +98,7 @@ def run_variant(dim: int, integration: str, reading: str, material: str = "j2", 
     sj.stable_step = functools.partial(orig, iterations=10, min_iterations=3)
     try:
         t1 = time.perf_counter()
-        job._start()
+        job.start()
         t_dt = time.perf_counter() - t1
     finally:
         sj.stable_step = orig
@@ -158,7 +158,7 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
     xfe = model.X + 1e-4 * model.R0 * np.sin(model.X / model.R0)
     out = dict(cell=cloud.cell_type, stabilization=body.stabilization_stress, particles=cloud.n,
                spg_points=body.points.n_points, spg_nnz=int(body.points.indices.shape[0]),
-               spg_streamed_nnz=int(body._col_row.shape[0]),
+               spg_streamed_nnz=body.streamed_entries,
                spg_setup_s=setup, spg_force_s=t_spg, spg_ns_per_node=1e9 * t_spg / cloud.n,
                spg_frac_kinematics=tm["kinematics"] / tot, spg_frac_material=tm["material"] / tot,
                spg_frac_force=tm["force"] / tot, fe_nodes=model.nodes, fe_elements=model.elements)

@@ -129,7 +129,7 @@ def run_case(case: str, scheme: str, quick: bool) -> dict:
         L = 0.3
         v0 = np.zeros_like(X)
         v0[:, 1] = np.sin(np.pi * X[:, 0] / L)  # the first bending-like shape, 1 m/s peak
-        job._v0 = v0 + 1e-3 * c
+        job.initial_velocity = v0 + 1e-3 * c
         cMc = float(np.sum(m[:, None] * c * c))
         track["a"] = []
 
@@ -143,7 +143,7 @@ def run_case(case: str, scheme: str, quick: bool) -> dict:
     if case == "thin-bending":
         v0 = np.zeros_like(X)
         v0[:, 1] = np.sin(np.pi * X[:, 0] / 1.0)
-        job._v0 = v0
+        job.initial_velocity = v0
         # Euler-Bernoulli free-free first mode: omega = 22.37 sqrt(E I / (rho A L^4))
         E, rho, t = 200e9 / (1 - 0.3 ** 2), 8000.0, 0.05
         omega = 22.37 * np.sqrt(E * t ** 2 / 12.0 / rho) / 1.0 ** 2
@@ -177,7 +177,7 @@ def run_case(case: str, scheme: str, quick: bool) -> dict:
         eps = 1e-9
         Kc = (body.elastic_force(d0 + eps * c) - body.elastic_force(d0 - eps * c)) / (2 * eps)
         cKc = float(np.sum(c * Kc))
-        E0 = 0.5 * float(np.sum(m[:, None] * job._v0 ** 2))
+        E0 = 0.5 * float(np.sum(m[:, None] * job.initial_velocity ** 2))
         out.update({"cb_amplitude_max": float(a.max()) if a.size else np.nan,
                     "cb_amplitude_end": float(a[-1]) if a.size else np.nan,
                     "cb_amplitude_first_tenth": float(a[: max(1, a.size // 10)].max()) if a.size else np.nan,

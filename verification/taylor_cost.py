@@ -131,7 +131,7 @@ def step_cost(spacing_mm: float, fe_spec: str, scene_dict, steps: int = 20, repe
 
     numba.set_num_threads(1)
     job = spg.Scene.from_dict(scene_dict(spacing_mm)).build()
-    job._start()
+    job.start()
     job.end_time = job.dt * 2.5  # warm-up: compiles every kernel of the step
     job.run(progress=False)
     model = fe._mesh_model("hex", fe_spec)

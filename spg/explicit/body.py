@@ -48,9 +48,11 @@ volumetric locking), "full" the whole tensor. Plane strain (``dim = 2``): F is 3
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from .effects import hook
 from .kernels import explicit as nbx
 from ..integration.mass import lumped_mass
 from ..integration.discretization import Discretization
@@ -58,6 +60,7 @@ from ..core.errors import InputError, InputTypeError
 from ..materials.models import LinearElastic
 from ..core.options import Options
 from ..geometry.particles import ParticleCloud
+from ..integration.points import IntegrationPoints
 
 STAB_READINGS = ("material", "elastic")
 #: Modulus of the elastic reading (b): "elastic" (the elastic C_stab throughout, total form) or
@@ -93,6 +96,24 @@ def resolve_stabilization(reading: str, modulus: str | None, prefix: str = "") -
 HULL_NUDGE = 1e-7
 
 
+@dataclass(frozen=True, eq=False)
+class PointRemap:
+    """What a reference reset did to the integration points (the ``remap`` of the effects'
+    ``reset`` hook, :mod:`spg.explicit.effects`).
+
+    ``perm`` (P,) int64: new point -> old point (from :func:`match_points` where the
+    stabilization points carry history, the identity otherwise); ``old_points`` / ``new_points``
+    the :class:`spg.IntegrationPoints` before and after; ``old_cloud`` / ``new_cloud`` the
+    particles before (the previous reference) and after (the moved particles, same order).
+    """
+
+    perm: np.ndarray
+    old_points: IntegrationPoints
+    new_points: IntegrationPoints
+    old_cloud: ParticleCloud
+    new_cloud: ParticleCloud
+
+
 class Body:
     """One body: reference discretization, material, lumped mass and material state.
 
@@ -106,18 +127,26 @@ class Body:
     stabilization_stress : "elastic" (b, default) or "material" (a), see the module docstring.
     stabilization_modulus : "tangent" (default with "elastic") or "elastic"; reading (b) only.
     temperature : initial temperature (with ``"thermal_softening"``).
+    hooks : effect objects (:mod:`spg.explicit.effects`) whose ``approximation`` hooks filter the
+        neighbour pairs of every shape-function evaluation (the discretization's
+        ``pair_filters``) and whose ``reset`` hooks run at the end of :meth:`reset`. A
+        :class:`spg.explicit.job.Job` adds its effects here (:meth:`add_hooks`).
 
     Attributes
     ----------
     mass : (N,) lumped mass ``rho V_I`` (fixed for the whole run, also across resets).
     state : material history of the material points (consistency points, plus the
         stabilization points with ``"material"``).
+    particle_values : (N, N) CSR matrix of ``Psi_J(X_I)`` (row I, column J): the particle
+        positions ``x_I = X_I + particle_values @ d`` (see :meth:`positions`).
+    hooks : tuple of the hook objects.
+    last_point_map : (P,) point map new -> old of the last reference reset (None before one).
     timings : accumulated wall times ("kinematics", "material", "force").
     """
 
     def __init__(self, cloud: ParticleCloud, material, density: float, options: Options | None = None,
                  effects=frozenset(), stabilization_stress: str = "elastic", temperature=None,
-                 stabilization_modulus: str | None = None):
+                 stabilization_modulus: str | None = None, hooks=()):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         stabilization_modulus = resolve_stabilization(stabilization_stress, stabilization_modulus)
@@ -137,7 +166,9 @@ class Body:
         else:
             self.lam_s, self.mu_s = lam, mu
         self._elastic_twin = LinearElastic(material.E, material.nu, plane="strain" if self.dim == 2 else None)
-        self._set_reference(cloud)
+        self.hooks = tuple(hooks)
+        self.last_point_map = None
+        self.set_reference(cloud)
         self.mass = lumped_mass(self.points, self.density)
         n = self.n_material_points
         self.state = material.initial_state(n, self.effects, temperature=temperature)
@@ -151,9 +182,19 @@ class Body:
         self.last = None  # the committed evaluation (F, P, Pst, tau, J)
 
     def __getstate__(self) -> dict:
-        """Pickle (checkpoint) without the spare stabilization buffers (scratch, rebuilt on use)."""
+        """Pickle (checkpoint) without the spare stabilization buffers (scratch, rebuilt on use)
+        and without the hooks (the effects of a run are checkpointed by their ``state()``; a
+        resumed job attaches its own with :meth:`set_hooks`)."""
+        import copy
+
         state = dict(self.__dict__)
         state.pop("_stab_spare", None)
+        state["hooks"] = ()
+        disc = state.get("disc")
+        if disc is not None and getattr(disc, "pair_filters", ()):
+            disc = copy.copy(disc)
+            disc.pair_filters = ()
+            state["disc"] = disc
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -164,23 +205,51 @@ class Body:
         state.pop("_row_of", None)
         state.setdefault("_means", False)  # bodies pickled before the mean-row gather
         state.setdefault("_stab_spare", None)  # never pickled (__getstate__)
+        state.setdefault("hooks", ())
+        state.setdefault("last_point_map", None)
+        if "_Phi" in state:  # bodies pickled before the public name
+            state["particle_values"] = state.pop("_Phi")
         self.__dict__.update(state)
         self.F_acc = self._F_acc if F_acc is None else F_acc  # det F_acc and the identity flag
         if "_loads" not in state:
             p = self.points
             self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
 
+    # -- hooks --------------------------------------------------------------------------------
+    def _pair_filters(self) -> tuple:
+        return tuple(f for f in (hook(h, "approximation") for h in self.hooks) if f is not None)
+
+    def set_hooks(self, hooks) -> None:
+        """Replace the hook objects (a resumed job attaches its effects; the shape functions are
+        not rebuilt: see :meth:`rebuild_approximation`)."""
+        self.hooks = tuple(hooks)
+        self.disc.pair_filters = self._pair_filters()
+
+    def add_hooks(self, hooks) -> None:
+        """Add hook objects not yet attached (by identity); if one of them changes the
+        approximation, the shape functions are rebuilt (:meth:`rebuild_approximation`)."""
+        new = [h for h in hooks if all(h is not g for g in self.hooks)]
+        if not new:
+            return
+        self.set_hooks(self.hooks + tuple(new))
+        if any(hook(h, "approximation") is not None for h in new):
+            self.rebuild_approximation()
+
     # -- reference configuration --------------------------------------------------------------
-    def _set_reference(self, cloud: ParticleCloud) -> None:
+    def set_reference(self, cloud: ParticleCloud) -> None:
+        """Make ``cloud`` the reference configuration: discretization (with the hooks' pair
+        filters), integration points, force gather, particle values and the per-reference
+        scratch. The material history, ``F_acc`` and the mass are not touched (the callers,
+        :meth:`__init__`, :meth:`reset` and :meth:`rebuild_approximation`, own them)."""
         t0 = time.perf_counter()
         self.cloud = cloud
-        self.disc = Discretization(cloud, self.options)
+        self.disc = Discretization(cloud, self.options, self._pair_filters())
         p = self.disc.points
         self.points = p
         self.n_cons = p.n_consistency
-        self._build_gather(consistency_rows_are_means(p))
+        self.build_gather(consistency_rows_are_means(p))
         # values at the particles, for the current positions x_I = X_I + u^h(X_I)
-        self._Phi = self._particle_values(cloud)
+        self.particle_values = self._particle_values(cloud)
         # consistency points of each particle, for particle fields (stress, J, plastic strain)
         par = p.parent[: self.n_cons]
         own = par >= 0
@@ -191,13 +260,55 @@ class Body:
         self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
         self.timings["setup"] = self.timings.get("setup", 0.0) + time.perf_counter() - t0
 
-    def _build_gather(self, means: bool) -> None:
+    def rebuild_approximation(self) -> None:
+        """Rebuild the shape functions and the integration points of the current reference
+        (same particles, same cloud) with the hooks' current pair filters, for an effect that
+        changed its pair set. The points do not change (their number and grouping are checked),
+        so the material history, ``F_acc``, the tangent stabilization state and the mass are
+        kept; the last committed evaluation (``last``) stays that of the old functions until the
+        next force evaluation. If the rebuild fails the body is unchanged and the error
+        (``InputError`` / ``ValueError``) is raised."""
+        old = self.points
+        saved = dict(self.__dict__)
+        try:
+            self.set_reference(self.cloud)
+            new = self.points
+            if (new.n_points != old.n_points or not np.array_equal(new.stab_ptr, old.stab_ptr)
+                    or not np.array_equal(new.cons_ptr, old.cons_ptr)):
+                raise InputError(f"rebuilding the approximation changed the integration points "
+                                 f"({old.n_points} -> {new.n_points} or their grouping)")
+        except (InputError, ValueError):
+            self.__dict__.clear()
+            self.__dict__.update(saved)
+            raise
+
+    @property
+    def gather_from_subcells(self) -> bool:
+        """Whether F at the consistency points comes from the stabilization points (sub-cells)
+        and their loads are folded onto them (see :meth:`build_gather`)."""
+        return self._means
+
+    @property
+    def streamed_entries(self) -> int:
+        """Number of gradient entries the force gather streams per evaluation."""
+        return int(self._col_row.shape[0])
+
+    @property
+    def pending_state(self):
+        """Material state of the pending (not yet committed) force evaluation, or None."""
+        return None if self._pending is None else self._pending[0]
+
+    def build_gather(self, means: bool) -> None:
         """Column-ordered copies of the gradient rows for the force gather. ``means``: the
         consistency rows are the weighted means of their groups' stabilization rows
         (:func:`consistency_rows_are_means`), so F at the consistency points comes from the
         stabilization points and their loads are folded onto them: only the stabilization
         rows are streamed (the consistency rows of a smoothing scheme, the union of their
-        sub-cells' neighbours, hold about a fifth of the entries in 3D)."""
+        sub-cells' neighbours, hold about a fifth of the entries in 3D).
+
+        Called by :meth:`set_reference` with the detected value; public as a test and
+        benchmark hook (``build_gather(False)`` forces the full gather, the same force to
+        round-off)."""
         p = self.points
         self._means = bool(means)
         start = int(p.indptr[self.n_cons]) if self._means else 0
@@ -275,7 +386,7 @@ class Body:
 
     def positions(self, d: np.ndarray) -> np.ndarray:
         """Current particle positions ``x_I = X_I + u^h(X_I)`` (N, dim)."""
-        return self.cloud.X + self._Phi @ d
+        return self.cloud.X + self.particle_values @ d
 
     def displacement(self, d: np.ndarray) -> np.ndarray:
         """Particle displacements from the original configuration (N, dim)."""
@@ -490,6 +601,10 @@ class Body:
         If the new reference cannot be built (an inverted or degenerate deformed mesh, or
         shape functions that fail where the deformed boundary is no longer convex) the body
         is left unchanged and the error (``InputError`` / ``ValueError``) is raised.
+
+        After a successful reset ``last_point_map`` is the point map new -> old (the identity
+        where no point carries history of its own) and the hooks' ``reset(body, remap)`` run
+        with a :class:`PointRemap`.
         """
         if self.last is None:
             raise InputError("reset needs a committed force evaluation")
@@ -502,9 +617,10 @@ class Body:
         # current positions of the old points, relative to their particle (first order in F)
         rel_old = np.einsum("pij,pj->pi", F[:, : self.dim, : self.dim], old.x - self.cloud.X[old.parent])
         saved = dict(self.__dict__)
+        old_cloud = self.cloud
         try:
             cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
-            self._set_reference(cloud)
+            self.set_reference(cloud)
             new = self.points
             if (new.n_points != old.n_points or not np.array_equal(new.stab_ptr, old.stab_ptr)
                     or not np.array_equal(new.cons_ptr, old.cons_ptr)):
@@ -532,6 +648,13 @@ class Body:
             self._stab_spare = None
         self.F_acc = np.ascontiguousarray(Fa)
         self.last = None
+        self.last_point_map = np.arange(new.n_points) if perm is None else perm
+        if self.hooks:
+            remap = PointRemap(self.last_point_map, old, new, old_cloud, cloud)
+            for h in self.hooks:
+                fn = hook(h, "reset")
+                if fn is not None:
+                    fn(self, remap)
 
 
 #: largest relative defect of ``w_c grad_c = sum_s w_s grad_s`` taken as round-off (SCNI: about 1e-15)
@@ -597,4 +720,4 @@ def _nonadmissible(exc: InputError) -> InputError:
     return InputError(f"inadmissible deformation: {exc}")
 
 
-__all__ = ["Body", "STAB_READINGS", "consistency_rows_are_means", "match_points"]
+__all__ = ["Body", "PointRemap", "STAB_READINGS", "consistency_rows_are_means", "match_points"]

@@ -113,7 +113,13 @@ class CentralDifference:
     ``a``, ``f_int``, ``f_ext``, ``time``, ``step``. ``conditions`` are objects with
     ``apply(integ, dt, stage)`` (see :mod:`spg.explicit.conditions`): at stage "half" they correct ``u``
     and ``d`` (``d += dt * change of u``), at "full" the output velocity ``v``;
-    ``external(t) -> (N, dim)`` the external force (or None).
+    ``external(t) -> (N, dim)`` the external force (or None); ``forces``: callables
+    ``f(integ, t) -> (N, dim) array or None``, extra external forces (the effects' ``force``
+    hooks, :mod:`spg.explicit.effects`), added after ``external`` in their order. With neither,
+    the external force is zeros.
+
+    ``start``: evaluate the forces at t = 0 now (default); ``start=False`` leaves that to
+    :meth:`start` (a job builds its effects in between).
 
     The work of a correction ``D`` of the mid-step velocity is ``M D . (u^{n+1/2} + u^{n-1/2}) / 2``:
     with it, the kinetic energy ``1/2 u^{n-1/2} . M (u^{n-1/2} + dt a^n)`` and trapezoidal
@@ -122,7 +128,7 @@ class CentralDifference:
     the conditions).
     """
 
-    def __init__(self, body, v0, conditions=(), external=None):
+    def __init__(self, body, v0, conditions=(), external=None, forces=(), start: bool = True):
         self.body = body
         N, dim = body.n_particles, body.dim
         self.d = np.zeros((N, dim))
@@ -133,18 +139,56 @@ class CentralDifference:
         self.step = 0
         self.conditions = list(conditions)
         self.external = external
+        self.forces = list(forces)
+        self.started = False
+        if start:
+            self.start()
+
+    def start(self) -> None:
+        """Forces and acceleration at t = 0 and the conditions' "start" stage (once)."""
+        if self.started:
+            return
+        body = self.body
         self.f_ext = self._external(0.0)
         self.f_int, self.rec = body.internal_force(self.d, 0.0)
         body.commit()
         self.a = (self.f_ext - self.f_int) / body.mass[:, None]
         for c in self.conditions:
             c.apply(self, 0.0, "start")
+        self.started = True
+
+    def __getstate__(self) -> dict:
+        """Pickle (checkpoint) without ``external`` and ``forces`` (callables of the run that a
+        resumed job attaches again)."""
+        state = dict(self.__dict__)
+        state["external"] = None
+        state["forces"] = []
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state = dict(state)
+        state.setdefault("forces", [])
+        state.setdefault("started", True)
+        self.__dict__.update(state)
 
     def _external(self, t):
+        """External force (N, dim) at time ``t``: ``external(t)`` plus the ``forces`` (in that
+        order; one contribution is taken as it is, none gives zeros)."""
         N, dim = self.body.n_particles, self.body.dim
-        if self.external is None:
+        parts = [] if self.external is None else [self.external(t)]
+        for f in self.forces:
+            r = f(self, t)
+            if r is not None:
+                r = np.asarray(r, dtype=float)
+                if r.shape != (N, dim):
+                    raise InputError(f"an effect's force at t = {t:.6g} s has shape {r.shape}, expected {(N, dim)}")
+                parts.append(r)
+        if not parts:
             return np.zeros((N, dim))
-        return self.external(t)
+        out = parts[0]
+        for r in parts[1:]:
+            out = out + r
+        return out
 
     def kinetic(self, dt: float | None = None) -> float:
         """Kinetic energy of the scheme at the current integer step (see the class docstring)."""

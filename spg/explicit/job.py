@@ -11,8 +11,14 @@ non-finite coefficient, force or velocity; J <= 0 at an integration point; an en
 balance error above ``energy_limit`` (default 5 %, a warning at ``energy_warning``, 2 %).
 
 Checkpoints (``checkpoint_every`` steps, into ``checkpoint_dir``) hold the complete state
-(body, material history, coefficients, energy book, history rows, stable-step vector), so
-``run(resume=True)`` continues with bit-identical results.
+(body, material history, coefficients, energy book, history rows, stable-step vector, the
+effects' ``state()``), so ``run(resume=True)`` continues with bit-identical results. A
+checkpoint carries :data:`CHECKPOINT_VERSION`; one written by an earlier spg layout (or of
+another version) is refused with a message saying how to run again.
+
+Effects (:mod:`spg.explicit.effects`): the job calls their ``build`` (:meth:`Job.start`),
+``force`` (through the integrator's external force), ``step`` (after every accepted step),
+``fields`` (:meth:`Job.fields`, :meth:`Job.final`) and ``state`` / ``load_state`` (checkpoints).
 """
 from __future__ import annotations
 
@@ -27,12 +33,16 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
+from .effects import effect_name, hook
 from .integrator import SAFETY, CentralDifference, EnergyMonitor, ResetTrigger, stable_step
 from ..core.errors import InputError, SolverError
 
 HISTORY_COLUMNS = ("time", "dt", "kinetic", "internal", "plastic_work", "stabilization", "external_work",
                    "contact_work", "energy_error")
 CHECKPOINT_NAME = "checkpoint.pkl"
+#: Format of the checkpoint dict (key "version"); checkpoints of another format are refused.
+#: 2: the package layout of spg.core / spg.explicit / ... with effects' state.
+CHECKPOINT_VERSION = 2
 #: Steps before a failed reference reset is tried again.
 RESET_RETRY = 200
 
@@ -79,13 +89,22 @@ class Job:
     threads : numba threads during the run (default 1, or the environment variable
         ``SPG_THREADS``): the force kernels are serial, and the parallel material kernel's
         launch overhead outweighs its gain on small models and busy machines.
+    effects : effect objects (:mod:`spg.explicit.effects`) whose hooks the job calls (build,
+        force, step, fields, state); they are added to the body's hooks (approximation, reset),
+        and the body's hooks are effects of the job too (after these, in the body's order).
+
+    Attributes
+    ----------
+    initial_velocity : (N, dim) the initial velocity coefficients (may be replaced before
+        :meth:`start`).
+    effects : the effect objects of the run, in the order their hooks are called.
     """
 
     def __init__(self, body, velocity, end_time: float, conditions=(), external=None, reset=None,
                  output_every: float | None = None, writer=None, checkpoint_every: int = 0,
                  checkpoint_dir: str | None = None, dt_every: int = 300, energy_limit: float = 0.05,
                  energy_warning: float = 0.02, callback=None, name: str = "run", safety: float = SAFETY,
-                 threads: int | None = None):
+                 threads: int | None = None, effects=()):
         self.body = body
         self.end_time = float(end_time)
         self.conditions = list(conditions)
@@ -102,13 +121,31 @@ class Job:
         self.name = name
         self.safety = float(safety)
         self.threads = int(os.environ.get("SPG_THREADS", "1")) if threads is None else int(threads)
-        self._v0 = np.asarray(velocity, dtype=float)
+        self.initial_velocity = np.asarray(velocity, dtype=float)
+        effects = list(effects)
+        self.effects = effects + [h for h in body.hooks if all(h is not e for e in effects)]
+        body.add_hooks(self.effects)
+        if writer is not None and getattr(writer, "default_fields", False):
+            writer.add_fields([f for e in self.effects for f in getattr(e, "FIELDS", ())])
         self._started = False
 
+    # -- effects -------------------------------------------------------------------------------
+    def _hooks(self, name: str) -> list:
+        return [f for f in (hook(e, name) for e in self.effects) if f is not None]
+
     # -- state ---------------------------------------------------------------------------------
-    def _start(self):
+    def start(self) -> None:
+        """Set up the run state: the integrator at t = 0 (coefficients zero, the initial velocity
+        :attr:`initial_velocity`), the effects' ``build`` hooks, the forces at t = 0, the stable
+        step (``dt``), the energy book and the first history row. :meth:`run` calls it when the
+        job has not started; call it before to read ``dt`` or the integrator first (calling it
+        again starts over)."""
         body = self.body
-        self.integ = CentralDifference(body, self._v0, self.conditions, self.external)
+        self.integ = CentralDifference(body, self.initial_velocity, self.conditions, self.external,
+                                       forces=self._hooks("force"), start=False)
+        for build in self._hooks("build"):
+            build(self)
+        self.integ.start()
         self.stable = stable_step(body, self.integ.d, safety=self.safety)
         self.dt = self.stable.dt
         self.monitor = EnergyMonitor(body.mass, self.integ.kinetic(self.dt))
@@ -139,7 +176,7 @@ class Job:
         body, integ = self.body, self.integ
         rec = integ.rec
         dim = body.dim
-        out = {"displacement": body.displacement(integ.d), "velocity": body._Phi @ integ.v,
+        out = {"displacement": body.displacement(integ.d), "velocity": body.particle_values @ integ.v,
                "coefficient_velocity": integ.v.copy()}
         sig = rec["sigma"][: body.n_cons, :dim, :dim]
         out["stress"] = body.particle_average(sig)
@@ -149,6 +186,13 @@ class Job:
             out["plastic_strain"] = body.particle_average(st["plastic_strain"][: body.n_cons])
         if "temperature" in st:
             out["temperature"] = body.particle_average(st["temperature"][: body.n_cons])
+        out.update(self._effect_fields())
+        return out
+
+    def _effect_fields(self) -> dict:
+        out = {}
+        for fields in self._hooks("fields"):
+            out.update(fields(self))
         return out
 
     # -- checkpoint ----------------------------------------------------------------------------
@@ -162,27 +206,59 @@ class Job:
                     dt_estimates=self.dt_estimates, rows=self.rows, resets=self.resets,
                     steps_since_reset=self.steps_since_reset, next_output=self.next_output, frame=self.frame,
                     warned=self.warned, reset_failures=self.reset_failures,
-                    reset_blocked_until=self.reset_blocked_until, wall=wall, frames=None if self.writer is None else list(self.writer.frames))
+                    reset_blocked_until=self.reset_blocked_until, wall=wall, frames=None if self.writer is None else list(self.writer.frames),
+                    version=CHECKPOINT_VERSION, effects=[(effect_name(e), self._state(e)) for e in self.effects])
         with open(tmp, "wb") as fh:
             pickle.dump(data, fh, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, self._checkpoint_path())
 
+    @staticmethod
+    def _state(effect) -> dict:
+        fn = hook(effect, "state")
+        return {} if fn is None else fn()
+
     def load_checkpoint(self):
+        """Restore the state of :meth:`save_checkpoint` (``run(resume=True)``). The body and
+        the integrator come from the checkpoint; this job's effects are attached to them,
+        built (``build``) and given their saved ``state()`` (``load_state``). A checkpoint of
+        an earlier spg layout or of another :data:`CHECKPOINT_VERSION`, or one saved with other
+        effects, is refused (InputError)."""
         path = self._checkpoint_path()
         if not os.path.exists(path):
             raise InputError(f"--resume: no checkpoint at {path}")
-        with open(path, "rb") as fh:
-            data = pickle.load(fh)
+        try:
+            with open(path, "rb") as fh:
+                data = pickle.load(fh)
+        except (ImportError, AttributeError) as exc:
+            raise InputError(_old_checkpoint(path, f"it refers to code that no longer exists: {exc}")) from None
+        version = data.get("version") if isinstance(data, dict) else None
+        if version != CHECKPOINT_VERSION:
+            raise InputError(_old_checkpoint(path, "checkpoint format " + ("without a version" if version is None
+                                                                         else f"{version!r}")))
+        saved = [n for n, _ in data["effects"]]
+        names = [effect_name(e) for e in self.effects]
+        if saved != names:
+            raise InputError(f"checkpoint {path} was saved with the effects {saved} but this run has {names}: "
+                             f"run again without --resume (or delete {path})")
+        hooks = self.body.hooks
         self.body = data["body"]
+        self.body.set_hooks(hooks)
         self.integ = data["integ"]
         self.integ.conditions = self.conditions = list(self.integ.conditions)
         self.integ.external = self.external
+        self.integ.forces = self._hooks("force")
         for k in ("monitor", "stable", "dt", "dt_estimates", "rows", "resets", "steps_since_reset", "next_output",
                   "frame", "warned", "reset_failures", "reset_blocked_until"):
             setattr(self, k, data[k])
         self.wall_before = data["wall"]
         if self.writer is not None and data.get("frames") is not None:
             self.writer.frames = list(data["frames"])
+        for build in self._hooks("build"):
+            build(self)
+        for e, (_, st) in zip(self.effects, data["effects"]):
+            fn = hook(e, "load_state")
+            if fn is not None:
+                fn(st)
         self._started = True
 
     # -- checks --------------------------------------------------------------------------------
@@ -233,7 +309,7 @@ class Job:
                 raise InputError("resume needs a checkpoint directory (output.dir)")
             self.load_checkpoint()
         elif not self._started:
-            self._start()
+            self.start()
         integ, body = self.integ, self.body
         t0 = time.perf_counter()
         last_print = t0
@@ -251,6 +327,8 @@ class Job:
             steps_here += 1
             self.steps_since_reset += 1
             self._check()
+            for step in self._hooks("step"):
+                step(self)
             if self.callback is not None:
                 self.callback(self)
             reason = self.reset_trigger.due(integ.step, self.steps_since_reset, rec_new["F"], body.dim)
@@ -304,6 +382,9 @@ class Job:
                                    reset_failures=self.reset_failures))
 
     def final(self) -> SimpleNamespace:
+        """Particle arrays of the current state: ``X``, ``x``, ``u``, ``v``, ``mass``, ``stress``,
+        ``J``, ``time``, ``plastic_strain`` / ``temperature`` when the material has them and the
+        effects' fields."""
         body, integ = self.body, self.integ
         f = self.fields()
         x = body.positions(integ.d)
@@ -313,7 +394,16 @@ class Job:
             out["plastic_strain"] = f["plastic_strain"]
         if "temperature" in f:
             out["temperature"] = f["temperature"]
+        for k, v in f.items():  # the effects' fields
+            if k not in ("displacement", "velocity", "coefficient_velocity"):
+                out.setdefault(k, v)
         return SimpleNamespace(**out)
 
 
-__all__ = ["HISTORY_COLUMNS", "Job", "RunError", "RunResult"]
+def _old_checkpoint(path: str, why: str) -> str:
+    return (f"checkpoint {path} was written by an earlier spg layout ({why}; this spg writes checkpoint format "
+            f"{CHECKPOINT_VERSION}) and cannot be resumed: run again without --resume, or delete {path} "
+            f"to start over")
+
+
+__all__ = ["CHECKPOINT_VERSION", "HISTORY_COLUMNS", "Job", "RunError", "RunResult"]

@@ -25,16 +25,24 @@ class SeriesWriter:
     directory : output directory (created).
     name : file stem of the frames and the collection.
     X : (N, dim) original particle positions (the displacement field moves them).
-    fields : field names to write (default all of :data:`FIELDS` that the run has).
+    fields : field names to write (default all of :data:`FIELDS` that the run has, plus the
+        fields of the run's effects: a :class:`spg.explicit.job.Job` adds their names with
+        :meth:`add_fields`).
     """
 
     def __init__(self, directory: str, name: str, X: np.ndarray, fields=None):
         self.directory = directory
         self.name = name
         self.X = np.asarray(X, dtype=float)
+        #: whether the field list is the default (the run's effects' fields are added to it)
+        self.default_fields = fields is None
         self.fields = tuple(FIELDS if fields is None else fields)
         self.frames: list[tuple[float, str]] = []
         os.makedirs(directory, exist_ok=True)
+
+    def add_fields(self, names) -> None:
+        """Also write the fields ``names`` (those not listed yet, in order)."""
+        self.fields = self.fields + tuple(n for n in dict.fromkeys(names) if n not in self.fields)
 
     def write(self, frame: int, t: float, data: dict) -> str:
         N, dim = self.X.shape

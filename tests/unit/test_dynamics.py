@@ -44,7 +44,7 @@ def _smooth_velocity(X, amp=2.0):
 
 def _run_steps(body, v0, steps, **kw):
     job = Job(body, v0, end_time=1.0, output_every=1e30, **kw)
-    job._start()
+    job.start()
     job.end_time = steps * job.dt * (1 - 1e-9)
     return job, job.run(progress=False)
 
@@ -126,7 +126,7 @@ def test_free_elastic_body_energy_1e4_steps(reading):
             store[("U", n)] = stored(j)
 
     job = Job(body, v0, end_time=1.0, output_every=1e30, callback=cb)
-    job._start()
+    job.start()
     assert job.safety == SAFETY
     # step 0: v^{-1/2} = v0 - dt/2 a^0 (the integrator's start), the same measure
     u_m = v0 - 0.5 * job.dt * job.integ.a
@@ -261,7 +261,7 @@ def test_reset_keeps_mass_momentum_and_stress():
     p0 = body.mass @ v0
     m0 = body.mass.copy()
     job = Job(body, v0, end_time=1.0, output_every=1e30, reset=ResetTrigger(interval=40))
-    job._start()
+    job.start()
     job.end_time = 130 * job.dt
     res = job.run(progress=False)
     assert res.resets == 3
@@ -429,7 +429,7 @@ def test_failed_reset_keeps_the_old_reference():
     cloud = _cloud(2, (5, 5))
     body = _body(cloud)
     calls = []
-    real = Body._set_reference
+    real = Body.set_reference
 
     def failing(self, c):
         if calls is not None and self.last is not None:
@@ -440,14 +440,14 @@ def test_failed_reset_keeps_the_old_reference():
 
     job = Job(body, _smooth_velocity(cloud.X, 1.0), end_time=1.0, output_every=1e30,
               reset=ResetTrigger(interval=5))
-    job._start()
+    job.start()
     job.end_time = (RESET_RETRY + 50) * job.dt
-    Body._set_reference = failing
+    Body.set_reference = failing
     try:
         with pytest.warns(RuntimeWarning, match="reference reset"):
             res = job.run(progress=False)
     finally:
-        Body._set_reference = real
+        Body.set_reference = real
     assert res.resets == 0 and len(calls) == 2 and res.info["reset_failures"] == 2
     assert job.body.cloud is cloud and np.isfinite(res.final.x).all()
 
@@ -604,7 +604,7 @@ def test_reset_3d_mass_momentum_energy():
     errors = []
     job = Job(body, v0, end_time=1.0, output_every=1e30, reset=ResetTrigger(interval=40),
               callback=lambda j: errors.append((j.resets, j.monitor.error())))
-    job._start()
+    job.start()
     job.end_time = 130 * job.dt
     res = job.run(progress=False)
     assert res.resets == 3
@@ -654,7 +654,7 @@ def test_reset_3d_scni_hex_deformed_boundary():
             fallback.append(j.body.disc.timings.get("facet_fallback_points", 0))
 
     job = Job(body, v0, end_time=1.0, output_every=1e30, reset=ResetTrigger(interval=40), callback=watch)
-    job._start()
+    job.start()
     job.end_time = 130 * job.dt
     res = job.run(progress=False)
     assert res.resets == 3 and res.info["reset_failures"] == 0
@@ -754,7 +754,7 @@ def test_tangent_stabilization_softens_along_the_flow_direction_only():
     pert = 1e-6 * rng.standard_normal(X.shape)
     e = 0.0505
     f1, r1 = b.internal_force(X * np.array([e, -e / 2, -e / 2]) + pert, 1e-8)
-    assert (b._pending[0]["plastic_strain"][: b.n_cons] > b.state["plastic_strain"][: b.n_cons]).all()
+    assert (b.pending_state["plastic_strain"][: b.n_cons] > b.state["plastic_strain"][: b.n_cons]).all()
     # expected increment point by point from the strain increments the kernel saw
     nc = b.n_cons
     a_idx = b.points.anchor[nc:]
@@ -789,10 +789,10 @@ def test_gather_over_stabilization_rows_equals_the_full_gather(dim, integration,
     cloud = spg.ParticleCloud.grid([0.0] * dim, [1.0] * dim, shape, jitter=0.2, seed=3, cell=cell)
     body = _body(cloud, integration, "elastic")
     assert consistency_rows_are_means(body.points) == (integration == "scni")
-    assert body._means == (integration == "scni")
+    assert body.gather_from_subcells == (integration == "scni")
     d = 1e-3 * np.sin(np.pi * cloud.X) * np.cos(2.0 * cloud.X[:, ::-1])
     f_fold, r_fold = body.internal_force(d)
-    body._build_gather(False)
+    body.build_gather(False)
     f_full, r_full = body.internal_force(d)
     assert np.abs(r_fold["F"] - r_full["F"]).max() <= 1e-14
     assert np.abs(f_fold - f_full).max() <= 1e-12 * np.abs(f_full).max()
