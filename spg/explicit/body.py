@@ -228,7 +228,10 @@ class Body:
     def add_hooks(self, hooks) -> None:
         """Add hook objects not yet attached (by identity); if one of them changes the
         approximation, the shape functions are rebuilt (:meth:`rebuild_approximation`)."""
-        new = [h for h in hooks if all(h is not g for g in self.hooks)]
+        new = []
+        for h in hooks:
+            if all(h is not g for g in self.hooks + tuple(new)):
+                new.append(h)
         if not new:
             return
         self.set_hooks(self.hooks + tuple(new))

@@ -122,8 +122,10 @@ class Job:
         self.safety = float(safety)
         self.threads = int(os.environ.get("SPG_THREADS", "1")) if threads is None else int(threads)
         self.initial_velocity = np.asarray(velocity, dtype=float)
-        effects = list(effects)
-        self.effects = effects + [h for h in body.hooks if all(h is not e for e in effects)]
+        self.effects = []
+        for e in list(effects) + list(body.hooks):  # once each (by identity), the job's first
+            if all(e is not g for g in self.effects):
+                self.effects.append(e)
         body.add_hooks(self.effects)
         if writer is not None and getattr(writer, "default_fields", False):
             writer.add_fields([f for e in self.effects for f in getattr(e, "FIELDS", ())])
