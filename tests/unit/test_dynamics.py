@@ -316,6 +316,49 @@ def test_resume_is_bit_identical(tmp_path):
     assert (tmp_path / "b" / "elastic_bar_wall.pvd").exists()
 
 
+def test_checkpoint_of_an_earlier_layout_is_refused(tmp_path):
+    # A checkpoint pickled by the flat layout (classes spg.body.Body, spg.dynamics..., modules that
+    # no longer exist) cannot be unpickled: the resume is refused with a message that says so and
+    # how to run again; so is a checkpoint of another format version (or of none).
+    import pickle
+    import sys
+    import types
+
+    from spg.explicit.job import CHECKPOINT_NAME, CHECKPOINT_VERSION
+
+    mod = types.ModuleType("spg.body")
+
+    class OldBody:
+        pass
+
+    OldBody.__module__, OldBody.__qualname__, OldBody.__name__ = "spg.body", "Body", "Body"
+    mod.Body = OldBody
+    sys.modules["spg.body"] = mod
+    try:
+        blob = pickle.dumps(dict(body=OldBody(), integ=None, rows=[]), protocol=pickle.HIGHEST_PROTOCOL)
+    finally:
+        del sys.modules["spg.body"]
+    assert b"spg.body" in blob
+    path = tmp_path / CHECKPOINT_NAME
+    cloud = _cloud(2, (3, 3))
+
+    def resume():
+        job = Job(_body(cloud), np.zeros((cloud.n, 2)), end_time=1.0, checkpoint_dir=str(tmp_path))
+        with pytest.raises(spg.InputError) as info:
+            job.run(progress=False, resume=True)
+        return str(info.value)
+
+    path.write_bytes(blob)
+    msg = resume()
+    for w in ("earlier spg layout", "spg.body", "without --resume", f"delete {path}"):
+        assert w in msg, (w, msg)
+    for data, words in ((dict(version=CHECKPOINT_VERSION - 1), ["format 1"]), (dict(rows=[]), ["without a version"])):
+        path.write_bytes(pickle.dumps(data))
+        msg = resume()
+        for w in ["earlier spg layout", "without --resume", str(path)] + words:
+            assert w in msg, (w, msg)
+
+
 def test_body_checkpointed_by_older_code_unpickles():
     # A checkpoint written before F_acc became a property (plain attribute "F_acc", a kept
     # "_row_of", no force buffers) must resume: __setstate__ rebuilds det F_acc, the identity
