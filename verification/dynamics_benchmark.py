@@ -163,7 +163,7 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
                spg_frac_kinematics=tm["kinematics"] / tot, spg_frac_material=tm["material"] / tot,
                spg_frac_force=tm["force"] / tot, fe_nodes=model.nodes, fe_elements=model.elements)
     for fbar in (True, False):
-        forces = fe._Forces(model, fbar=fbar)
+        forces = fe.Forces(model, fbar=fbar)
 
         def step(forces=forces):
             forces.step(xfe)

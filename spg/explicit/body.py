@@ -198,22 +198,13 @@ class Body:
         return state
 
     def __setstate__(self, state: dict) -> None:
-        """Unpickle, also a body pickled (checkpointed) before ``F_acc`` became a property and
-        the force buffers scratch of the reference: the derived attributes are rebuilt."""
+        """Unpickle (a checkpoint of this layout: :data:`spg.explicit.job.CHECKPOINT_VERSION`;
+        earlier layouts are refused by the job before they reach here): the scratch that
+        :meth:`__getstate__` left out is rebuilt."""
         state = dict(state)
-        F_acc = state.pop("F_acc", None)
-        state.pop("_row_of", None)
-        state.setdefault("_means", False)  # bodies pickled before the mean-row gather
         state.setdefault("_stab_spare", None)  # never pickled (__getstate__)
-        state.setdefault("hooks", ())
-        state.setdefault("last_point_map", None)
-        if "_Phi" in state:  # bodies pickled before the public name
-            state["particle_values"] = state.pop("_Phi")
         self.__dict__.update(state)
-        self.F_acc = self._F_acc if F_acc is None else F_acc  # det F_acc and the identity flag
-        if "_loads" not in state:
-            p = self.points
-            self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
+        self.F_acc = self._F_acc  # det F_acc and the identity flag
 
     # -- hooks --------------------------------------------------------------------------------
     def _pair_filters(self) -> tuple:

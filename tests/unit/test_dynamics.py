@@ -359,33 +359,6 @@ def test_checkpoint_of_an_earlier_layout_is_refused(tmp_path):
             assert w in msg, (w, msg)
 
 
-def test_body_checkpointed_by_older_code_unpickles():
-    # A checkpoint written before F_acc became a property (plain attribute "F_acc", a kept
-    # "_row_of", no force buffers) must resume: __setstate__ rebuilds det F_acc, the identity
-    # flag and the buffers, and the force is the same bit for bit (also after a reset, F_acc != I).
-    import pickle
-
-    body = _body(_cloud(2, (7, 7)))
-    X = body.cloud.X
-    d = 1e-3 * np.sin(np.pi * X)
-    body.internal_force(d)
-    body.commit()
-    body.reset(d)
-    d2 = 1e-3 * np.cos(np.pi * X)
-    f_ref, _ = body.internal_force(d2)
-    state = dict(body.__dict__)
-    state["F_acc"] = state.pop("_F_acc")
-    for k in ("_J_acc", "_F_acc_identity", "_loads"):
-        del state[k]
-    state["_row_of"] = np.zeros(1, dtype=np.int64)
-    old = Body.__new__(Body)
-    old.__setstate__(state)
-    assert not old._F_acc_identity and "_row_of" not in old.__dict__
-    assert np.array_equal(old.internal_force(d2)[0], f_ref)
-    again = pickle.loads(pickle.dumps(old))
-    assert np.array_equal(again.internal_force(d2)[0], f_ref)
-
-
 def test_instability_stops_with_a_message():
     # A step above the stability limit (safety 1.6 on 2 / omega) must stop the run with a
     # message naming the particle, the time and the quantity (J or energy or non-finite).
