@@ -7,7 +7,7 @@ from .statics.boundary import Dirichlet, Traction
 from .core.errors import (InputError, InputTypeError, InvertedCellError, MeshError, ShapeFunctionError, SingularSystemError,
                      SolverError, SPGError)
 from .integration.rules import IntegrationRule, build_rule
-from .materials.models import EFFECTS, J2Plasticity, JohnsonCook, LinearElastic, von_mises
+from .materials import EFFECTS, J2Plasticity, JohnsonCook, LinearElastic, von_mises
 from .core.options import Options
 from .integration.discretization import Discretization, IntegrationPoints
 from .statics.model import LinearModel, Solution

@@ -55,7 +55,6 @@ from .kernels import explicit as nbx
 from ..integration.mass import lumped_mass
 from ..integration.discretization import Discretization
 from ..core.errors import InputError, InputTypeError
-from ..materials.models import LinearElastic
 from ..core.options import Options
 from ..geometry.particles import ParticleCloud
 
@@ -136,7 +135,7 @@ class Body:
             self.lam_s, self.mu_s = -2.0 * mu / self.dim, mu
         else:
             self.lam_s, self.mu_s = lam, mu
-        self._elastic_twin = LinearElastic(material.E, material.nu, plane="strain" if self.dim == 2 else None)
+        self._elastic_twin = material.elastic(self.dim)
         self._set_reference(cloud)
         self.mass = lumped_mass(self.points, self.density)
         n = self.n_material_points
@@ -366,14 +365,13 @@ class Body:
         nc = self.n_cons
         gamma = np.zeros(nc)
         ndir = np.zeros((1, 3, 3))  # read only where gamma > 0: none without plastic flow
-        if "plastic_strain" in new_state:
+        flow = self.material.flow_data(self.state, new_state, nc)  # None: no plastic flow
+        if flow is not None:
             s = sig[:nc]
             dev = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
             nrm = np.sqrt(np.einsum("pij,pij->p", dev, dev))
             ndir = np.where(nrm[:, None, None] > 0.0, dev / np.where(nrm > 0.0, nrm, 1.0)[:, None, None], 0.0)
-            ep_new = new_state["plastic_strain"][:nc]
-            flowing = ep_new > self.state["plastic_strain"][:nc]
-            H = self._hardening(ep_new)
+            flowing, H = flow
             gamma = np.where(flowing, 3.0 * self.mu / (3.0 * self.mu + H), 0.0)
         new = self._stab_spare
         if new is None:
@@ -381,14 +379,6 @@ class Body:
             # E is written in the in-plane block only: the rest stays zero in every reuse
             new = dict(Sigma=np.empty((S, 3, 3)), E=np.zeros((S, 3, 3)))
         return dict(ndir=np.ascontiguousarray(ndir), gamma=gamma, old=self.stab_state, new=new)
-
-    def _hardening(self, ep):
-        """Hardening slope ``d sigma_f / d ep`` (0 where the material has no flow stress)."""
-        fs = getattr(self.material, "flow_stress", None)
-        if fs is None:
-            return np.zeros_like(ep)
-        h = 1e-6
-        return np.maximum((np.asarray(fs(ep + h)) - np.asarray(fs(ep))) / h, 0.0)
 
     def _assemble(self, F, P, tangent=None):
         p = self.points
@@ -434,8 +424,8 @@ class Body:
         self._pending = None
 
     def elastic_force(self, d: np.ndarray) -> np.ndarray:
-        """Internal force of the elastic twin (same E, nu, Hencky, no history) at ``d``:
-        the stiffness seen by the stable-step estimate."""
+        """Internal force of the elastic twin (``material.elastic(dim)``: same elastic constants,
+        no history) at ``d``: the stiffness seen by the stable-step estimate."""
         F, _ = self._kinematics(d)
         P, *_ = self._stress(F, self._elastic_twin, {}, 0.0, frozenset())
         f, _ = self._assemble(F, P)

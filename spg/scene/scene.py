@@ -63,7 +63,7 @@ from ..explicit.conditions import Prescribed, RigidWall, select
 from ..explicit.integrator import SAFETY, ResetTrigger
 from ..core.errors import InputError, InputTypeError
 from ..explicit.job import Job
-from ..materials.models import EFFECTS as MATERIAL_EFFECTS, J2Plasticity, JohnsonCook, LinearElastic
+from ..materials import EFFECTS as MATERIAL_EFFECTS, J2Plasticity, JohnsonCook, LinearElastic
 from ..core.options import Options
 from ..explicit.output import FIELDS, SeriesWriter
 from ..geometry.particles import ParticleCloud
@@ -452,7 +452,7 @@ class Scene:
                              f"'rate_dependence' (set C = 0 or add the effect)")
         self.material_effects = frozenset(self.effects & MATERIAL_EFFECTS)
         try:
-            mat._check_effects(self.material_effects)
+            mat.check_effects(self.material_effects)
         except InputError as exc:
             raise InputError(f"scene.effects = {sorted(self.effects)}: {exc}") from None
 

@@ -363,7 +363,7 @@ def test_newton_failure_names_the_point(monkeypatch):
     state = jc.initial_state(3, PL)
     F = np.tile(np.eye(3), (3, 1, 1))
     F[1, 0, 1] = 0.1  # only point 1 yields
-    monkeypatch.setattr(spg.materials.models, "NEWTON_MAXIT", 1)
+    monkeypatch.setattr(spg.materials.base, "NEWTON_MAXIT", 1)
     with pytest.raises(SolverError, match="point 1"):
         jc.update(F, state, 0.0, PL)
 

@@ -136,15 +136,33 @@ def _flow(ep, dg, dt, A, B, nexp, C, epsdot0, rate, soft):
 
 
 @njit(cache=True, parallel=True)
-def hencky_update(F, Cp_inv, ep, T, dt, lam, mu, A, B, nexp, C, epsdot0, mexp, T_room, T_melt,
-                  heat, plastic, rate, thermal, linear, tol, maxit,
-                  tau, Cp_inv_new, ep_new, T_new, dw, status):
+def hencky_update(F, history, dt, moduli, flow, flags, newton, out):
     """Kirchhoff stress and new history of every point (see the module docstring).
 
-    ``Cp_inv``/``ep`` are read only if ``plastic``, ``T`` only if ``thermal``; the outputs of the
-    unused history are not written. ``tol``: Newton tolerance on the residual relative to
-    ``q_tr``; ``maxit``: iteration cap.
+    Arguments (one compile signature: float64 C-contiguous arrays, float tuples, bool flags):
+
+    * ``F`` (P, 3, 3): deformation gradient at the end of the step;
+    * ``history = (Cp_inv (P, 3, 3), ep (P,), T (P,))``: the committed history; ``Cp_inv`` and
+      ``ep`` are read only if ``plastic``, ``T`` only if ``thermal`` (unused ones may be empty
+      arrays of the same rank);
+    * ``dt``: time step (time; the rate term uses ``dg / dt``);
+    * ``moduli = (lam, mu)``: 3D Lame parameters (stress);
+    * ``flow = (A, B, nexp, C, epsdot0, mexp, T_room, T_melt, heat)``: flow-stress parameters
+      (module docstring; ``heat = taylor_quinney / (density heat_capacity)``, temperature per
+      stress);
+    * ``flags = (plastic, rate, thermal, linear)``: the effects and the closed-form return for
+      linear hardening;
+    * ``newton = (tol, maxit)``: Newton tolerance on the residual relative to ``q_tr``, iteration
+      cap (int);
+    * ``out = (tau (P, 3, 3), Cp_inv_new (P, 3, 3), ep_new (P,), T_new (P,), dw (P,),
+      status (P,) int64)``: written; the outputs of the unused history are not written.
     """
+    Cp_inv, ep, T = history
+    lam, mu = moduli
+    A, B, nexp, C, epsdot0, mexp, T_room, T_melt, heat = flow
+    plastic, rate, thermal, linear = flags
+    tol, maxit = newton
+    tau, Cp_inv_new, ep_new, T_new, dw, status = out
     P = F.shape[0]
     for c in prange((P + CHUNK - 1) // CHUNK):
         # per-point scratch, allocated once a chunk of points
