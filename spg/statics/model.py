@@ -23,7 +23,7 @@ from . import assembly
 from . import solution as statics
 from ..integration.discretization import Discretization, vci_correction
 from ..core.errors import InputTypeError
-from ..materials.models import LinearElastic
+from ..materials import LinearElastic
 from ..core.options import DEFAULTS, Options
 from ..geometry.particles import ParticleCloud
 from ..approximation.shape import ShapeFunctions
@@ -40,7 +40,10 @@ class LinearModel:
     Parameters
     ----------
     cloud : ParticleCloud
-    material : LinearElastic (``plane`` set in 2D, None in 3D).
+    material : LinearElastic (``plane`` set in 2D, None in 3D), or any material of the protocol
+        (:class:`spg.materials.Material`) with ``elasticity(dim)``, the small-strain Voigt
+        tangent ((3, 3) in 2D, (6, 6) in 3D, engineering shear, stress unit); its
+        ``check_dim(dim)`` and ``deviatoric_elasticity(dim)`` are used when present.
     approximation, dilation, integration, vci, beta, stress_points, stabilization, support,
     nodal_points, visibility, essential : method options; see :class:`spg.Options` for their meaning and
         :data:`spg.core.options.REASONS` for why the defaults are what they are.
@@ -54,7 +57,7 @@ class LinearModel:
     timings : dict of wall times in seconds ("neighbors", "shape_functions", "assembly", "solve").
     """
 
-    def __init__(self, cloud: ParticleCloud, material: LinearElastic, approximation: str = _D.approximation,
+    def __init__(self, cloud: ParticleCloud, material, approximation: str = _D.approximation,
                  dilation=_D.dilation, integration: str = _D.integration, vci: bool = _D.vci,
                  beta: float = _D.beta, stress_points: str = _D.stress_points,
                  stabilization: str = _D.stabilization, support: str = _D.support,
@@ -62,7 +65,7 @@ class LinearModel:
                  essential: str = _D.essential, options: Options | None = None):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
-        instance_of("material", material, LinearElastic, "e.g. spg.LinearElastic(E, nu, plane='strain')")
+        statics_material(material)
         given = dict(approximation=approximation, dilation=dilation, integration=integration, vci=vci, beta=beta,
                      stress_points=stress_points, stabilization=stabilization, support=support,
                      nodal_points=nodal_points, visibility=visibility, essential=essential)
@@ -74,7 +77,9 @@ class LinearModel:
             base = Options()
             changed = {k: v for k, v in given.items() if not _same(v, getattr(base, k))}
             options = options.replace(**changed) if changed else options
-        material._check_dim(cloud.dim)
+        check_dim = getattr(material, "check_dim", None)
+        if check_dim is not None:
+            check_dim(cloud.dim)
         self.cloud = cloud
         self.material = material
         self.options = options
@@ -183,6 +188,19 @@ class LinearModel:
         sol = statics.solve(self.discretization, self.material, self.stiffness, dirichlet, traction,
                             body_force, solver, tol)
         return Solution(self, sol.coefficients, sol.info)
+
+
+def statics_material(material):
+    """``material`` if it serves linear statics (a LinearElastic, or anything with a callable
+    ``elasticity(dim)``), else InputTypeError naming what is missing."""
+    if isinstance(material, LinearElastic) or callable(getattr(material, "elasticity", None)):
+        return material
+    try:
+        instance_of("material", material, LinearElastic)
+    except InputTypeError as exc:
+        raise InputTypeError(f"{exc}, or a material with elasticity(dim) (spg.materials.Material): "
+                             f"{type(material).__name__} has no elasticity(dim) method; "
+                             f"e.g. spg.LinearElastic(E, nu, plane='strain')") from None
 
 
 def _same(a, b) -> bool:

@@ -1,7 +1,9 @@
 """Linear elastostatics on a discretization: condense, solve, evaluate.
 
-:func:`solve` takes a :class:`spg.integration.discretization.Discretization`, a linear elastic material
-and the boundary conditions, and returns a :class:`Solution`. :class:`spg.LinearModel` is a
+:func:`solve` takes a :class:`spg.integration.discretization.Discretization`, a material with a
+small-strain tangent ``elasticity(dim)`` (Voigt, engineering shear; any material of the
+protocol of :mod:`spg.materials.base`) and the boundary conditions, and returns a
+:class:`Solution`. :class:`spg.LinearModel` is a
 thin facade over these functions.
 """
 from __future__ import annotations
@@ -18,6 +20,7 @@ from .boundary import (Dirichlet, Traction, as_conditions, check_rigid_modes, co
                        dirichlet_table, rigid_modes)
 from ..integration.discretization import Discretization
 from ..core.errors import InputError
+from ..materials.base import deviatoric_projector
 from ..geometry.facets import boundary_normals
 from .solvers import solve_linear
 from .topology import check_components_constrained
@@ -26,14 +29,19 @@ from ..core.voigt import strain_tensor, tensor_to_voigt_strain, voigt_to_tensor
 
 
 def stabilization_elasticity(material, dim: int, stabilization: str) -> np.ndarray:
-    """Voigt elasticity used in the stabilization term ("deviatoric" or "full")."""
+    """Voigt elasticity used in the stabilization term ("deviatoric" or "full"); a material
+    without ``deviatoric_elasticity`` gets ``P_dev C P_dev`` of its ``elasticity``."""
     if stabilization == "deviatoric":
-        return material.deviatoric_elasticity(dim)
+        dev = getattr(material, "deviatoric_elasticity", None)
+        if dev is None:
+            P = deviatoric_projector(dim)
+            return P @ material.elasticity(dim) @ P
+        return dev(dim)
     return material.elasticity(dim)
 
 
 def stiffness(disc: Discretization, material) -> sp.csr_matrix:
-    """Stiffness (d N, d N) CSR of a linear elastic material on ``disc``."""
+    """Stiffness (d N, d N) CSR on ``disc`` of the small-strain tangent ``material.elasticity(dim)``."""
     d = disc.cloud.dim
     C = material.elasticity(d)
     Cs = stabilization_elasticity(material, d, disc.options.stabilization)
