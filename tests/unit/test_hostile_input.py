@@ -3,7 +3,7 @@ accept silently (garbage out), fail on with an unclear error, or hang on.
 
 Each test expects either the specific spg error (type and a message fragment naming the
 argument / what is allowed) or, for an accepted convenience, the same answer as the explicit
-form. Cases whose fix needs a call in ``spg/model.py`` or ``spg/materials.py`` (owned by other
+form. Cases whose fix needs a call in ``spg/model.py`` or ``spg/materials/`` (owned by other
 developers) were tested here against the helpers first; the calls are wired in now and the
 model-level tests check them directly.
 """
