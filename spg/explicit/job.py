@@ -183,11 +183,8 @@ class Job:
         sig = rec["sigma"][: body.n_cons, :dim, :dim]
         out["stress"] = body.particle_average(sig)
         out["J"] = body.particle_average(rec["J"][: body.n_cons])
-        st = body.state
-        if "plastic_strain" in st:
-            out["plastic_strain"] = body.particle_average(st["plastic_strain"][: body.n_cons])
-        if "temperature" in st:
-            out["temperature"] = body.particle_average(st["temperature"][: body.n_cons])
+        for name, values in body.material.fields(body.state).items():  # per material point
+            out[name] = body.particle_average(values[: body.n_cons])
         out.update(self._effect_fields())
         return out
 
@@ -385,18 +382,14 @@ class Job:
 
     def final(self) -> SimpleNamespace:
         """Particle arrays of the current state: ``X``, ``x``, ``u``, ``v``, ``mass``, ``stress``,
-        ``J``, ``time``, ``plastic_strain`` / ``temperature`` when the material has them and the
-        effects' fields."""
+        ``J``, ``time``, the material's fields (``plastic_strain`` / ``temperature`` when it has
+        them, :meth:`spg.materials.Material.fields`) and the effects' fields."""
         body, integ = self.body, self.integ
         f = self.fields()
         x = body.positions(integ.d)
         out = dict(X=body.X0.copy(), x=x, u=x - body.X0, v=integ.v.copy(), mass=body.mass.copy(),
                    stress=f["stress"], J=f["J"], time=integ.time)
-        if "plastic_strain" in f:
-            out["plastic_strain"] = f["plastic_strain"]
-        if "temperature" in f:
-            out["temperature"] = f["temperature"]
-        for k, v in f.items():  # the effects' fields
+        for k, v in f.items():  # the material's and the effects' fields
             if k not in ("displacement", "velocity", "coefficient_velocity"):
                 out.setdefault(k, v)
         return SimpleNamespace(**out)

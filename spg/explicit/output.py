@@ -14,6 +14,8 @@ from xml.sax.saxutils import quoteattr
 import meshio
 import numpy as np
 
+#: Fields every run has, then those of the built-in materials (a material's :attr:`FIELDS` and an
+#: effect's :attr:`FIELDS` add their own; see :func:`spg.scene.scene.output_fields`).
 FIELDS = ("displacement", "velocity", "stress", "J", "plastic_strain", "temperature")
 
 
