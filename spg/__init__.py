@@ -1,13 +1,15 @@
 """spg: Smoothed Particle Galerkin meshfree solid mechanics.
 
-Layers (one module each): particles -> neighbours -> shape functions -> integration ->
-assembly -> solvers. See README.md for the architecture.
+Layers (one folder each): core -> geometry -> approximation -> integration (the seam) ->
+materials -> statics | explicit -> scene. See README.md for the architecture.
+``EFFECTS`` is the effect registry (:data:`spg.explicit.effects.EFFECTS`): the built-in effects and
+any registered one.
 """
 from .statics.boundary import Dirichlet, Traction
 from .core.errors import (InputError, InputTypeError, InvertedCellError, MeshError, ShapeFunctionError, SingularSystemError,
                      SolverError, SPGError)
 from .integration.rules import IntegrationRule, build_rule
-from .materials import EFFECTS, J2Plasticity, JohnsonCook, LinearElastic, von_mises
+from .materials import J2Plasticity, JohnsonCook, LinearElastic, von_mises
 from .core.options import Options
 from .integration.discretization import Discretization, IntegrationPoints
 from .statics.model import LinearModel, Solution
@@ -17,6 +19,7 @@ from .approximation.shape import ShapeFunctions, evaluate
 from .explicit.body import Body
 from .explicit.integrator import CentralDifference, EnergyMonitor, ResetTrigger, stable_step
 from .explicit.conditions import Prescribed, RigidWall
+from .explicit.effects import EFFECTS
 from .explicit.job import Job, RunError, RunResult
 from .scene.scene import Scene
 

@@ -353,12 +353,10 @@ class Material:
     def elastic(self, dim: int) -> "Material":
         """The elastic twin of the stable-step estimate: by default the Hencky
         :class:`~spg.materials.LinearElastic` of :meth:`elastic_moduli` (plane strain in 2D)."""
-        from .elastic import LinearElastic
-
         lam, mu = self.elastic_moduli()
         E = mu * (3.0 * lam + 2.0 * mu) / (lam + mu)
         nu = lam / (2.0 * (lam + mu))
-        return LinearElastic(E, nu, plane="strain" if dim == 2 else None)
+        return MATERIALS.get("elastic")(E, nu, plane="strain" if dim == 2 else None)  # LinearElastic
 
     def flow_data(self, old_state: dict, new_state: dict, n: int):
         """``(flowing (n,) bool, H (n,))`` of the first ``n`` points, or None (no plastic flow)."""
@@ -406,9 +404,7 @@ class HenckyMaterial(Material):
 
     def elastic(self, dim: int) -> "Material":
         """The elastic twin: ``LinearElastic(E, nu)``, plane strain in 2D (Hencky, no history)."""
-        from .elastic import LinearElastic
-
-        return LinearElastic(self.E, self.nu, plane="strain" if dim == 2 else None)
+        return MATERIALS.get("elastic")(self.E, self.nu, plane="strain" if dim == 2 else None)  # LinearElastic
 
     # -- protocol ----------------------------------------------------------------------------
     def _initial_temperature(self) -> float:  # pragma: no cover

@@ -237,7 +237,6 @@ def test_checkpoint_resume_restores_the_effect_bit_for_bit(damping, tmp_path):
     assert again.body.hooks == (eff,)
 
 
-@pytest.mark.xfail(reason="scene reads the registry after the scene rewrite", strict=False)
 def test_damping_named_in_a_scene(damping):
     alpha = 5.0
     d = {

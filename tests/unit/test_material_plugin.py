@@ -201,7 +201,7 @@ def _run(material, steps=60):
     X = cloud.X
     v0 = 0.5 * np.sin(np.pi * X) + 0.2 * (X - X.mean(0))[:, ::-1] * [-1.0, 1.0]
     job = Job(body, v0, end_time=1.0, output_every=1e30)
-    job._start()
+    job.start()
     job.end_time = steps * job.dt * (1 - 1e-9)
     res = job.run(progress=False)
     return job, res
@@ -260,7 +260,6 @@ components = ["x"]
 """
 
 
-@pytest.mark.xfail(reason="scene reads the registry after the scene rewrite", strict=False)
 def test_scene_from_toml_runs_the_plugin(tmp_path):
     path = tmp_path / "plugin.toml"
     path.write_text(SCENE_TOML)
