@@ -15,7 +15,8 @@ import numpy as np
 from .errors import InputError, InputTypeError
 
 
-def _show(value, limit: int = 80) -> str:
+def show(value, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters, for messages."""
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
@@ -30,7 +31,7 @@ def real_float(name: str, value) -> float:
     if _is_bool(value) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         if isinstance(value, np.ndarray) and value.ndim == 0 and not _is_bool(value.item()):
             return real_float(name, value.item())
-        raise InputTypeError(f"{name} must be a real number, got {_show(value)} ({type(value).__name__})")
+        raise InputTypeError(f"{name} must be a real number, got {show(value)} ({type(value).__name__})")
     v = float(value)
     if not np.isfinite(v):
         raise InputError(f"{name} must be finite, got {v!r}")
@@ -68,7 +69,7 @@ def int_value(name: str, value, *, min_value: int | None = None, max_value: int 
             raise InputError(f"{name} must be an integer, got {value!r}")
         v = int(f)
     else:
-        raise InputTypeError(f"{name} must be an integer, got {_show(value)} ({type(value).__name__})")
+        raise InputTypeError(f"{name} must be an integer, got {show(value)} ({type(value).__name__})")
     if min_value is not None and v < min_value:
         raise InputError(f"{name} must be >= {min_value}, got {v}")
     if max_value is not None and v > max_value:
@@ -80,7 +81,7 @@ def bool_value(name: str, value) -> bool:
     """``True`` or ``False`` (numpy booleans accepted); strings such as ``"no"``, numbers and
     None are refused."""
     if not _is_bool(value):
-        raise InputTypeError(f"{name} must be True or False, got {_show(value)} ({type(value).__name__})")
+        raise InputTypeError(f"{name} must be True or False, got {show(value)} ({type(value).__name__})")
     return bool(value)
 
 
@@ -95,7 +96,7 @@ def seed_value(name: str, value):
 def choice(name: str, value, allowed) -> str:
     """One of the strings in ``allowed``."""
     if not isinstance(value, str):
-        raise InputTypeError(f"{name} must be one of {tuple(allowed)}, got {_show(value)} ({type(value).__name__})")
+        raise InputTypeError(f"{name} must be one of {tuple(allowed)}, got {show(value)} ({type(value).__name__})")
     if value not in allowed:
         raise InputError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
     return value
@@ -103,22 +104,22 @@ def choice(name: str, value, allowed) -> str:
 
 def _numeric_array(name: str, value) -> np.ndarray:
     if value is None or isinstance(value, (str, bytes)):
-        raise InputTypeError(f"{name} must be an array of real numbers, got {_show(value)} ({type(value).__name__})")
+        raise InputTypeError(f"{name} must be an array of real numbers, got {show(value)} ({type(value).__name__})")
     try:
         a = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested sequences
-        raise InputError(f"{name} must be a rectangular array of real numbers, got {_show(value)}: {exc}") from None
+        raise InputError(f"{name} must be a rectangular array of real numbers, got {show(value)}: {exc}") from None
     if a.dtype == bool:
         raise InputTypeError(f"{name} must hold real numbers, got a boolean array")
     if a.dtype.kind == "c":
         raise InputTypeError(f"{name} must hold real numbers, got complex values")
     if a.dtype.kind in "USV" or (a.dtype.kind == "O" and any(isinstance(v, (str, bytes)) for v in a.reshape(-1))):
-        raise InputTypeError(f"{name} must hold real numbers, got strings ({_show(value)})")
+        raise InputTypeError(f"{name} must hold real numbers, got strings ({show(value)})")
     if a.dtype.kind not in "iuf":
         try:
             a = a.astype(float)
         except (TypeError, ValueError):
-            raise InputTypeError(f"{name} must hold real numbers, got dtype {a.dtype} ({_show(value)})") from None
+            raise InputTypeError(f"{name} must hold real numbers, got dtype {a.dtype} ({show(value)})") from None
     return a.astype(float, copy=False)
 
 
@@ -144,7 +145,7 @@ def finite_array(name: str, value, shape=None) -> np.ndarray:
 def int_array(name: str, value, ndim: int = 1) -> np.ndarray:
     """An int64 array of ``ndim`` dimensions; floats are accepted only when integral."""
     if value is None or isinstance(value, (str, bytes)):
-        raise InputTypeError(f"{name} must be an array of integers, got {_show(value)} ({type(value).__name__})")
+        raise InputTypeError(f"{name} must be an array of integers, got {show(value)} ({type(value).__name__})")
     try:
         a = np.asarray(value)
     except (TypeError, ValueError) as exc:
@@ -152,13 +153,13 @@ def int_array(name: str, value, ndim: int = 1) -> np.ndarray:
     if a.ndim != ndim:
         raise InputError(f"{name} must be a {ndim}D array of integers, got shape {a.shape}")
     if a.dtype == bool:
-        raise InputTypeError(f"{name} must hold integers, got booleans {_show(value)}")
+        raise InputTypeError(f"{name} must hold integers, got booleans {show(value)}")
     if np.issubdtype(a.dtype, np.integer):
         return a.astype(np.int64)
     if a.dtype.kind != "f":
-        raise InputTypeError(f"{name} must hold integers, got dtype {a.dtype} ({_show(value)})")
+        raise InputTypeError(f"{name} must hold integers, got dtype {a.dtype} ({show(value)})")
     if not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
-        raise InputError(f"{name} must hold integers, got {_show(value)}")
+        raise InputError(f"{name} must hold integers, got {show(value)}")
     return a.astype(np.int64)
 
 
@@ -181,7 +182,7 @@ def instance_of(name: str, value, cls, hint: str = ""):
     """``value`` if it is an instance of ``cls`` (a class or tuple of classes), else InputTypeError."""
     if not isinstance(value, cls):
         names = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple) else (cls,)))
-        raise InputTypeError(f"{name} must be a {names}, got {_show(value)} ({type(value).__name__})"
+        raise InputTypeError(f"{name} must be a {names}, got {show(value)} ({type(value).__name__})"
                              + (f"; {hint}" if hint else ""))
     return value
 

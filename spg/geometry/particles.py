@@ -291,7 +291,7 @@ class ParticleCloud:
             points = raw.astype(float)
         except (TypeError, ValueError):
             raise InputTypeError("points must be an (N, 2) or (N, 3) array of real coordinates, got "
-                                 f"{_val._show(points)}") from None
+                                 f"{_val.show(points)}") from None
         if not isinstance(cell_type, str):
             raise InputTypeError(f"cell_type must be one of 'tri', 'quad', 'tet', 'hex', got {cell_type!r}")
         if points.ndim != 2 or points.shape[1] not in (2, 3):
@@ -520,7 +520,7 @@ def _check_cells(cells, cell_type: str, n_points: int) -> np.ndarray:
         c = np.asarray(cells)
     except (TypeError, ValueError):
         raise InputError(f"cells must be a rectangular (E, nv) array of node indices, got "
-                         f"{_val._show(cells)}") from None
+                         f"{_val.show(cells)}") from None
     if c.dtype == bool or c.dtype.kind not in "iuf":
         raise InputTypeError(f"cells must hold integer node indices, got dtype {c.dtype}")
     nv = _dc.CELL_NV[cell_type]

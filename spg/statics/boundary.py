@@ -31,7 +31,7 @@ def _check_where(owner: str, where) -> None:
         return
     raise InputTypeError(f"{owner}.where must be a callable where(X) -> bool array, or a boolean mask (one entry "
                          f"per {'particle' if owner == 'Dirichlet' else 'boundary facet'}); got "
-                         f"{_val._show(where)} ({type(where).__name__})")
+                         f"{_val.show(where)} ({type(where).__name__})")
 
 
 def _canonical_components(components):
@@ -55,7 +55,7 @@ def _canonical_components(components):
             items = list(components)
         except TypeError:
             raise InputTypeError(f"{name} must be an int, an axis name or a sequence of them, got "
-                                 f"{_val._show(components)} ({type(components).__name__})") from None
+                                 f"{_val.show(components)} ({type(components).__name__})") from None
     if not items:
         raise InputError(f"{name} is empty: give at least one component (or None for all)")
     out = []
@@ -189,7 +189,7 @@ def as_conditions(conditions, cls, name: str) -> list:
         conditions = [conditions]
     if isinstance(conditions, (str, bytes, dict)) or callable(conditions) or not hasattr(conditions, "__iter__"):
         raise InputTypeError(f"{name} must be a spg.{cls.__name__} or a list of them, got "
-                             f"{_val._show(conditions)} ({type(conditions).__name__})")
+                             f"{_val.show(conditions)} ({type(conditions).__name__})")
     out = list(conditions)
     for i, bc in enumerate(out):
         if not isinstance(bc, cls):
@@ -217,7 +217,7 @@ def body_force_values(body_force, x: np.ndarray) -> np.ndarray:
     b = _val.finite_array("body_force", body_force)
     if b.shape != (d,):
         raise InputError(f"body_force must be a callable b(x) -> (q, {d}) or a constant vector of {d} components, "
-                         f"got {_val._show(body_force)} (shape {b.shape})")
+                         f"got {_val.show(body_force)} (shape {b.shape})")
     return np.broadcast_to(b, (P, d)).copy()
 
 
@@ -239,7 +239,7 @@ def _values(value, coords: np.ndarray, d: int, *extra, what: str = "prescribed v
         c = np.asarray(value, float)
         if c.ndim > 1 or (c.ndim == 1 and c.shape[0] != d):
             raise InputError(f"{what} must be a scalar or a vector of {d} components (the cloud is {d}D), got "
-                             f"{_val._show(value)} (shape {c.shape})")
+                             f"{_val.show(value)} (shape {c.shape})")
         v = np.broadcast_to(c, (coords.shape[0], d))
     v = np.asarray(v, dtype=float)
     if v.shape != (coords.shape[0], d):
