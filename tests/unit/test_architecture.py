@@ -131,6 +131,26 @@ def test_private_names_stay_in_their_package():
     assert bad == []
 
 
+def test_private_attributes_of_other_packages_modules_are_not_used():
+    # ``alias._x`` where ``alias`` is a module imported from another layer package
+    bad = []
+    for mod, (path, pkg) in MODULES.items():
+        tree = ast.parse(open(path).read())
+        aliases = {}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                target = _resolve(pkg, node)
+                for a in node.names:
+                    if f"{target}.{a.name}" in MODULES:
+                        aliases[a.asname or a.name] = f"{target}.{a.name}"
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+                    and isinstance(node.value, ast.Name) and node.value.id in aliases
+                    and _package(aliases[node.value.id]) != _package(mod)):
+                bad.append(f"{path}:{node.lineno} {aliases[node.value.id]}.{node.attr}")
+    assert bad == []
+
+
 def _decorator_names(fn):
     for d in fn.decorator_list:
         node = d.func if isinstance(d, ast.Call) else d
