@@ -57,8 +57,8 @@ def stiffness(points: IntegrationPoints, stencils, C: np.ndarray, C_stab: np.nda
     Cs = np.ascontiguousarray(C_stab, dtype=float)
     t0 = time.perf_counter()
     per = (d * np.diff(st_ptr)) ** 2
-    args = (p.indptr, p.indices, p.trial, p.test, p.petrov, p.n_consistency, p.cons_ptr, p.stab_ptr, p.anchor,
-            p.weight, float(beta), C, Cs, st_ptr, st_idx)
+    args = ((p.indptr, p.indices, p.trial, p.test), (p.n_consistency, p.cons_ptr, p.stab_ptr, p.anchor, p.weight),
+            (p.petrov, float(beta), C, Cs), (st_ptr, st_idx))
     if method == "coo":
         K = None
         for a, b in _chunks(per, TRIPLET_CHUNK):
@@ -74,7 +74,7 @@ def stiffness(points: IntegrationPoints, stencils, C: np.ndarray, C_stab: np.nda
         K_indptr, K_indices = _nb_assembly.dof_pattern(pp_ptr, pp_idx, d)
         K_data = np.zeros(K_indices.shape[0])
         for a, b in _chunks(per, BLOCK_CHUNK):
-            _nb_assembly.fill_csr(*args, a, b, gp_ptr, gp_idx, pp_ptr, pp_idx, K_indptr, K_data)
+            _nb_assembly.fill_csr(*args, a, b, (gp_ptr, gp_idx), (pp_ptr, pp_idx), (K_indptr, K_data))
         K = sp.csr_matrix((K_data, K_indices, K_indptr), shape=(d * N, d * N))
         K.has_sorted_indices = True
     else:

@@ -71,14 +71,16 @@ def _add_btcb(Bt, B, C, w, K, CB):
 
 
 @njit(cache=True)
-def _group_block(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
-                 beta, C, Cs, g, stencil, K):
+def _group_block(seam, groups, forms, g, stencil, K):
     """Dense stiffness block K (d n, d n) of group g over its stencil (n particles).
 
     Consistency points: ``w_p Btest_p^T C Btrial_p``. Stabilization points:
     ``beta w_p (B_p - B_a)^T Cs (B_p - B_a)`` with the trial gradients of the point and of its
-    anchor ``a``.
+    anchor ``a``. Argument groups: see :func:`stiffness_triplets`.
     """
+    indptr, indices, trial, test = seam
+    n_cons, cons_ptr, stab_ptr, anchor, weight = groups
+    petrov, beta, C, Cs = forms
     d = trial.shape[1]
     nv = C.shape[0]
     n = stencil.shape[0]
@@ -113,12 +115,18 @@ def _group_block(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_pt
 
 
 @njit(cache=True, parallel=True)
-def stiffness_triplets(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
-                       beta, C, Cs, st_indptr, st_indices, first, last):
+def stiffness_triplets(seam, groups, forms, stencils, first, last):
     """COO triplets (rows, cols, data) of the stiffness blocks of groups ``first <= g < last``.
 
     DOF index ``d*J + k``. Blocks are written in parallel at precomputed offsets (no races).
+
+    Argument groups (tuples): ``seam = (indptr, indices, trial, test)`` the CSR rows and
+    gradients of the points; ``groups = (n_cons, cons_ptr, stab_ptr, anchor, weight)`` the
+    group layout; ``forms = (petrov, beta, C, Cs)`` the bilinear forms; ``stencils =
+    (st_indptr, st_indices)`` the group stencils.
     """
+    trial = seam[2]
+    st_indptr, st_indices = stencils
     d = trial.shape[1]
     offs = np.zeros(last - first + 1, dtype=np.int64)
     for g in range(first, last):
@@ -132,8 +140,7 @@ def stiffness_triplets(indptr, indices, trial, test, petrov, n_cons, cons_ptr, s
         n = stencil.shape[0]
         m = d * n
         K = np.empty((m, m))
-        _group_block(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
-                     beta, C, Cs, g, stencil, K)
+        _group_block(seam, groups, forms, g, stencil, K)
         o = offs[g - first]
         for a in range(n):
             for ka in range(d):
@@ -230,11 +237,19 @@ def dof_pattern(pp_ptr, pp_idx, d):
 
 
 @njit(cache=True, parallel=True)
-def fill_csr(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
-             beta, C, Cs, st_indptr, st_indices, first, last, gp_ptr, gp_idx, pp_ptr, pp_idx, K_indptr, K_data):
+def fill_csr(seam, groups, forms, stencils, first, last, incidence, pattern, out):
     """Add the blocks of groups ``first <= g < last`` into ``K_data`` (the known CSR pattern of
     :func:`dof_pattern`): the blocks are computed in parallel into one buffer, then every particle's
-    rows gather their parts from the blocks of the groups containing it (one writer per row)."""
+    rows gather their parts from the blocks of the groups containing it (one writer per row).
+
+    ``seam``, ``groups``, ``forms``, ``stencils``: as in :func:`stiffness_triplets`;
+    ``incidence = (gp_ptr, gp_idx)`` of :func:`group_incidence`, ``pattern = (pp_ptr, pp_idx)``
+    of :func:`particle_pattern`, ``out = (K_indptr, K_data)`` (``K_data`` added into)."""
+    trial = seam[2]
+    st_indptr, st_indices = stencils
+    gp_ptr, gp_idx = incidence
+    pp_ptr, pp_idx = pattern
+    K_indptr, K_data = out
     d = trial.shape[1]
     offs = np.zeros(last - first + 1, dtype=np.int64)
     for g in range(first, last):
@@ -245,8 +260,7 @@ def fill_csr(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, a
         stencil = st_indices[st_indptr[g]:st_indptr[g + 1]]
         m = d * stencil.shape[0]
         K = np.empty((m, m))
-        _group_block(indptr, indices, trial, test, petrov, n_cons, cons_ptr, stab_ptr, anchor, weight,
-                     beta, C, Cs, g, stencil, K)
+        _group_block(seam, groups, forms, g, stencil, K)
         o = offs[g - first]
         for r in range(m):
             for c in range(m):
