@@ -405,9 +405,9 @@ class Body:
             else:
                 if tangent is not None:
                     o, n = tangent["old"], tangent["new"]
-                    nbx.tangent_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, float(self.mu),
-                                              tangent["ndir"], tangent["gamma"], o["Sigma"], o["E"],
-                                              n["Sigma"], n["E"], Pst)
+                    nbx.tangent_stabilization((F, Ra, nc, p.anchor), dim, (self.lam_s, self.mu_s, float(self.mu)),
+                                              (tangent["ndir"], tangent["gamma"]),
+                                              (o["Sigma"], o["E"], n["Sigma"], n["E"]), Pst)
                 else:
                     nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
         Tc, Ts = self._loads

@@ -294,8 +294,7 @@ def _elastic_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, Pst, k, E, Sg):
 
 
 @njit(cache=True, parallel=True)
-def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
-                          Sig_new, E_new, Pst):
+def tangent_stabilization(kin, dim, moduli, flow, state, Pst):
     """Incremental co-rotational stabilization with the anchor's elastic-plastic tangent.
 
     ``E = sym(R_a^T (F_s - F_a))`` as in :func:`elastic_stabilization`; with ``dE = E - E_old``
@@ -306,7 +305,13 @@ def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gam
     (0 otherwise) make ``2 mu (I_dev - gamma n (x) n)`` the continuum elastic-plastic tangent
     of a Mises material. ``Pst = R_a Sig``. Elastic (gamma = 0) and from zero state it equals
     :func:`elastic_stabilization` exactly.
+
+    Argument groups (tuples): ``kin = (F, Ra, n_cons, anchor)`` (F at all points, anchor
+    rotations, the consistency count and the anchors), ``moduli = (lam_s, mu_s, mu)``,
+    ``flow = (ndir, gamma)`` of the anchors, ``state = (Sig_old, E_old, Sig_new, E_new)``
+    the co-rotated stabilization stress and strain, read and written.
     """
+    F, Ra, n_cons, anchor = kin
     S = F.shape[0] - n_cons
     for c in prange((S + CHUNK - 1) // CHUNK):
         E = np.zeros((3, 3))
@@ -315,19 +320,20 @@ def tangent_stabilization(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gam
         nc = np.zeros((3, 3))
         for k in range(c * CHUNK, min(S, (c + 1) * CHUNK)):
             if dim == 3:  # literal dimension, as in elastic_stabilization
-                _tangent_stab_point(F, Ra, n_cons, anchor, 3, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
-                                    Sig_new, E_new, Pst, k, E, dE, Sg, nc)
+                _tangent_stab_point(kin, 3, moduli, flow, state, Pst, k, E, dE, Sg, nc)
             else:
-                _tangent_stab_point(F, Ra, n_cons, anchor, 2, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
-                                    Sig_new, E_new, Pst, k, E, dE, Sg, nc)
+                _tangent_stab_point(kin, 2, moduli, flow, state, Pst, k, E, dE, Sg, nc)
 
 
 @njit(cache=True, inline="always")
-def _tangent_stab_point(F, Ra, n_cons, anchor, dim, lam_s, mu_s, mu, ndir, gamma, Sig_old, E_old,
-                        Sig_new, E_new, Pst, k, E, dE, Sg, nc):
+def _tangent_stab_point(kin, dim, moduli, flow, state, Pst, k, E, dE, Sg, nc):
     """One point of :func:`tangent_stabilization` (E, dE, Sg, nc: (3, 3) scratch; Sg is
     zeroed here because all of it is stored, the others' in-plane blocks are overwritten
     before they are read)."""
+    F, Ra, n_cons, anchor = kin
+    lam_s, mu_s, mu = moduli
+    ndir, gamma = flow
+    Sig_old, E_old, Sig_new, E_new = state
     s = n_cons + k
     a = anchor[s]
     R = Ra[a]
