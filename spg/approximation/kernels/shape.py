@@ -169,11 +169,12 @@ def _rk_moments(dx, w, s, H, M):
 
 
 @njit(cache=True)
-def _rk_point(dx, nbr, support, shape, want_grad, vals, grads, gw, w, s, rk, H, b, rhs):
+def _rk_point(dx, nbr, support, shape, want_grad, vals, grads, gw, w, s, rks):
     """Linear RK at one point. ``dx`` (n, d) = x - X_J. Fills vals (n,), grads (n, d).
 
-    Scratch: ``gw`` (>= n, d), ``w`` (>= n,), ``s`` (d,), ``rk`` (3, d+1, d+1) (moment matrix
-    and two work copies), ``H`` (d+1,), ``b`` (d+1, 1), ``rhs`` (d+1, d)."""
+    Scratch: ``gw`` (>= n, d), ``w`` (>= n,), ``s`` (d,), ``rks = (rk, H, b, rhs)`` with ``rk``
+    (3, d+1, d+1) (moment matrix and two work copies), ``H`` (d+1,), ``b`` (d+1, 1), ``rhs`` (d+1, d)."""
+    rk, H, b, rhs = rks
     n, d = dx.shape
     nb = d + 1
     M, Mf, Mk = rk[0], rk[1], rk[2]
@@ -320,24 +321,22 @@ def _gmf_moments(psi, r, m, restricted, n, R, J):
 
 
 @njit(cache=True, inline="always")
-def _gmf_point(dx, nbr, support, shape, normal, want_grad, vals, grads, r, gw, logw, psi, ptrial, active,
-               vec, mat, step):
+def _gmf_point(dx, nbr, support, shape, normal, want_grad, vals, grads, gmf):
     """GMF convex approximation at one point; optional facet normal for boundary points.
 
     With a normal: on the local hull the facet-plane (lower-dimensional) approximation is
     used; off the hull the full one, and if that is singular (a facet point on a concave
     boundary whose only neighbours beyond the facet plane are barely beyond it) the facet-plane
     approximation again. Both reproduce linear fields, so boundary quadratures (tractions, VCI)
-    stay consistent; values only in the facet-plane case.
+    stay consistent; values only in the facet-plane case. ``gmf``: the scratch tuple of
+    :func:`_gmf_eval`.
     """
-    status = _gmf_eval(dx, nbr, support, shape, normal, False, want_grad, vals, grads, r, gw, logw, psi,
-                       ptrial, active, vec, mat, step)
+    status = _gmf_eval(dx, nbr, support, shape, normal, False, want_grad, vals, grads, gmf)
     nn = 0.0
     for k in range(dx.shape[1]):
         nn += normal[k] * normal[k]
     if status != OK and status != HULL_GRADIENT and nn > 0.0 and not want_grad:
-        status = _gmf_eval(dx, nbr, support, shape, normal, True, want_grad, vals, grads, r, gw, logw, psi,
-                           ptrial, active, vec, mat, step)
+        status = _gmf_eval(dx, nbr, support, shape, normal, True, want_grad, vals, grads, gmf)
     return status
 
 
@@ -422,10 +421,12 @@ def _gmf_restrict(dx, normal, force_plane, r, active, s, m):
 
 
 @njit(cache=True)
-def _gmf_newton(n, restricted, r, logw, psi, ptrial, active, m, lam, trial, R, J, step):
-    """Damped Newton on the dual ``log Z(lam)`` over the first ``n`` rows. At convergence
-    (returns OK) ``lam``, ``psi`` and the residual ``R`` and Hessian ``J`` at ``lam``; else
-    returns SINGULAR_MOMENT or NEWTON_FAILED."""
+def _gmf_newton(n, restricted, rows, psi, ptrial, m, lam, trial, R, J, step):
+    """Damped Newton on the dual ``log Z(lam)`` over the first ``n`` rows, ``rows = (r, logw,
+    active)`` (scaled offsets, log weights, active set). At convergence (returns OK) ``lam``,
+    ``psi`` and the residual ``R`` and Hessian ``J`` at ``lam``; else returns SINGULAR_MOMENT
+    or NEWTON_FAILED."""
+    r, logw, active = rows
     d = lam.shape[0]
     for k in range(d):
         lam[k] = 0.0
@@ -502,13 +503,14 @@ def _gmf_gradients(dx, psi, gw, gbar, Hm, rhs, grads):
 
 
 @njit(cache=True)
-def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, grads, r, gw, logw, psi, ptrial,
-              active, vec, mat, step):
+def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, grads, gmf):
     """GMF at one point; ``force_plane`` restricts to the facet plane of ``normal``.
 
-    Scratch: ``r``, ``gw`` (>= n, d), ``logw``, ``psi``, ``ptrial`` (>= n,), ``active`` (>= n,)
-    bool, ``vec`` (6, d) (s, m, lam, trial, R, gbar), ``mat`` (3, d, d) (J, Hm, rhs), ``step`` (d, 1).
+    Scratch ``gmf = (r, gw, logw, psi, ptrial, active, vec, mat, step)``: ``r``, ``gw`` (>= n, d),
+    ``logw``, ``psi``, ``ptrial`` (>= n,), ``active`` (>= n,) bool, ``vec`` (6, d) (s, m, lam,
+    trial, R, gbar), ``mat`` (3, d, d) (J, Hm, rhs), ``step`` (d, 1).
     """
+    r, gw, logw, psi, ptrial, active, vec, mat, step = gmf
     n, d = dx.shape
     s, m, lam, trial, R, gbar = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5]
     J = mat[0]
@@ -520,7 +522,7 @@ def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, gra
             nact += 1
     if nact == 0:
         return NO_NEIGHBOURS
-    status = _gmf_newton(n, restricted, r, logw, psi, ptrial, active, m, lam, trial, R, J, step)
+    status = _gmf_newton(n, restricted, (r, logw, active), psi, ptrial, m, lam, trial, R, J, step)
     if status != OK:
         return status
     # one more full Newton step (J is the Hessian at lam): the gradient identity
@@ -569,6 +571,8 @@ def shape_functions(indptr, indices, dx, support, shape, approximation, normals,
         for p in range(first, last):
             nmax = max(nmax, indptr[p + 1] - indptr[p])
         r, gw, logw, psi, ptrial, active, vec, mat, step, rk, H, b, rhs = _scratch(nmax, d)
+        rks = (rk, H, b, rhs)
+        gmf = (r, gw, logw, psi, ptrial, active, vec, mat, step)
         for p in range(first, last):
             lo = indptr[p]
             hi = indptr[p + 1]
@@ -578,8 +582,8 @@ def shape_functions(indptr, indices, dx, support, shape, approximation, normals,
             g = grads[lo:hi]  # (0, d) when gradients are not wanted: never written then
             if approximation == RK:
                 status[p] = _rk_point(dx[lo:hi], indices[lo:hi], support, shape, want_grad, vals[lo:hi], g,
-                                      gw, logw, vec[0], rk, H, b, rhs)
+                                      gw, logw, vec[0], rks)
             else:
                 status[p] = _gmf_point(dx[lo:hi], indices[lo:hi], support, shape, normals[p], want_grad,
-                                       vals[lo:hi], g, r, gw, logw, psi, ptrial, active, vec, mat, step)
+                                       vals[lo:hi], g, gmf)
     return vals, grads, status
