@@ -157,7 +157,13 @@ def _leaves(e, rx, ry, rz, ptr, fac, normal, centroid, X, nodes, tol):
 
 
 @njit(cache=True)
-def _exits(a, b, prow, pcol, blocked, pptr, pfac, cptr, cfac, normal, centroid, X, nodes, tol):
+def _exits(a, b, prow, pcol, blocked, pfacets, cfacets, geometry, tol):
+    """Also block the segments a -> b that leave the body where they start (at the point
+    ``prow``, facets ``pfacets = (pptr, pfac)``) or end (particle ``pcol``, ``cfacets = (cptr,
+    cfac)``); ``geometry = (normal, centroid, X, nodes)`` of the facets (see :func:`_leaves`)."""
+    pptr, pfac = pfacets
+    cptr, cfac = cfacets
+    normal, centroid, X, nodes = geometry
     m = a.shape[0]
     d = a.shape[1]
     for i in range(m):
@@ -203,7 +209,7 @@ def blocked_pairs(neighbors: Neighbors, points, centers, cloud, tol: float = 1e-
     # segments that start or end on the boundary and run outside from there
     pptr, pfac = point_facets(cloud, pts, pad)
     cptr, cfac = point_facets(cloud, ctr, pad)
-    return _exits(a, b, rows.astype(np.int64), cols, blocked, pptr, pfac, cptr, cfac, normal, centroid, X, nodes,
+    return _exits(a, b, rows.astype(np.int64), cols, blocked, (pptr, pfac), (cptr, cfac), (normal, centroid, X, nodes),
                   tol)
 
 
