@@ -312,17 +312,26 @@ def tangent_stabilization(kin, dim, moduli, flow, state, Pst):
     the co-rotated stabilization stress and strain, read and written.
     """
     F, Ra, n_cons, anchor = kin
+    lam_s, mu_s, mu = moduli
+    ndir, gamma = flow
+    Sig_old, E_old, Sig_new, E_new = state
     S = F.shape[0] - n_cons
     for c in prange((S + CHUNK - 1) // CHUNK):
         E = np.zeros((3, 3))
         dE = np.zeros((3, 3))
         Sg = np.zeros((3, 3))
         nc = np.zeros((3, 3))
+        # the groups built again in the parallel body: an argument tuple captured by the
+        # parallel loop would be read through memory at every point (about 6 % slower)
+        kin_c = (F, Ra, n_cons, anchor)
+        moduli_c = (lam_s, mu_s, mu)
+        flow_c = (ndir, gamma)
+        state_c = (Sig_old, E_old, Sig_new, E_new)
         for k in range(c * CHUNK, min(S, (c + 1) * CHUNK)):
             if dim == 3:  # literal dimension, as in elastic_stabilization
-                _tangent_stab_point(kin, 3, moduli, flow, state, Pst, k, E, dE, Sg, nc)
+                _tangent_stab_point(kin_c, 3, moduli_c, flow_c, state_c, Pst, k, E, dE, Sg, nc)
             else:
-                _tangent_stab_point(kin, 2, moduli, flow, state, Pst, k, E, dE, Sg, nc)
+                _tangent_stab_point(kin_c, 2, moduli_c, flow_c, state_c, Pst, k, E, dE, Sg, nc)
 
 
 @njit(cache=True, inline="always")
