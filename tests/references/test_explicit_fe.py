@@ -46,6 +46,8 @@ LAWS = {
 }
 
 
+@pytest.mark.long
+@pytest.mark.verification
 @pytest.mark.parametrize("name", sorted(LAWS))
 def test_numba_return_map_matches_numpy_reference(name):
     par = LAWS[name]
@@ -68,6 +70,8 @@ def test_numba_return_map_matches_numpy_reference(name):
     assert ep.min() > 0.005  # every point yields
 
 
+@pytest.mark.long
+@pytest.mark.verification
 def test_numba_return_map_matches_spg():
     spg = pytest.importorskip("spg")
     par = LAWS["linear"]
@@ -98,6 +102,8 @@ def hencky_tau(mat, stretches):
 ELASTIC = Material(rho=1000.0, E=1.0, nu=0.4999, A=1e30)
 
 
+@pytest.mark.long
+@pytest.mark.verification
 def test_homogeneous_patch_axisymmetric_distorted():
     base = axisymmetric_model(3, 3, R0=1.0, L0=2.0, material=ELASTIC)
     X = base.X.copy()
@@ -120,6 +126,8 @@ def test_homogeneous_patch_axisymmetric_distorted():
     assert abs(U - psi * np.pi * 2.0) <= 1e-9 * U  # reference volume pi R0^2 L0
 
 
+@pytest.mark.long
+@pytest.mark.verification
 def test_homogeneous_patch_quarter_cylinder():
     m = quarter_model(2, 2, 3, R0=1.0, L0=1.0, material=ELASTIC)
     st = np.array([1.05, 1.05, 0.92])
@@ -139,6 +147,7 @@ def test_homogeneous_patch_quarter_cylinder():
     assert abs(m.mass.sum() - ELASTIC.rho * m.w0.sum()) <= 1e-12 * m.mass.sum()
 
 
+@pytest.mark.long
 @pytest.mark.verification
 def test_fbar_has_one_volumetric_constraint_per_element():
     nearly = Material(rho=1000.0, E=1.0, nu=0.499999, A=1e30)
@@ -154,6 +163,8 @@ def test_fbar_has_one_volumetric_constraint_per_element():
     assert counts[False] >= 0.8 * n_modes  # full integration: nearly every mode is volumetric
 
 
+@pytest.mark.long
+@pytest.mark.verification
 def test_power_iteration_stable_step():
     m = axisymmetric_model(3, 6, material=CASE_A["material"])
     free = ~m.fixed.ravel()
@@ -166,6 +177,7 @@ def test_power_iteration_stable_step():
     assert dt <= 0.9 * 2.0 / np.sqrt(lam_exact) / np.sqrt(0.97)
 
 
+@pytest.mark.long
 @pytest.mark.verification
 def test_free_bar_first_mode_energy_and_bar_speed():
     """Free-free bar started in its first discrete axial mode (velocity): energy within 0.1 %

@@ -18,6 +18,9 @@ from references.explicit_fe import Forces, quarter_model
 from references.hex8_fast import Hex8Force
 
 
+# compiles the reference hex8 kernels, which nothing else in the default run needs
+pytestmark = [pytest.mark.verification, pytest.mark.long]
+
 @pytest.fixture(scope="module")
 def model():
     return quarter_model(2, 2, 6)

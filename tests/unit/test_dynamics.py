@@ -93,6 +93,8 @@ def _stabilization_energy(body, F):
     return float(body.options.beta * p.weight[nc:] @ W)
 
 
+@pytest.mark.long
+@pytest.mark.verification
 @pytest.mark.parametrize("reading", ["material", "elastic"])
 def test_free_elastic_body_energy_1e4_steps(reading):
     # Free body, 1e4 steps at the default safety (with the default stable-step refresh): the

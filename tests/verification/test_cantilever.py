@@ -66,6 +66,7 @@ def test_fe_q1_baseline_through_the_study_pipeline():
     assert r["tip"] == pytest.approx(8.8346e-3, rel=1e-3)
 
 
+@pytest.mark.long
 @pytest.mark.verification
 @pytest.mark.parametrize("particles,method", CASES_MISS)
 def test_l2_rate(particles, method):
@@ -73,6 +74,7 @@ def test_l2_rate(particles, method):
     assert rate >= L2_MIN, f"{method} on {particles}: L2 rate {rate:.3f} < {L2_MIN}"
 
 
+@pytest.mark.long
 @pytest.mark.verification
 @pytest.mark.parametrize("particles,method", CASES)
 def test_energy_rate(particles, method):
@@ -80,6 +82,7 @@ def test_energy_rate(particles, method):
     assert rate >= ENERGY_MIN, f"{method} on {particles}: energy rate {rate:.3f} < {ENERGY_MIN}"
 
 
+@pytest.mark.long
 @pytest.mark.verification
 @pytest.mark.parametrize("particles,method", CASES_MISS)
 def test_tip_deflection_at_finest_level(particles, method):

@@ -56,6 +56,7 @@ def test_l_shape_clamped_on_its_re_entrant_faces(case, results):
     assert rows[-1]["scni"] < rows[0]["scni"] / 1.5
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("case", ["beams", "beams-inner"])
 def test_beams_mesh_against_p1_on_the_same_nodes(case, results):
     res = results(case)[0]

@@ -32,6 +32,7 @@ def rates_2d():
     return df, irregular.rates(df)
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("case", ["delaunay-s0", "delaunay-s1", "delaunay-s2", "jitter0.3", "cylinder-nu0.3"])
 def test_default_converges_on_irregular_particles(rates_2d, case):
     r = rates_2d[1].set_index(["case", "method"]).loc[(case, "scni")]
@@ -40,6 +41,7 @@ def test_default_converges_on_irregular_particles(rates_2d, case):
     assert r["l2_vs_fe"] <= irregular.ACCEPT["l2_vs_fe"], r.to_dict()
 
 
+@pytest.mark.long
 def test_default_does_not_lock(rates_2d):
     df = rates_2d[0]
     sub = df[(df["case"] == "cylinder-nu0.4999")]
@@ -212,6 +214,7 @@ def test_evaluation_continuous_up_to_the_boundary(dim):
                 assert np.abs(u - pts @ A.T).max() <= 2 * eps * h * np.abs(A).max() * dim + 1e-12, (eps, axis, side)
 
 
+@pytest.mark.long
 def test_free_square_32_default_has_no_spurious_modes():
     """32 x 32 particles: none of the first 20 non-rigid modes of the default is spurious (Q1 Rayleigh
     quotient over the eigenvalue above modes.SPURIOUS_RATIO), as the issue asks for 16 x 16 and 32 x 32

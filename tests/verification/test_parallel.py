@@ -9,7 +9,7 @@ pytest.importorskip("dask.distributed")
 
 from verification import common, parallel, patch  # noqa: E402
 
-pytestmark = pytest.mark.usefixtures("single_thread")
+pytestmark = [pytest.mark.verification, pytest.mark.usefixtures("single_thread")]
 
 
 def _numbers(res: dict) -> dict:
@@ -17,6 +17,7 @@ def _numbers(res: dict) -> dict:
     return {k: v for k, v in res.items() if not k.startswith("t_")}
 
 
+@pytest.mark.long
 def test_worker_results_equal_serial_results(tmp_path, monkeypatch):
     monkeypatch.setattr(common, "CACHE", tmp_path / "cache")
     calls = [c for c in patch.case_calls(quick=True)

@@ -31,6 +31,7 @@ def run_case(case, scheme, quick):
 SLOW_CASES = ("taylor-1.5x", "taylor-2x")
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES])
 def test_spg_stays_stable(case):
     r = run_case(case, "spg", quick=True)

@@ -61,6 +61,7 @@ def coarse_run():
     return simulate(0.8, "spg", end_time=T_END)
 
 
+@pytest.mark.long
 def test_coarse_taylor_bar_runs_and_conserves_energy(coarse_run):
     r = coarse_run
     assert r["status"] == "completed", r["status"]
@@ -78,6 +79,7 @@ def test_coarse_taylor_bar_runs_and_conserves_energy(coarse_run):
     "7.250 mm (band 3.5 %) and -1.6 % against the matched coarse FE mesh 4x40 (7.092 mm). The 7.452 mm "
     "measured before the stabilization history was matched through resets (spg.explicit.body.match_points) came "
     "partly from history mixed between the stress points of a particle at every reset"))
+@pytest.mark.long
 def test_coarse_taylor_bar_length_and_footprint_in_fe_bands(coarse_run):
     r = coarse_run
     L, R = r["L_f_mm"], r["R_f_mm"]
