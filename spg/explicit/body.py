@@ -14,32 +14,9 @@ integration seam :class:`spg.integration.discretization.IntegrationPoints`, and 
 (identity until the first reset), so the material always sees the total deformation and
 its history is carried through resets unchanged.
 
-Stabilization (``stabilization_stress``; default reading (b) with the tangent modulus, see
-:data:`DEFAULT_STAB_READING`):
-
-* ``"material"`` (reading a): the material runs at every stabilization point with its own
-  history, ``Pst_s = P_s - P_a``; for small strain elasticity this is the linear SPG
-  stabilization with the full C, and in plastic flow it softens with the material;
-* ``"elastic"`` (reading b): co-rotational elastic ``Pst_s = R_a [C_stab : sym(R_a^T (F_s - F_a))]``
-  with ``R_a`` from the polar decomposition of the anchor's F (zero for a rigid motion).
-
-Modulus of reading (b) (``stabilization_modulus``):
-
-* ``"elastic"``: the total form above, the elastic ``C_stab`` throughout. The strain difference
-  ``F_s - F_a`` of a smooth field is the strain gradient times the stress-point offset, so
-  the stabilization energy is about ``beta mu h^2 |grad eps|^2``: an O(h^2) perturbation in
-  elasticity, but in developed plastic flow, where the material's tangent is the hardening
-  modulus (orders of magnitude below ``mu``), it dominates the material's resistance and
-  stiffens the plastic zone (the Taylor bar footprint comes out far too small). Its memory
-  is erased by every reference reset (``F`` is relative to the current reference), so the
-  result also depends on how often resets happen;
-* ``"tangent"``: incremental and co-rotational, ``Sig += C_t : dE`` with
-  ``dE = d sym(R_a^T (F_s - F_a))``, ``Pst = R_a Sig``, where ``C_t`` is the anchor's continuum
-  elastic-plastic tangent of a Mises material, ``C_stab - 2 mu 3 mu / (3 mu + H) n (x) n``
-  while the anchor flows (``n`` the unit deviator of its stress, ``H`` the hardening slope of
-  the material's ``flow_stress``) and ``C_stab`` otherwise: elastic (and identical to
-  ``"elastic"``) for elastic bodies and for hourglass patterns orthogonal to the flow
-  direction, plastic along it. ``Sig`` is a state carried through resets.
+Stabilization (``stabilization_stress`` and ``stabilization_modulus``; default reading (b) with
+the tangent modulus): one class per reading in :mod:`spg.explicit.stabilization`, which owns its
+state, its stress at the stabilization points and its remap through a reset.
 
 ``Options.stabilization`` = "deviatoric" (default) keeps the deviatoric part only (no
 volumetric locking), "full" the whole tensor. Plane strain (``dim = 2``): F is 3x3 with
@@ -54,40 +31,14 @@ import numpy as np
 
 from .effects import hook
 from .kernels import explicit as nbx
+from .stabilization import (DEFAULT_STAB_MODULUS, DEFAULT_STAB_READING, STAB_MODULI, STAB_READINGS,  # noqa: F401
+                            make_stabilization, resolve_stabilization)
 from ..integration.mass import lumped_mass
 from ..integration.discretization import Discretization
 from ..core.errors import InputError, InputTypeError
 from ..core.options import Options
 from ..geometry.particles import ParticleCloud
 from ..integration.points import IntegrationPoints
-
-STAB_READINGS = ("material", "elastic")
-#: Modulus of the elastic reading (b): "elastic" (the elastic C_stab throughout, total form) or
-#: "tangent" (incremental, the anchor's elastic-plastic tangent; see the module docstring).
-STAB_MODULI = ("elastic", "tangent")
-#: Defaults: reading (b) with the tangent modulus, the only combination that completes the
-#: Taylor bar within 5 % of the FE reference (reports/taylor: reading (a) stops at J < 0 after
-#: 5.7 us, reading (b) with the elastic modulus gives a footprint 19 % too small). For elastic
-#: bodies without resets the tangent modulus is the elastic one exactly.
-DEFAULT_STAB_READING = "elastic"
-DEFAULT_STAB_MODULUS = "tangent"
-
-
-def resolve_stabilization(reading: str, modulus: str | None, prefix: str = "") -> str:
-    """Check a (reading, modulus) pair and return the modulus (``None``: the default of the
-    reading, "tangent" for "elastic"; reading "material" has no modulus of its own, "elastic"
-    stands for none). ``prefix`` goes before the key names in the messages (a scene's table)."""
-    if reading not in STAB_READINGS:
-        raise InputError(f"{prefix}stabilization_stress must be one of {STAB_READINGS}, got {reading!r}")
-    if modulus is None:
-        return DEFAULT_STAB_MODULUS if reading == "elastic" else "elastic"
-    if modulus not in STAB_MODULI:
-        raise InputError(f"{prefix}stabilization_modulus must be one of {STAB_MODULI}, got {modulus!r}")
-    if modulus != "elastic" and reading != "elastic":
-        raise InputError(f"{prefix}stabilization_modulus = {modulus!r} needs stabilization_stress = 'elastic', "
-                         f"got {reading!r}")
-    return modulus
-
 
 #: Relative step of the inward nudge of hull particles before evaluating u^h there (GMF
 #: functions have no Newton solution exactly on the convex hull; 1e-7 of the distance to the
@@ -160,34 +111,25 @@ class Body:
         self.timings = {"kinematics": 0.0, "material": 0.0, "force": 0.0, "setup": 0.0}
         lam, mu = material.elastic_moduli()
         self.lam, self.mu = lam, mu
-        if self.options.stabilization == "deviatoric":
-            self.lam_s, self.mu_s = -2.0 * mu / self.dim, mu
-        else:
-            self.lam_s, self.mu_s = lam, mu
         self._elastic_twin = material.elastic(self.dim)
         self.hooks = tuple(hooks)
         self.last_point_map = None
         self.set_reference(cloud)
+        self.stabilization = make_stabilization(stabilization_stress, stabilization_modulus, lam, mu, self.dim,
+                                                self.options.stabilization, self.points.n_points - self.n_cons)
         self.mass = lumped_mass(self.points, self.density)
         n = self.n_material_points
         self.state = material.initial_state(n, self.effects, temperature=temperature)
         self.F_acc = np.tile(np.eye(3), (n, 1, 1))
-        S = self.points.n_points - self.n_cons
-        self.stab_state = None
-        self._stab_spare = None  # the arrays of the replaced tangent state, reused by the next evaluation
-        if stabilization_modulus == "tangent":
-            self.stab_state = dict(Sigma=np.zeros((S, 3, 3)), E=np.zeros((S, 3, 3)))
         self._pending = None
         self.last = None  # the committed evaluation (F, P, Pst, tau, J)
 
     def __getstate__(self) -> dict:
-        """Pickle (checkpoint) without the spare stabilization buffers (scratch, rebuilt on use)
-        and without the hooks (the effects of a run are checkpointed by their ``state()``; a
+        """Pickle (checkpoint) without the hooks (the effects of a run are checkpointed by their ``state()``; a
         resumed job attaches its own with :meth:`set_hooks`)."""
         import copy
 
         state = dict(self.__dict__)
-        state.pop("_stab_spare", None)
         state["hooks"] = ()
         disc = state.get("disc")
         if disc is not None and getattr(disc, "pair_filters", ()):
@@ -200,8 +142,6 @@ class Body:
         """Unpickle (a checkpoint of this layout: :data:`spg.explicit.job.CHECKPOINT_VERSION`;
         earlier layouts are refused by the job before they reach here): the scratch that
         :meth:`__getstate__` left out is rebuilt."""
-        state = dict(state)
-        state.setdefault("_stab_spare", None)  # never pickled (__getstate__)
         self.__dict__.update(state)
         self.F_acc = self._F_acc  # det F_acc and the identity flag
 
@@ -374,8 +314,14 @@ class Body:
         return self.points.n_particles
 
     @property
+    def stab_state(self) -> dict | None:
+        """The stabilization's own history (``Sigma``, ``E`` (S, 3, 3) of the tangent reading;
+        None for the others)."""
+        return self.stabilization.state
+
+    @property
     def n_material_points(self) -> int:
-        return self.points.n_points if self.stabilization_stress == "material" else self.n_cons
+        return self.points.n_points if self.stabilization.material_at_stabilization_points else self.n_cons
 
     def positions(self, d: np.ndarray) -> np.ndarray:
         """Current particle positions ``x_I = X_I + u^h(X_I)`` (N, dim)."""
@@ -453,58 +399,29 @@ class Body:
         except InputError as exc:
             raise _nonadmissible(exc) from None
         t2 = time.perf_counter()
-        tangent = None
-        if self.stab_state is not None:
-            tangent = self._tangent_data(sig, new_state)
-        f, Pst = self._assemble(F, P, tangent)
+        stab = self.stabilization.prepare(self.material, self.state, sig, new_state, self.n_cons)
+        f, Pst = self._assemble(F, P, stab)
         t3 = time.perf_counter()
         self.timings["kinematics"] += t1 - t0
         self.timings["material"] += t2 - t1
         self.timings["force"] += t3 - t2
         rec = dict(F=F, P=P, Pst=Pst, sigma=sig, J=J, dw=dw, bad=bad)
-        self._pending = (new_state, rec, None if tangent is None else tangent["new"])
+        self._pending = (new_state, rec, stab)
         return f, rec
 
-    def _tangent_data(self, sig, new_state):
-        """Flow direction and tangent factor of every anchor for the "tangent" modulus."""
-        nc = self.n_cons
-        gamma = np.zeros(nc)
-        ndir = np.zeros((1, 3, 3))  # read only where gamma > 0: none without plastic flow
-        flow = self.material.flow_data(self.state, new_state, nc)  # None: no plastic flow
-        if flow is not None:
-            s = sig[:nc]
-            dev = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
-            nrm = np.sqrt(np.einsum("pij,pij->p", dev, dev))
-            ndir = np.where(nrm[:, None, None] > 0.0, dev / np.where(nrm > 0.0, nrm, 1.0)[:, None, None], 0.0)
-            flowing, H = flow
-            gamma = np.where(flowing, 3.0 * self.mu / (3.0 * self.mu + H), 0.0)
-        new = self._stab_spare
-        if new is None:
-            S = self.points.n_points - nc
-            # E is written in the in-plane block only: the rest stays zero in every reuse
-            new = dict(Sigma=np.empty((S, 3, 3)), E=np.zeros((S, 3, 3)))
-        return dict(ndir=np.ascontiguousarray(ndir), gamma=gamma, old=self.stab_state, new=new)
-
-    def _assemble(self, F, P, tangent=None):
+    def _assemble(self, F, P, stab=None):
+        """Force gather of the point stresses; ``stab``: the stabilization's data of this
+        evaluation (:meth:`spg.explicit.stabilization.Stabilization.prepare`; None: the elastic
+        stabilization stress, as for the stable-step estimate)."""
         p = self.points
         nc, dim = self.n_cons, self.dim
         S = p.n_points - nc
         Pst = np.empty((S, 3, 3))  # every kernel below writes all of it
         if S:
-            dev = self.options.stabilization == "deviatoric"
             Ra = np.empty((nc, 3, 3))
-            if self.stabilization_stress == "elastic" or dev:
+            if self.stabilization.needs_rotations():
                 nbx.polar_rotations(F[:nc], dim, Ra)
-            if self.stabilization_stress == "material":
-                nbx.material_stabilization(P, Ra, nc, p.anchor, dim, dev, Pst)
-            else:
-                if tangent is not None:
-                    o, n = tangent["old"], tangent["new"]
-                    nbx.tangent_stabilization((F, Ra, nc, p.anchor), dim, (self.lam_s, self.mu_s, float(self.mu)),
-                                              (tangent["ndir"], tangent["gamma"]),
-                                              (o["Sigma"], o["E"], n["Sigma"], n["E"]), Pst)
-                else:
-                    nbx.elastic_stabilization(F, Ra, nc, p.anchor, dim, self.lam_s, self.mu_s, Pst)
+            self.stabilization.stress(F, P, Ra, p.anchor, nc, stab, Pst)
         Tc, Ts = self._loads
         nbx.point_loads(P, Pst, p.weight, nc, p.cons_ptr, p.stab_ptr, p.anchor, float(self.options.beta), dim,
                         not p.petrov, Tc, Ts)
@@ -523,9 +440,7 @@ class Body:
         if self._pending is None:
             return
         self.state, self.last, stab = self._pending
-        if stab is not None:
-            # the replaced state's arrays take the next evaluation (nothing else holds them)
-            self._stab_spare, self.stab_state = self.stab_state, stab
+        self.stabilization.commit(stab)
         self._pending = None
 
     def elastic_force(self, d: np.ndarray) -> np.ndarray:
@@ -615,21 +530,13 @@ class Body:
             self.__dict__.update(saved)  # the body is unchanged when a reset fails
             raise
         perm = None
-        if nm > self.n_cons or self.stab_state is not None:  # stabilization points carry history
+        if nm > self.n_cons or self.stabilization.carries_history:  # stabilization points carry history
             perm = match_points(rel_old, new.x - cloud.X[new.parent], new.n_consistency, new.stab_ptr)
         if nm > self.n_cons:
             Fa = Fa[perm]
             self.state = {k: v[perm] for k, v in self.state.items()}
-        if self.stab_state is not None:
-            # the incremental stabilization stress lives in the frame of the anchor's rotation
-            # R_a; the new reference starts at R_a = I, so rotate it into the spatial frame
-            nc = self.n_cons
-            Ra = np.empty((nc, 3, 3))
-            nbx.polar_rotations(np.ascontiguousarray(F[:nc]), self.dim, Ra)
-            R = Ra[self.points.anchor[nc:]]
-            Sig = self.stab_state["Sigma"][perm[nc:] - nc]
-            self.stab_state = dict(Sigma=np.einsum("sim,smn,sjn->sij", R, Sig, R), E=np.zeros_like(Sig))
-            self._stab_spare = None
+        if self.stabilization.carries_history:
+            self.stabilization.remap(F, perm, self.points.anchor, self.n_cons)
         self.F_acc = np.ascontiguousarray(Fa)
         self.last = None
         self.last_point_map = np.arange(new.n_points) if perm is None else perm

@@ -59,7 +59,8 @@ import numpy as np
 from ..core.errors import InputError, InputTypeError
 from ..core.options import Options
 from ..core.schema import Key, check_keys, fail, integer, real, string, table, vector
-from ..explicit.body import DEFAULT_STAB_READING, STAB_MODULI, STAB_READINGS, Body, resolve_stabilization
+from ..explicit.body import Body
+from ..explicit.stabilization import DEFAULT_STAB_READING, STAB_MODULI, STAB_READINGS, resolve_stabilization
 from ..explicit.conditions import build_conditions, read_boundary
 from ..explicit.effects import EFFECTS, BodyForce, effect_fields, hook_effects, material_effects, read_effects  # noqa: F401
 from ..explicit.integrator import SAFETY, ResetTrigger
