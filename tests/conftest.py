@@ -39,3 +39,18 @@ def single_thread():
         if blas is not None:
             blas.restore_original_limits()
         numba.set_num_threads(old)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Report-size cases (marker ``slow``) run only when the marker expression names them
+    (``-m slow``, ``-m "verification or slow"``): ``python -m pytest -m verification`` runs every
+    verification fact but the report-size ones, which the report job and ``-m slow`` run."""
+    expr = config.getoption("markexpr") or ""
+    if "slow" in expr:
+        return
+    keep, drop = [], []
+    for item in items:
+        (drop if item.get_closest_marker("slow") is not None else keep).append(item)
+    if drop:
+        config.hook.pytest_deselected(items=drop)
+        items[:] = keep
