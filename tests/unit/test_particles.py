@@ -710,7 +710,9 @@ def test_rejects_bad_grid_arguments():
 
 
 def test_grid_reports_jitter_that_cannot_be_fixed(monkeypatch):
-    monkeypatch.setattr(particles, "_RESAMPLE_ROUNDS", 0)
+    from spg.geometry import jitter
+
+    monkeypatch.setattr(jitter, "RESAMPLE_ROUNDS", 0)
     with pytest.raises(ValueError, match="inverted or flat tet cells.*smaller jitter"):
         ParticleCloud.grid([0, 0, 0], [1, 1, 1], [6, 6, 6], jitter=0.45, cell="tet")
 
