@@ -8,8 +8,16 @@ published values), ``tests/verification`` (the facts the studies in ``verificati
 """
 from __future__ import annotations
 
-import numba
-import pytest
+import os
+
+# numba's OpenMP threads sleep between the many small kernel launches of the tests instead of
+# spinning (set before the first parallel kernel loads the OpenMP runtime): measured, the spin
+# waits of idle workers took a core from the test process and doubled warm test times on a busy
+# 2-core machine. Results do not depend on it (the kernels are race-free and reduction-free).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba  # noqa: E402
+import pytest  # noqa: E402
 
 
 @pytest.fixture(scope="session")
