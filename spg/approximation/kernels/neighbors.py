@@ -32,12 +32,19 @@ def build_cells(centers, lower, cell, ncell, period_flag):
             c += ik * stride
             stride *= ncell[k]
         cid[i] = c
-    order = np.argsort(cid, kind="mergesort")
     start = np.zeros(total + 1, dtype=np.int64)
     for i in range(n):
         start[cid[i] + 1] += 1
     for c in range(total):
         start[c + 1] += start[c]
+    # counting sort: the particles of each cell in index order, i.e. the stable (mergesort)
+    # argsort of cid, in O(N) and without compiling a generic sort
+    slot = start[:total].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cid[i]
+        order[slot[c]] = i
+        slot[c] += 1
     return start, order
 
 
