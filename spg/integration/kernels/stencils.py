@@ -41,15 +41,16 @@ def _union(indptr, indices, n_cons, cons_ptr, stab_ptr, g):
 def stencils(indptr, indices, n_cons, cons_ptr, stab_ptr):
     """Per-group sorted union of its points' neighbour lists: ``(st_indptr, st_indices)``."""
     G = cons_ptr.shape[0] - 1
+    # np.int64(g): the parallel loop index is unsigned; one signature of _union, not two
     counts = np.zeros(G, dtype=np.int64)
     for g in prange(G):
-        counts[g] = _union(indptr, indices, n_cons, cons_ptr, stab_ptr, g).shape[0]
+        counts[g] = _union(indptr, indices, n_cons, cons_ptr, stab_ptr, np.int64(g)).shape[0]
     st_indptr = np.zeros(G + 1, dtype=np.int64)
     for g in range(G):
         st_indptr[g + 1] = st_indptr[g] + counts[g]
     st_indices = np.empty(st_indptr[G], dtype=np.int64)
     for g in prange(G):
-        st_indices[st_indptr[g]:st_indptr[g + 1]] = _union(indptr, indices, n_cons, cons_ptr, stab_ptr, g)
+        st_indices[st_indptr[g]:st_indptr[g + 1]] = _union(indptr, indices, n_cons, cons_ptr, stab_ptr, np.int64(g))
     return st_indptr, st_indices
 
 
