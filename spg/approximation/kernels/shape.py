@@ -331,12 +331,14 @@ def _gmf_point(dx, nbr, support, shape, normal, want_grad, vals, grads, gmf):
     stay consistent; values only in the facet-plane case. ``gmf``: the scratch tuple of
     :func:`_gmf_eval`.
     """
-    status = _gmf_eval(dx, nbr, support, shape, normal, False, want_grad, vals, grads, gmf)
     nn = 0.0
     for k in range(dx.shape[1]):
         nn += normal[k] * normal[k]
+    # force_plane as run-time bools (nn < 0 is False, nn > 0 is True where it is passed), not
+    # the constants False / True: a literal argument would compile _gmf_eval twice
+    status = _gmf_eval(dx, nbr, support, shape, normal, nn < 0.0, want_grad, vals, grads, gmf)
     if status != OK and status != HULL_GRADIENT and nn > 0.0 and not want_grad:
-        status = _gmf_eval(dx, nbr, support, shape, normal, True, want_grad, vals, grads, gmf)
+        status = _gmf_eval(dx, nbr, support, shape, normal, nn > 0.0, want_grad, vals, grads, gmf)
     return status
 
 
@@ -549,6 +551,36 @@ def _gmf_eval(dx, nbr, support, shape, normal, force_plane, want_grad, vals, gra
     return _gmf_gradients(dx, psi, gw, gbar, mat[1], mat[2], grads)
 
 
+@njit(cache=True)
+def _chunk(c, indptr, indices, dx, support, shape, approximation, normals, want_grad, vals, grads, status):
+    """Points ``c * CHUNK ...`` of :func:`shape_functions` (one set of scratch arrays). Its own
+    function, not the body of the parallel loop: the parallel kernel stays small, so that
+    numba's parfor passes compile it in a fraction of the time."""
+    npts = indptr.shape[0] - 1
+    d = dx.shape[1]
+    first = c * CHUNK
+    last = min(npts, first + CHUNK)
+    nmax = np.int64(1)  # not the literal 1: _scratch would be compiled for Literal[int](1) too
+    for p in range(first, last):
+        nmax = max(nmax, indptr[p + 1] - indptr[p])
+    r, gw, logw, psi, ptrial, active, vec, mat, step, rk, H, b, rhs = _scratch(nmax, d)
+    rks = (rk, H, b, rhs)
+    gmf = (r, gw, logw, psi, ptrial, active, vec, mat, step)
+    for p in range(first, last):
+        lo = indptr[p]
+        hi = indptr[p + 1]
+        if hi == lo:
+            status[p] = NO_NEIGHBOURS
+            continue
+        g = grads[lo:hi]  # (0, d) when gradients are not wanted: never written then
+        if approximation == RK:
+            status[p] = _rk_point(dx[lo:hi], indices[lo:hi], support, shape, want_grad, vals[lo:hi], g,
+                                  gw, logw, vec[0], rks)
+        else:
+            status[p] = _gmf_point(dx[lo:hi], indices[lo:hi], support, shape, normals[p], want_grad,
+                                   vals[lo:hi], g, gmf)
+
+
 @njit(cache=True, parallel=True)
 def shape_functions(indptr, indices, dx, support, shape, approximation, normals, want_grad):
     """Shape functions at all points of a neighbour CSR.
@@ -565,25 +597,5 @@ def shape_functions(indptr, indices, dx, support, shape, approximation, normals,
     status = np.zeros(npts, dtype=np.int64)
     nchunks = (npts + CHUNK - 1) // CHUNK
     for c in prange(nchunks):
-        first = c * CHUNK
-        last = min(npts, first + CHUNK)
-        nmax = 1
-        for p in range(first, last):
-            nmax = max(nmax, indptr[p + 1] - indptr[p])
-        r, gw, logw, psi, ptrial, active, vec, mat, step, rk, H, b, rhs = _scratch(nmax, d)
-        rks = (rk, H, b, rhs)
-        gmf = (r, gw, logw, psi, ptrial, active, vec, mat, step)
-        for p in range(first, last):
-            lo = indptr[p]
-            hi = indptr[p + 1]
-            if hi == lo:
-                status[p] = NO_NEIGHBOURS
-                continue
-            g = grads[lo:hi]  # (0, d) when gradients are not wanted: never written then
-            if approximation == RK:
-                status[p] = _rk_point(dx[lo:hi], indices[lo:hi], support, shape, want_grad, vals[lo:hi], g,
-                                      gw, logw, vec[0], rks)
-            else:
-                status[p] = _gmf_point(dx[lo:hi], indices[lo:hi], support, shape, normals[p], want_grad,
-                                       vals[lo:hi], g, gmf)
+        _chunk(np.int64(c), indptr, indices, dx, support, shape, approximation, normals, want_grad, vals, grads, status)
     return vals, grads, status
