@@ -135,6 +135,170 @@ def _flow(ep, dg, dt, A, B, nexp, C, epsdot0, rate, soft):
     return h * g * soft, (dh * g + h * dg_) * soft
 
 
+@njit(cache=True)
+def _chunk(c, F, history, dt, moduli, flow, flags, newton, out):
+    """Points ``c * CHUNK ...`` of :func:`hencky_update`. Its own function, not the body of the
+    parallel loop: the parallel kernel stays small, so that numba's parfor passes compile it in
+    a fraction of the time (the loop over the points is the same code)."""
+    Cp_inv, ep, T = history
+    lam, mu = moduli
+    A, B, nexp, C, epsdot0, mexp, T_room, T_melt, heat = flow
+    plastic, rate, thermal, linear = flags
+    tol, maxit = newton
+    tau, Cp_inv_new, ep_new, T_new, dw, status = out
+    P = F.shape[0]
+    # per-point scratch, allocated once a chunk of points
+    M = np.empty((3, 3))
+    G = np.empty((3, 3))
+    V = np.empty((3, 3))
+    w = np.empty(3)
+    e = np.empty(3)
+    for p in range(c * CHUNK, min(P, (c + 1) * CHUNK)):
+        status[p] = OK
+        dw[p] = 0.0
+        # be_tr = F Cp_inv F^T (F F^T for elasticity)
+        if plastic:
+            for i in range(3):
+                for j in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc += F[p, i, k] * Cp_inv[p, k, j]
+                    G[i, j] = acc
+        else:
+            for i in range(3):
+                for j in range(3):
+                    G[i, j] = F[p, i, j]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += G[i, k] * F[p, j, k]
+                M[i, j] = acc
+        for i in range(3):
+            for j in range(i + 1, 3):
+                sym = 0.5 * (M[i, j] + M[j, i])
+                M[i, j] = sym
+                M[j, i] = sym
+        detF = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
+                - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
+                + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
+        if not (detF > 0.0) or not np.isfinite(detF):
+            status[p] = BAD_F
+            continue
+        _jacobi_eig3(M, w, V)
+        bad = False
+        for a in range(3):
+            if not (w[a] > 0.0) or not np.isfinite(w[a]):
+                bad = True
+        if bad:
+            status[p] = BAD_F
+            continue
+        for a in range(3):
+            e[a] = 0.5 * np.log(w[a])
+        tr = e[0] + e[1] + e[2]
+        mean = tr / 3.0
+        s0 = 2.0 * mu * (e[0] - mean)
+        s1 = 2.0 * mu * (e[1] - mean)
+        s2 = 2.0 * mu * (e[2] - mean)
+        q_tr = np.sqrt(1.5 * (s0 * s0 + s1 * s1 + s2 * s2))
+        dg = 0.0
+        yielded = False
+        if plastic:
+            soft = 1.0
+            if thermal:
+                Ts = (T[p] - T_room) / (T_melt - T_room)
+                if Ts < 0.0:
+                    Ts = 0.0
+                if Ts > 1.0:
+                    Ts = 1.0
+                soft = 1.0 - Ts ** mexp
+            # with a rate term, a zero time step admits no plastic increment (unbounded rate
+            # factor): the elastic trial with the committed history (start, reference reset)
+            rate_on = rate and dt > 0.0
+            sig0, dsig0 = _flow(ep[p], 0.0, dt, A, B, nexp, C, epsdot0, rate_on, soft)
+            f = q_tr - sig0
+            if f > 0.0 and not (rate and not rate_on):
+                yielded = True
+                if linear:
+                    dg = f / (3.0 * mu + B * soft)
+                else:
+                    lo = 0.0
+                    hi = f / (3.0 * mu)  # residual <= 0 there: sigma_f is nondecreasing in dg
+                    x = hi
+                    conv = False
+                    for it in range(maxit):
+                        sig, dsig = _flow(ep[p] + x, x, dt, A, B, nexp, C, epsdot0, rate_on, soft)
+                        r = q_tr - 3.0 * mu * x - sig
+                        if abs(r) <= tol * q_tr:
+                            conv = True
+                            break
+                        if r > 0.0:
+                            lo = x
+                        else:
+                            hi = x
+                        if hi - lo <= 1e-15 * hi:
+                            conv = True
+                            break
+                        dr = -3.0 * mu - dsig
+                        xn = x - r / dr
+                        if not (xn > lo and xn < hi) or not np.isfinite(xn):
+                            xn = 0.5 * (lo + hi)
+                        x = xn
+                    dg = x
+                    if not conv:
+                        status[p] = NOT_CONVERGED
+                factor = 1.5 * dg / q_tr
+                e[0] -= factor * s0
+                e[1] -= factor * s1
+                e[2] -= factor * s2
+                dw[p] = (q_tr - 3.0 * mu * dg) * dg
+            ep_new[p] = ep[p] + dg
+            if thermal:
+                T_new[p] = T[p] + heat * dw[p]
+        # Kirchhoff stress, tau = sum_a tau_a n_a n_a^T
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for a in range(3):
+                    acc += (lam * tr + 2.0 * mu * e[a]) * V[i, a] * V[j, a]
+                tau[p, i, j] = acc
+        if plastic:
+            if not yielded:
+                for i in range(3):
+                    for j in range(3):
+                        Cp_inv_new[p, i, j] = Cp_inv[p, i, j]
+            else:
+                # be_{n+1} = V diag(exp(2 e)) V^T; Cp_inv = F^-1 be F^-T
+                for i in range(3):
+                    for j in range(3):
+                        acc = 0.0
+                        for a in range(3):
+                            acc += np.exp(2.0 * e[a]) * V[i, a] * V[j, a]
+                        M[i, j] = acc
+                # inverse of F by cofactors
+                G[0, 0] = (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1]) / detF
+                G[0, 1] = (F[p, 0, 2] * F[p, 2, 1] - F[p, 0, 1] * F[p, 2, 2]) / detF
+                G[0, 2] = (F[p, 0, 1] * F[p, 1, 2] - F[p, 0, 2] * F[p, 1, 1]) / detF
+                G[1, 0] = (F[p, 1, 2] * F[p, 2, 0] - F[p, 1, 0] * F[p, 2, 2]) / detF
+                G[1, 1] = (F[p, 0, 0] * F[p, 2, 2] - F[p, 0, 2] * F[p, 2, 0]) / detF
+                G[1, 2] = (F[p, 0, 2] * F[p, 1, 0] - F[p, 0, 0] * F[p, 1, 2]) / detF
+                G[2, 0] = (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]) / detF
+                G[2, 1] = (F[p, 0, 1] * F[p, 2, 0] - F[p, 0, 0] * F[p, 2, 1]) / detF
+                G[2, 2] = (F[p, 0, 0] * F[p, 1, 1] - F[p, 0, 1] * F[p, 1, 0]) / detF
+                for i in range(3):
+                    for j in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            for l in range(3):
+                                acc += G[i, k] * M[k, l] * G[j, l]
+                        Cp_inv_new[p, i, j] = acc
+                for i in range(3):
+                    for j in range(i + 1, 3):
+                        sym = 0.5 * (Cp_inv_new[p, i, j] + Cp_inv_new[p, j, i])
+                        Cp_inv_new[p, i, j] = sym
+                        Cp_inv_new[p, j, i] = sym
+
+
 @njit(cache=True, parallel=True)
 def hencky_update(F, history, dt, moduli, flow, flags, newton, out):
     """Kirchhoff stress and new history of every point (see the module docstring).
@@ -157,161 +321,6 @@ def hencky_update(F, history, dt, moduli, flow, flags, newton, out):
     * ``out = (tau (P, 3, 3), Cp_inv_new (P, 3, 3), ep_new (P,), T_new (P,), dw (P,),
       status (P,) int64)``: written; the outputs of the unused history are not written.
     """
-    Cp_inv, ep, T = history
-    lam, mu = moduli
-    A, B, nexp, C, epsdot0, mexp, T_room, T_melt, heat = flow
-    plastic, rate, thermal, linear = flags
-    tol, maxit = newton
-    tau, Cp_inv_new, ep_new, T_new, dw, status = out
     P = F.shape[0]
     for c in prange((P + CHUNK - 1) // CHUNK):
-        # per-point scratch, allocated once a chunk of points
-        M = np.empty((3, 3))
-        G = np.empty((3, 3))
-        V = np.empty((3, 3))
-        w = np.empty(3)
-        e = np.empty(3)
-        for p in range(c * CHUNK, min(P, (c + 1) * CHUNK)):
-            status[p] = OK
-            dw[p] = 0.0
-            # be_tr = F Cp_inv F^T (F F^T for elasticity)
-            if plastic:
-                for i in range(3):
-                    for j in range(3):
-                        acc = 0.0
-                        for k in range(3):
-                            acc += F[p, i, k] * Cp_inv[p, k, j]
-                        G[i, j] = acc
-            else:
-                for i in range(3):
-                    for j in range(3):
-                        G[i, j] = F[p, i, j]
-            for i in range(3):
-                for j in range(3):
-                    acc = 0.0
-                    for k in range(3):
-                        acc += G[i, k] * F[p, j, k]
-                    M[i, j] = acc
-            for i in range(3):
-                for j in range(i + 1, 3):
-                    sym = 0.5 * (M[i, j] + M[j, i])
-                    M[i, j] = sym
-                    M[j, i] = sym
-            detF = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
-                    - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
-                    + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]))
-            if not (detF > 0.0) or not np.isfinite(detF):
-                status[p] = BAD_F
-                continue
-            _jacobi_eig3(M, w, V)
-            bad = False
-            for a in range(3):
-                if not (w[a] > 0.0) or not np.isfinite(w[a]):
-                    bad = True
-            if bad:
-                status[p] = BAD_F
-                continue
-            for a in range(3):
-                e[a] = 0.5 * np.log(w[a])
-            tr = e[0] + e[1] + e[2]
-            mean = tr / 3.0
-            s0 = 2.0 * mu * (e[0] - mean)
-            s1 = 2.0 * mu * (e[1] - mean)
-            s2 = 2.0 * mu * (e[2] - mean)
-            q_tr = np.sqrt(1.5 * (s0 * s0 + s1 * s1 + s2 * s2))
-            dg = 0.0
-            yielded = False
-            if plastic:
-                soft = 1.0
-                if thermal:
-                    Ts = (T[p] - T_room) / (T_melt - T_room)
-                    if Ts < 0.0:
-                        Ts = 0.0
-                    if Ts > 1.0:
-                        Ts = 1.0
-                    soft = 1.0 - Ts ** mexp
-                # with a rate term, a zero time step admits no plastic increment (unbounded rate
-                # factor): the elastic trial with the committed history (start, reference reset)
-                rate_on = rate and dt > 0.0
-                sig0, dsig0 = _flow(ep[p], 0.0, dt, A, B, nexp, C, epsdot0, rate_on, soft)
-                f = q_tr - sig0
-                if f > 0.0 and not (rate and not rate_on):
-                    yielded = True
-                    if linear:
-                        dg = f / (3.0 * mu + B * soft)
-                    else:
-                        lo = 0.0
-                        hi = f / (3.0 * mu)  # residual <= 0 there: sigma_f is nondecreasing in dg
-                        x = hi
-                        conv = False
-                        for it in range(maxit):
-                            sig, dsig = _flow(ep[p] + x, x, dt, A, B, nexp, C, epsdot0, rate_on, soft)
-                            r = q_tr - 3.0 * mu * x - sig
-                            if abs(r) <= tol * q_tr:
-                                conv = True
-                                break
-                            if r > 0.0:
-                                lo = x
-                            else:
-                                hi = x
-                            if hi - lo <= 1e-15 * hi:
-                                conv = True
-                                break
-                            dr = -3.0 * mu - dsig
-                            xn = x - r / dr
-                            if not (xn > lo and xn < hi) or not np.isfinite(xn):
-                                xn = 0.5 * (lo + hi)
-                            x = xn
-                        dg = x
-                        if not conv:
-                            status[p] = NOT_CONVERGED
-                    factor = 1.5 * dg / q_tr
-                    e[0] -= factor * s0
-                    e[1] -= factor * s1
-                    e[2] -= factor * s2
-                    dw[p] = (q_tr - 3.0 * mu * dg) * dg
-                ep_new[p] = ep[p] + dg
-                if thermal:
-                    T_new[p] = T[p] + heat * dw[p]
-            # Kirchhoff stress, tau = sum_a tau_a n_a n_a^T
-            for i in range(3):
-                for j in range(3):
-                    acc = 0.0
-                    for a in range(3):
-                        acc += (lam * tr + 2.0 * mu * e[a]) * V[i, a] * V[j, a]
-                    tau[p, i, j] = acc
-            if plastic:
-                if not yielded:
-                    for i in range(3):
-                        for j in range(3):
-                            Cp_inv_new[p, i, j] = Cp_inv[p, i, j]
-                else:
-                    # be_{n+1} = V diag(exp(2 e)) V^T; Cp_inv = F^-1 be F^-T
-                    for i in range(3):
-                        for j in range(3):
-                            acc = 0.0
-                            for a in range(3):
-                                acc += np.exp(2.0 * e[a]) * V[i, a] * V[j, a]
-                            M[i, j] = acc
-                    # inverse of F by cofactors
-                    G[0, 0] = (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1]) / detF
-                    G[0, 1] = (F[p, 0, 2] * F[p, 2, 1] - F[p, 0, 1] * F[p, 2, 2]) / detF
-                    G[0, 2] = (F[p, 0, 1] * F[p, 1, 2] - F[p, 0, 2] * F[p, 1, 1]) / detF
-                    G[1, 0] = (F[p, 1, 2] * F[p, 2, 0] - F[p, 1, 0] * F[p, 2, 2]) / detF
-                    G[1, 1] = (F[p, 0, 0] * F[p, 2, 2] - F[p, 0, 2] * F[p, 2, 0]) / detF
-                    G[1, 2] = (F[p, 0, 2] * F[p, 1, 0] - F[p, 0, 0] * F[p, 1, 2]) / detF
-                    G[2, 0] = (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0]) / detF
-                    G[2, 1] = (F[p, 0, 1] * F[p, 2, 0] - F[p, 0, 0] * F[p, 2, 1]) / detF
-                    G[2, 2] = (F[p, 0, 0] * F[p, 1, 1] - F[p, 0, 1] * F[p, 1, 0]) / detF
-                    for i in range(3):
-                        for j in range(3):
-                            acc = 0.0
-                            for k in range(3):
-                                for l in range(3):
-                                    acc += G[i, k] * M[k, l] * G[j, l]
-                            Cp_inv_new[p, i, j] = acc
-                    for i in range(3):
-                        for j in range(i + 1, 3):
-                            sym = 0.5 * (Cp_inv_new[p, i, j] + Cp_inv_new[p, j, i])
-                            Cp_inv_new[p, i, j] = sym
-                            Cp_inv_new[p, j, i] = sym
+        _chunk(np.int64(c), F, history, dt, moduli, flow, flags, newton, out)
