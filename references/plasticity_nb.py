@@ -194,7 +194,9 @@ def _batch(F_new, F_old, be_old, ep_old, K, G, A, B, n, tau, be_new, ep_new, dw,
     for p in prange(F_new.shape[0]):
         t = np.empty((3, 3))
         b = np.empty((3, 3))
-        e1, d1, s1 = point_update(F_new[p], F_old[p], be_old[p], ep_old[p], K, G, A, B, n, False, t, b)
+        # elastic_only as a run-time False (shape < 0), not the constant: a literal argument
+        # would compile point_update a second time, for Literal[bool](False)
+        e1, d1, s1 = point_update(F_new[p], F_old[p], be_old[p], ep_old[p], K, G, A, B, n, F_new.shape[0] < 0, t, b)
         tau[p] = t
         be_new[p] = b
         ep_new[p] = e1
