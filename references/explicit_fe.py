@@ -287,6 +287,90 @@ def quarter_dims_for_nodes(n_nodes: int, R0=CASE_A["R0"], L0=CASE_A["L0"]):
 # --------------------------------------------------------------------------------------------
 # numba kernels
 # --------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _element(e, x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
+             K, G, A, B, n, fe, Fn, ben, epn, dwe, psie):
+    """Element ``e`` of :func:`_element_forces` (its own function: the parallel kernel stays
+    small, so that numba's parfor passes compile it in a fraction of the time)."""
+    ne, nq, nen = N.shape
+    dim = x.shape[1]
+    Fl = np.zeros((nq, 3, 3))
+    Jl = np.empty(nq)
+    V0 = 0.0
+    VJ = 0.0
+    for g in range(nq):
+        F = Fl[g]
+        for a in range(nen):
+            na = conn[e, a]
+            for i in range(dim):
+                xi = x[na, i]
+                for j in range(dim):
+                    F[i, j] += xi * dNdX[e, g, a, j]
+        if axi:
+            r = 0.0
+            for a in range(nen):
+                r += N[e, g, a] * x[conn[e, a], 0]
+            F[2, 2] = r / Rg[e, g]
+        J = (F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
+             - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
+             + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]))
+        Jl[g] = J
+        V0 += w0[e, g]
+        VJ += w0[e, g] * J
+    Je = VJ / V0
+    taul = np.empty((nq, 3, 3))
+    pl = np.empty(nq)
+    psum = 0.0
+    dws = 0.0
+    psis = 0.0
+    for g in range(nq):
+        Fb = Fl[g].copy()
+        if fbar:
+            c = (Je / Jl[g]) ** (1.0 / 3.0)
+            for i in range(3):
+                for j in range(3):
+                    Fb[i, j] *= c
+        t = np.empty((3, 3))
+        b = np.empty((3, 3))
+        e1, d1, s1 = point_update(Fb, Fo[e, g], beo[e, g], epo[e, g], K, G, A, B, n,
+                                  elastic_only, t, b)
+        taul[g] = t
+        Fn[e, g] = Fb
+        ben[e, g] = b
+        epn[e, g] = e1
+        dws += w0[e, g] * d1
+        psis += w0[e, g] * s1
+        pl[g] = (t[0, 0] + t[1, 1] + t[2, 2]) / 3.0
+        psum += w0[e, g] * pl[g]
+    dwe[e] = dws
+    psie[e] = psis
+    for a in range(nen):
+        for i in range(dim):
+            fe[e, a, i] = 0.0
+    Finv = np.empty((3, 3))
+    for g in range(nq):
+        t = taul[g]
+        if fbar:
+            padd = psum * Jl[g] / VJ - pl[g]
+            for i in range(3):
+                t[i, i] += padd
+        _inv3(Fl[g], Finv)
+        P = np.zeros((3, 3))
+        for i in range(3):
+            for j in range(3):
+                for k in range(3):
+                    P[i, j] += t[i, k] * Finv[j, k]
+        wg = w0[e, g]
+        for a in range(nen):
+            for i in range(dim):
+                s = 0.0
+                for j in range(dim):
+                    s += P[i, j] * dNdX[e, g, a, j]
+                fe[e, a, i] += wg * s
+            if axi:
+                fe[e, a, 0] += wg * P[2, 2] * N[e, g, a] / Rg[e, g]
+
+
 @njit(cache=True, parallel=True)
 def _element_forces(x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
                     K, G, A, B, n, fe, Fn, ben, epn, dwe, psie):
@@ -295,81 +379,8 @@ def _element_forces(x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, 
     ne, nq, nen = N.shape
     dim = x.shape[1]
     for e in prange(ne):
-        Fl = np.zeros((nq, 3, 3))
-        Jl = np.empty(nq)
-        V0 = 0.0
-        VJ = 0.0
-        for g in range(nq):
-            F = Fl[g]
-            for a in range(nen):
-                na = conn[e, a]
-                for i in range(dim):
-                    xi = x[na, i]
-                    for j in range(dim):
-                        F[i, j] += xi * dNdX[e, g, a, j]
-            if axi:
-                r = 0.0
-                for a in range(nen):
-                    r += N[e, g, a] * x[conn[e, a], 0]
-                F[2, 2] = r / Rg[e, g]
-            J = (F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
-                 - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
-                 + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]))
-            Jl[g] = J
-            V0 += w0[e, g]
-            VJ += w0[e, g] * J
-        Je = VJ / V0
-        taul = np.empty((nq, 3, 3))
-        pl = np.empty(nq)
-        psum = 0.0
-        dws = 0.0
-        psis = 0.0
-        for g in range(nq):
-            Fb = Fl[g].copy()
-            if fbar:
-                c = (Je / Jl[g]) ** (1.0 / 3.0)
-                for i in range(3):
-                    for j in range(3):
-                        Fb[i, j] *= c
-            t = np.empty((3, 3))
-            b = np.empty((3, 3))
-            e1, d1, s1 = point_update(Fb, Fo[e, g], beo[e, g], epo[e, g], K, G, A, B, n,
-                                      elastic_only, t, b)
-            taul[g] = t
-            Fn[e, g] = Fb
-            ben[e, g] = b
-            epn[e, g] = e1
-            dws += w0[e, g] * d1
-            psis += w0[e, g] * s1
-            pl[g] = (t[0, 0] + t[1, 1] + t[2, 2]) / 3.0
-            psum += w0[e, g] * pl[g]
-        dwe[e] = dws
-        psie[e] = psis
-        for a in range(nen):
-            for i in range(dim):
-                fe[e, a, i] = 0.0
-        Finv = np.empty((3, 3))
-        for g in range(nq):
-            t = taul[g]
-            if fbar:
-                padd = psum * Jl[g] / VJ - pl[g]
-                for i in range(3):
-                    t[i, i] += padd
-            _inv3(Fl[g], Finv)
-            P = np.zeros((3, 3))
-            for i in range(3):
-                for j in range(3):
-                    for k in range(3):
-                        P[i, j] += t[i, k] * Finv[j, k]
-            wg = w0[e, g]
-            for a in range(nen):
-                for i in range(dim):
-                    s = 0.0
-                    for j in range(dim):
-                        s += P[i, j] * dNdX[e, g, a, j]
-                    fe[e, a, i] += wg * s
-                if axi:
-                    fe[e, a, 0] += wg * P[2, 2] * N[e, g, a] / Rg[e, g]
+        _element(np.int64(e), x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
+                 K, G, A, B, n, fe, Fn, ben, epn, dwe, psie)
 
 
 @njit(cache=True)

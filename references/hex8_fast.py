@@ -124,6 +124,76 @@ def hencky_tau(F, K, G, tau):
             tau[p, k // 3, k % 3] = r[k]
 
 
+@njit(cache=True)
+def _element(e, x, conn, dNdX, w0, K, G, fe):
+    """Forces ``fe[e]`` of element ``e`` (:func:`hex8_forces`; its own function: the parallel
+    kernel stays small, so that numba's parfor passes compile it in a fraction of the time)."""
+    for a in range(8):
+        fe[e, a, 0] = 0.0
+        fe[e, a, 1] = 0.0
+        fe[e, a, 2] = 0.0
+    for g in range(8):
+        f00 = 0.0
+        f01 = 0.0
+        f02 = 0.0
+        f10 = 0.0
+        f11 = 0.0
+        f12 = 0.0
+        f20 = 0.0
+        f21 = 0.0
+        f22 = 0.0
+        for a in range(8):
+            n = conn[e, a]
+            x0 = x[n, 0]
+            x1 = x[n, 1]
+            x2 = x[n, 2]
+            d0 = dNdX[e, g, a, 0]
+            d1 = dNdX[e, g, a, 1]
+            d2 = dNdX[e, g, a, 2]
+            f00 += x0 * d0
+            f01 += x0 * d1
+            f02 += x0 * d2
+            f10 += x1 * d0
+            f11 += x1 * d1
+            f12 += x1 * d2
+            f20 += x2 * d0
+            f21 += x2 * d1
+            f22 += x2 * d2
+        t00, t01, t02, t10, t11, t12, t20, t21, t22 = _hencky(f00, f01, f02, f10, f11, f12,
+                                                              f20, f21, f22, K, G)
+        # F^-1 by cofactors (i_jk = (F^-1)_jk)
+        A = f11 * f22 - f12 * f21
+        B = -(f10 * f22 - f12 * f20)
+        C = f10 * f21 - f11 * f20
+        det = f00 * A + f01 * B + f02 * C
+        i00 = A / det
+        i10 = B / det
+        i20 = C / det
+        i01 = -(f01 * f22 - f02 * f21) / det
+        i11 = (f00 * f22 - f02 * f20) / det
+        i21 = -(f00 * f21 - f01 * f20) / det
+        i02 = (f01 * f12 - f02 * f11) / det
+        i12 = -(f00 * f12 - f02 * f10) / det
+        i22 = (f00 * f11 - f01 * f10) / det
+        # P = tau F^-T: P_ij = sum_k tau_ik (F^-1)_jk
+        p00 = 0.0 + t00 * i00 + t01 * i01 + t02 * i02
+        p01 = 0.0 + t00 * i10 + t01 * i11 + t02 * i12
+        p02 = 0.0 + t00 * i20 + t01 * i21 + t02 * i22
+        p10 = 0.0 + t10 * i00 + t11 * i01 + t12 * i02
+        p11 = 0.0 + t10 * i10 + t11 * i11 + t12 * i12
+        p12 = 0.0 + t10 * i20 + t11 * i21 + t12 * i22
+        p20 = 0.0 + t20 * i00 + t21 * i01 + t22 * i02
+        p21 = 0.0 + t20 * i10 + t21 * i11 + t22 * i12
+        p22 = 0.0 + t20 * i20 + t21 * i21 + t22 * i22
+        wg = w0[e, g]
+        for a in range(8):
+            d0 = dNdX[e, g, a, 0]
+            d1 = dNdX[e, g, a, 1]
+            d2 = dNdX[e, g, a, 2]
+            fe[e, a, 0] += wg * (0.0 + p00 * d0 + p01 * d1 + p02 * d2)
+            fe[e, a, 1] += wg * (0.0 + p10 * d0 + p11 * d1 + p12 * d2)
+            fe[e, a, 2] += wg * (0.0 + p20 * d0 + p21 * d1 + p22 * d2)
+
 @njit(cache=True, parallel=True)
 def hex8_forces(x, conn, dNdX, w0, K, G, node_ptr, node_inc, fe, f):
     """Internal nodal forces ``f`` (nn, 3) of hex8 elements at the current positions ``x`` (nn, 3).
@@ -136,71 +206,7 @@ def hex8_forces(x, conn, dNdX, w0, K, G, node_ptr, node_inc, fe, f):
     ne = conn.shape[0]
     nn = f.shape[0]
     for e in prange(ne):
-        for a in range(8):
-            fe[e, a, 0] = 0.0
-            fe[e, a, 1] = 0.0
-            fe[e, a, 2] = 0.0
-        for g in range(8):
-            f00 = 0.0
-            f01 = 0.0
-            f02 = 0.0
-            f10 = 0.0
-            f11 = 0.0
-            f12 = 0.0
-            f20 = 0.0
-            f21 = 0.0
-            f22 = 0.0
-            for a in range(8):
-                n = conn[e, a]
-                x0 = x[n, 0]
-                x1 = x[n, 1]
-                x2 = x[n, 2]
-                d0 = dNdX[e, g, a, 0]
-                d1 = dNdX[e, g, a, 1]
-                d2 = dNdX[e, g, a, 2]
-                f00 += x0 * d0
-                f01 += x0 * d1
-                f02 += x0 * d2
-                f10 += x1 * d0
-                f11 += x1 * d1
-                f12 += x1 * d2
-                f20 += x2 * d0
-                f21 += x2 * d1
-                f22 += x2 * d2
-            t00, t01, t02, t10, t11, t12, t20, t21, t22 = _hencky(f00, f01, f02, f10, f11, f12,
-                                                                  f20, f21, f22, K, G)
-            # F^-1 by cofactors (i_jk = (F^-1)_jk)
-            A = f11 * f22 - f12 * f21
-            B = -(f10 * f22 - f12 * f20)
-            C = f10 * f21 - f11 * f20
-            det = f00 * A + f01 * B + f02 * C
-            i00 = A / det
-            i10 = B / det
-            i20 = C / det
-            i01 = -(f01 * f22 - f02 * f21) / det
-            i11 = (f00 * f22 - f02 * f20) / det
-            i21 = -(f00 * f21 - f01 * f20) / det
-            i02 = (f01 * f12 - f02 * f11) / det
-            i12 = -(f00 * f12 - f02 * f10) / det
-            i22 = (f00 * f11 - f01 * f10) / det
-            # P = tau F^-T: P_ij = sum_k tau_ik (F^-1)_jk
-            p00 = 0.0 + t00 * i00 + t01 * i01 + t02 * i02
-            p01 = 0.0 + t00 * i10 + t01 * i11 + t02 * i12
-            p02 = 0.0 + t00 * i20 + t01 * i21 + t02 * i22
-            p10 = 0.0 + t10 * i00 + t11 * i01 + t12 * i02
-            p11 = 0.0 + t10 * i10 + t11 * i11 + t12 * i12
-            p12 = 0.0 + t10 * i20 + t11 * i21 + t12 * i22
-            p20 = 0.0 + t20 * i00 + t21 * i01 + t22 * i02
-            p21 = 0.0 + t20 * i10 + t21 * i11 + t22 * i12
-            p22 = 0.0 + t20 * i20 + t21 * i21 + t22 * i22
-            wg = w0[e, g]
-            for a in range(8):
-                d0 = dNdX[e, g, a, 0]
-                d1 = dNdX[e, g, a, 1]
-                d2 = dNdX[e, g, a, 2]
-                fe[e, a, 0] += wg * (0.0 + p00 * d0 + p01 * d1 + p02 * d2)
-                fe[e, a, 1] += wg * (0.0 + p10 * d0 + p11 * d1 + p12 * d2)
-                fe[e, a, 2] += wg * (0.0 + p20 * d0 + p21 * d1 + p22 * d2)
+        _element(np.int64(e), x, conn, dNdX, w0, K, G, fe)
     for n in prange(nn):
         s0 = 0.0
         s1 = 0.0
