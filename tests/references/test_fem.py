@@ -231,6 +231,7 @@ def test_fe_interface_attributes(beam):
 
 
 # --------------------------------------------------------------------------- baseline
+@pytest.mark.long
 @pytest.mark.verification
 @pytest.mark.parametrize("element,h,l2,energy,tip", BASELINE,
                          ids=[f"{e}-h{h}" for e, h, *_ in BASELINE])

@@ -69,7 +69,7 @@ def test_internal_forces_sum_to_zero():
     assert np.abs(f.sum(axis=0)).max() <= 1e-12 * np.abs(f).max()
 
 
-@pytest.mark.parametrize("d,n,dni_zeros", [(2, 8, 8), (3, 6, 24)])
+@pytest.mark.parametrize("d,n,dni_zeros", [(2, 8, 8), pytest.param(3, 6, 24, marks=[pytest.mark.long, pytest.mark.verification])])
 @pytest.mark.parametrize("dilation", [1.5, 2.0])
 def test_periodic_lattice_zero_modes(d, n, dni_zeros, dilation):
     cloud = spg.ParticleCloud.grid((0.0,) * d, (1.0,) * d, (n,) * d, periodic=True, cell="quad" if d == 2 else "hex")

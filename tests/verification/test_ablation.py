@@ -82,6 +82,7 @@ def test_defaults_energy_error_on_graded_curved_set_not_worse_than_q1():
     assert spg_["energy"] <= 1.1 * q1["energy"]
 
 
+@pytest.mark.long
 def test_critical_time_step_sanity_band():
     # Sanity band, not a sharp fact: the SPG stable step 2/omega_max on the free 12 x 12 square
     # (lumped mass) must be of the order of the fully integrated Q1 step on the same grid, within a
@@ -106,6 +107,7 @@ def _spectrum(options, reference):
     return ablation.spectrum_metrics(rec, reference, ablation.q1_spectrum_case(use_cache=False))
 
 
+@pytest.mark.long
 def test_defaults_have_no_spurious_modes(square_reference):
     # A stable discretization has no checkerboard-like mode in the low spectrum: every one of the
     # first 20 modes has a Q1 Rayleigh quotient (same nodes) close to its own eigenvalue (smooth
@@ -116,6 +118,7 @@ def test_defaults_have_no_spurious_modes(square_reference):
     assert m[f"intr {ablation.CUTS[0]}|{ablation.CUTS[0] + 1}"] <= 0
 
 
+@pytest.mark.long
 def test_spurious_mode_count_detects_weak_stabilization(square_reference):
     # docs/method.md section 10 (table of spectra): with beta = 1/2 and dilation 2.0 a weakly stabilized pair intrudes into
     # the low spectrum of the free 12 x 12 square (axis points, full-C stabilization). The

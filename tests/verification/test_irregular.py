@@ -112,6 +112,7 @@ def _quadratic_errors(integration: str, n: int, seed: int = 0) -> float:
     return relative_errors(sol.displacement, sol.strain, ex, mat.elasticity(2), *q)["l2"]
 
 
+@pytest.mark.long
 def test_quadratic_field_with_body_force_converges_at_rate_2():
     """A quadratic displacement with its constant body force, exact data on the whole boundary: the
     default must converge at L2 rate >= 1.8 on jittered Delaunay particles (the nodal point rule's

@@ -21,7 +21,7 @@ KMAX = 9
 
 # --------------------------------------------------------------------------------- 1. torus
 @pytest.mark.parametrize("dilation", [1.5, 2.0])
-@pytest.mark.parametrize("dim,n", [(2, 8), (3, 6)])
+@pytest.mark.parametrize("dim,n", [(2, 8), pytest.param(3, 6, marks=pytest.mark.long)])
 @pytest.mark.parametrize("integration,stabilization", [("dni", "full"), ("spg", "full"), ("spg", "deviatoric"),
                                                        ("scni", "deviatoric"), ("scni", "full")])
 def test_torus_zero_count(dim, n, integration, stabilization, dilation):
@@ -108,6 +108,7 @@ def test_free_square_12_spg_no_intruders_around_pair_7_8(square12, fe_square, sc
     assert [intruder_count(w, fe_square, cut_between(fe_square, k)) for k in (6, 8)] == [0, 0]
 
 
+@pytest.mark.long
 def test_free_square_16_no_intruders(square16, fe_square):
     # MNSP follows the FE spectrum with no intruders (docs/method.md section 10): on the next refinement of the
     # study (16x16 particles) the default spg has exactly the FE count below every well-separated cut

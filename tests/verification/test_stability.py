@@ -42,6 +42,7 @@ def test_spg_stays_stable(case):
         assert r["resets"] >= 1  # the high-velocity impacts need reference resets (counted)
 
 
+@pytest.mark.long
 def test_long_vibration_keeps_the_soft_pattern_bounded():
     """The pattern is the softest non-rigid mode of DNI on the particles, given 1e-3 m/s. A
     bounded oscillation of stiffness k has amplitude v / sqrt(k) (0.1 um here for spg); the
