@@ -89,7 +89,7 @@ def _stabilization_energy(body, F):
     D = np.einsum("smi,smj->sij", R, F[nc:, :2, :2] - Fa)
     Es = 0.5 * (D + D.transpose(0, 2, 1))
     tr = np.trace(Es, axis1=1, axis2=2)
-    W = 0.5 * body.lam_s * tr ** 2 + body.mu_s * np.einsum("sij,sij->s", Es, Es)
+    W = 0.5 * body.stabilization.lam_s * tr ** 2 + body.stabilization.mu_s * np.einsum("sij,sij->s", Es, Es)
     return float(body.options.beta * p.weight[nc:] @ W)
 
 
