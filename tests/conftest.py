@@ -15,6 +15,10 @@ import os
 # waits of idle workers took a core from the test process and doubled warm test times on a busy
 # 2-core machine. Results do not depend on it (the kernels are race-free and reduction-free).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# the dense eigenproblems of the modal tests are small: one BLAS thread beside numba's (set before
+# numpy loads OpenBLAS; measured on the busy machine, test_modes + test_irregular + test_modal
+# 93 -> 32 s together with the passive wait)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numba  # noqa: E402
 import pytest  # noqa: E402
