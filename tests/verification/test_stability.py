@@ -31,7 +31,6 @@ def run_case(case, scheme, quick):
 SLOW_CASES = ("taylor-1.5x", "taylor-2x")
 
 
-@pytest.mark.long
 #: measured miss (reports/stability, and the same message at 8ae4513 and after the layout change):
 #: the 2x-velocity Taylor impact inverts a point near the impact face (J = -1.9e-4 at point 302 of
 #: particle 1, step 946, t = 29.9 us) after its reference resets; strict, so a fix shows up
@@ -44,6 +43,7 @@ def _marks(c):
     return pytest.param(c, marks=[pytest.mark.slow] + ([TAYLOR_2X_MISS] if c == "taylor-2x" else []))
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("case", [_marks(c) for c in CASES])
 def test_spg_stays_stable(case):
     r = run_case(case, "spg", quick=True)
