@@ -31,8 +31,7 @@ import numpy as np
 
 from .effects import hook
 from .kernels import explicit as nbx
-from .stabilization import (DEFAULT_STAB_MODULUS, DEFAULT_STAB_READING, STAB_MODULI, STAB_READINGS,  # noqa: F401
-                            make_stabilization, resolve_stabilization)
+from .stabilization import STAB_READINGS, make_stabilization, resolve_stabilization  # noqa: F401
 from ..integration.mass import lumped_mass
 from ..integration.discretization import Discretization
 from ..core.errors import InputError, InputTypeError

@@ -17,14 +17,12 @@ Schemes (``Options.integration``):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import scipy.sparse as sp
 
 from .kernels.stencils import stencils as group_stencils
-from .points import CONSISTENCY, STABILIZATION, IntegrationPoints, from_shape_functions  # noqa: F401 (the seam)
+from .points import IntegrationPoints, from_shape_functions
 from .rules import build_rule, facet_rule
 from .diagnostics import boundary_integral
 from ..core.errors import InputTypeError

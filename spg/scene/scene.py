@@ -61,8 +61,9 @@ from ..core.options import Options
 from ..core.schema import Key, check_keys, fail, integer, real, string, table, vector
 from ..explicit.body import Body
 from ..explicit.stabilization import DEFAULT_STAB_READING, STAB_MODULI, STAB_READINGS, resolve_stabilization
-from ..explicit.conditions import build_conditions, read_boundary
-from ..explicit.effects import EFFECTS, BodyForce, effect_fields, hook_effects, material_effects, read_effects  # noqa: F401
+from ..explicit.conditions import AXES, build_conditions, read_boundary  # noqa: F401 (AXES re-exported)
+from ..explicit.effects import (EFFECTS, BodyForce, effect_fields, hook_effects,  # noqa: F401 (BodyForce re-exported)
+                               material_effects, read_effects)
 from ..explicit.integrator import SAFETY, ResetTrigger
 from ..explicit.job import Job
 from ..explicit.output import FIELDS, SeriesWriter
@@ -72,7 +73,6 @@ from ..materials import MATERIALS
 #: tables every scene may have (effects add their own, see :func:`allowed_tables`)
 CORE_TABLES = ("scene", "geometry", "discretization", "material", "initial", "boundary", "output", "control")
 REQUIRED_TABLES = ("scene", "geometry", "material")
-AXES = {"x": 0, "y": 1, "z": 2}
 
 SCENE_KEYS = (
     Key("name", "str", default="scene", doc="run name (file stems of the output)"),
