@@ -268,7 +268,6 @@ class Body:
         its own coefficient (Psi_J(X_I) = delta_IJ, the weak Kronecker value at a hull vertex)."""
         import scipy.sparse as sp
 
-        from ..core.errors import ShapeFunctionError
         from ..geometry.facets import boundary_normals
 
         b = np.asarray(cloud.boundary_particles, dtype=np.int64)
@@ -281,31 +280,27 @@ class Body:
                 on_plane = (b[good], sfb.matrix().tocsr()[np.flatnonzero(good)])
         X = cloud.X.copy()
         X[b] += HULL_NUDGE * (cloud.centroid[b] - cloud.X[b])
-        try:
-            M = self.disc.evaluate(X, gradients=False).matrix().tocsr()
-            return M if on_plane is None else _replace_rows(M, *on_plane)
-        except ShapeFunctionError:
-            pass
-        inner = np.ones(cloud.n, dtype=bool)
-        inner[b] = False
-        rows = [None] * cloud.n
-        ii = np.flatnonzero(inner)
-        M = self.disc.evaluate(X[ii], gradients=False).matrix().tocsr()
-        for k, i in enumerate(ii):
-            rows[i] = M[k]
-        for i in b:
-            row = None
-            for nudge in (HULL_NUDGE, 1e-4, 1e-2, 1e-1):
-                xi = cloud.X[i] + nudge * (cloud.centroid[i] - cloud.X[i])
-                try:
-                    row = self.disc.evaluate(xi[None, :], gradients=False).matrix().tocsr()
-                    break
-                except ShapeFunctionError:
-                    continue
-            if row is None:
-                row = sp.csr_matrix(([1.0], ([0], [i])), shape=(1, cloud.n))
-            rows[i] = row
-        M = sp.vstack(rows).tocsr()
+        boundary = np.zeros(cloud.n, dtype=bool)
+        boundary[b] = True
+        # inner particles must evaluate; boundary ones that fail are tried again, all at once,
+        # with larger nudges towards their nodal-domain centroid, and finally take their own
+        # coefficient (one batched evaluation per nudge, not a Python loop over particles)
+        sf = self.disc.evaluate(X, gradients=False, tolerate=boundary)
+        M = sf.matrix().tocsr()
+        failed = np.flatnonzero(sf.status != 0) if sf.status is not None else np.empty(0, np.int64)
+        for nudge in (1e-4, 1e-2, 1e-1):
+            if not failed.size:
+                break
+            xi = cloud.X[failed] + nudge * (cloud.centroid[failed] - cloud.X[failed])
+            sfn = self.disc.evaluate(xi, gradients=False, tolerate=np.ones(failed.size, bool))
+            ok = sfn.status == 0
+            if ok.any():
+                M = _replace_rows(M, failed[ok], sfn.matrix().tocsr()[np.flatnonzero(ok)])
+            failed = failed[~ok]
+        if failed.size:
+            eye = sp.csr_matrix((np.ones(failed.size), (np.arange(failed.size), failed)),
+                                shape=(failed.size, cloud.n))
+            M = _replace_rows(M, failed, eye)
         return M if on_plane is None else _replace_rows(M, *on_plane)
 
     @property
@@ -455,18 +450,16 @@ class Body:
         ``(consistency work, stabilization work, plastic work)``."""
         p = self.points
         nc, dim = self.n_cons, self.dim
-        w = p.weight
-        dF = rec_new["F"][:, :dim, :dim] - rec_old["F"][:, :dim, :dim]
-        Pm = 0.5 * (rec_new["P"][:nc, :dim, :dim] + rec_old["P"][:nc, :dim, :dim])
-        cons = float(np.einsum("p,pij,pij->", w[:nc], Pm, dF[:nc]))
-        stab = 0.0
-        S = p.n_points - nc
-        if S:
-            a = p.anchor[nc:]
-            dD = dF[nc:] - dF[a]
-            Ps = 0.5 * (rec_new["Pst"][:, :dim, :dim] + rec_old["Pst"][:, :dim, :dim])
-            stab = float(self.options.beta * np.einsum("s,sij,sij->", w[nc:], Ps, dD))
-        plastic = float(w[:nc] @ rec_new["dw"][:nc])
+        n = p.n_points
+        partial = np.empty(((n + nbx.CHUNK - 1) // nbx.CHUNK, 2))
+        Pst_new, Pst_old = rec_new["Pst"], rec_old["Pst"]
+        if Pst_new.shape[0] == 0:  # no stabilization points: an empty (1, 3, 3) stand-in is never read
+            Pst_new = Pst_old = np.zeros((1, 3, 3))
+        nbx.step_work(rec_old["F"], rec_new["F"], rec_old["P"], rec_new["P"], Pst_old, Pst_new, p.weight,
+                      p.anchor, nc, dim, partial)
+        cons = float(partial[:, 0].sum())
+        stab = float(self.options.beta * partial[:, 1].sum()) if n > nc else 0.0
+        plastic = float(p.weight[:nc] @ rec_new["dw"][:nc])
         return cons, stab, plastic
 
     # -- particle fields -----------------------------------------------------------------------

@@ -86,9 +86,10 @@ class Job:
     dt_every : steps between warm-started stable-step refreshes (3 to 10 iterations).
     energy_limit, energy_warning : balance-error stop and warning levels.
     callback : ``callback(job)`` after every step (diagnostics, tests).
-    threads : numba threads during the run (default 1, or the environment variable
-        ``SPG_THREADS``): the force kernels are serial, and the parallel material kernel's
-        launch overhead outweighs its gain on small models and busy machines.
+    threads : numba threads during the run (default: the environment variable ``SPG_THREADS``,
+        else all the threads numba has, ``numba.config.NUMBA_NUM_THREADS``, which is the
+        machine's core count unless ``NUMBA_NUM_THREADS`` says otherwise). Every kernel of the
+        step is parallel and its result does not depend on the thread count.
     effects : effect objects (:mod:`spg.explicit.effects`) whose hooks the job calls (build,
         force, step, fields, state); they are added to the body's hooks (approximation, reset),
         and the body's hooks are effects of the job too (after these, in the body's order).
@@ -120,7 +121,9 @@ class Job:
         self.callback = callback
         self.name = name
         self.safety = float(safety)
-        self.threads = int(os.environ.get("SPG_THREADS", "1")) if threads is None else int(threads)
+        self.threads = default_threads() if threads is None else int(threads)
+        if self.threads < 1:
+            raise InputError(f"threads must be at least 1, got {self.threads}")
         self.initial_velocity = np.asarray(velocity, dtype=float)
         self.effects = []
         for e in list(effects) + list(body.hooks):  # once each (by identity), the job's first
@@ -393,6 +396,14 @@ class Job:
             if k not in ("displacement", "velocity", "coefficient_velocity"):
                 out.setdefault(k, v)
         return SimpleNamespace(**out)
+
+
+def default_threads() -> int:
+    """Threads of a run when none are given: ``SPG_THREADS`` if set, else all of numba's."""
+    import numba
+
+    env = os.environ.get("SPG_THREADS")
+    return int(env) if env else int(numba.config.NUMBA_NUM_THREADS)
 
 
 def _old_checkpoint(path: str, why: str) -> str:

@@ -40,7 +40,8 @@ base fields of :data:`spg.explicit.output.FIELDS` and those the registered mater
 effects declare), ``checkpoint_every`` (steps).
 
 ``[control]``: ``energy_limit`` (0.05), ``energy_warning`` (0.02), ``dt_every`` (300),
-``safety`` (:data:`spg.explicit.integrator.SAFETY`, 0.8: why in its docstring).
+``safety`` (:data:`spg.explicit.integrator.SAFETY`, 0.8: why in its docstring), ``threads`` (0: all
+cores, see :class:`spg.explicit.job.Job`).
 
 Effects: only what a scene names is built. A scene that uses something it did not name (a
 wall without ``contact``, friction > 0 without ``friction``, a symmetry plane without
@@ -98,6 +99,7 @@ CONTROL_KEYS = (
     Key("energy_warning", "real", lo=0.0, lo_open=True, default=0.02, doc="energy balance error that warns"),
     Key("dt_every", "int", lo=0, default=300, doc="steps between stable-step refreshes"),
     Key("safety", "real", lo=0.0, lo_open=True, hi=1.0, default=SAFETY, doc="factor on the stable step"),
+    Key("threads", "int", lo=0, default=0, doc="numba threads of the run (0: all the machine's cores, or SPG_THREADS)"),
 )
 DISCRETIZATION_EXTRA = ("stabilization_stress", "stabilization_modulus", "reset")
 
@@ -316,7 +318,8 @@ class Scene:
         return Job(body, v, self.end_time, conds, None, reset=self.reset, output_every=self.output_every,
                    writer=writer, checkpoint_every=self.checkpoint_every, checkpoint_dir=out_dir,
                    dt_every=self.dt_every, energy_limit=self.energy_limit, energy_warning=self.energy_warning,
-                   name=self.name, safety=self.safety, effects=effects)
+                   name=self.name, safety=self.safety, effects=effects,
+                   threads=self.threads or None)
 
     def run(self, progress=None, resume: bool = False, out: str | None = None, max_steps: int | None = None):
         """Build and run; returns :class:`spg.explicit.job.RunResult`."""

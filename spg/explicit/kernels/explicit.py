@@ -486,6 +486,44 @@ def gather_forces(col_ptr, col_row, col_grad, T, f):
             f[J, 2] += a2
 
 
+@njit(cache=True, inline="always")
+def _sym3_extreme_eigenvalues(C):
+    """Smallest and largest eigenvalue of the symmetric 3x3 ``C`` in closed form (the
+    trigonometric solution of the characteristic cubic, Smith 1961, Commun. ACM 4:168):
+    with ``m = tr C / 3``, ``B = (C - m I) / p``, ``p = sqrt(|C - m I|^2 / 6)`` the eigenvalues
+    are ``m + 2 p cos(phi + 2 pi k / 3)``, ``phi = acos(det B / 2) / 3``. Accurate to a few
+    ulps of ``|C|`` (enough for a reset trigger; a repeated eigenvalue gives ``p = 0``)."""
+    m = (C[0, 0] + C[1, 1] + C[2, 2]) / 3.0
+    a00 = C[0, 0] - m
+    a11 = C[1, 1] - m
+    a22 = C[2, 2] - m
+    a01 = 0.5 * (C[0, 1] + C[1, 0])
+    a02 = 0.5 * (C[0, 2] + C[2, 0])
+    a12 = 0.5 * (C[1, 2] + C[2, 1])
+    q = a01 * a01 + a02 * a02 + a12 * a12
+    p2 = (a00 * a00 + a11 * a11 + a22 * a22 + 2.0 * q) / 6.0
+    if p2 <= 0.0:
+        return m, m
+    p = np.sqrt(p2)
+    inv = 1.0 / p
+    b00 = a00 * inv
+    b11 = a11 * inv
+    b22 = a22 * inv
+    b01 = a01 * inv
+    b02 = a02 * inv
+    b12 = a12 * inv
+    r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+    if r <= -1.0:
+        phi = np.pi / 3.0
+    elif r >= 1.0:
+        phi = 0.0
+    else:
+        phi = np.arccos(r) / 3.0
+    lmax = m + 2.0 * p * np.cos(phi)
+    lmin = m + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    return lmin, lmax
+
+
 @njit(cache=True, parallel=True)
 def incremental_stretch(F, dim, out_stretch, out_J):
     """Smallest and largest principal stretch (square roots of the eigenvalues of C = F^T F)
@@ -514,9 +552,7 @@ def _stretch_point(F, dim, out_stretch, out_J, p, C):
         lmax = tr / 2.0 + np.sqrt(disc)
         lmin = tr / 2.0 - np.sqrt(disc)
     else:
-        w = np.linalg.eigvalsh(C)
-        lmin = w[0]
-        lmax = w[2]
+        lmin, lmax = _sym3_extreme_eigenvalues(C)
     out_stretch[p, 0] = np.sqrt(max(lmin, 0.0))
     out_stretch[p, 1] = np.sqrt(max(lmax, 0.0))
     out_J[p] = (F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
@@ -618,3 +654,36 @@ def fold_consistency_loads(T, weight, cons_ptr, stab_ptr, n_cons, dim):
             for i in range(dim):
                 for j in range(dim):
                     T[s, i, j] += r * T[c, i, j]
+
+
+@njit(cache=True, parallel=True)
+def step_work(F_old, F_new, P_old, P_new, Pst_old, Pst_new, weight, anchor, n_cons, dim, partial):
+    """Work increments of one step by the trapezoidal rule (in-plane ``dim x dim`` blocks):
+    ``partial[c, 0] = sum_p w_p (P_old + P_new) / 2 : (F_new - F_old)`` over the consistency
+    points of chunk ``c`` and ``partial[c, 1] = sum_s w_s (Pst_old + Pst_new) / 2 : (dF_s - dF_a)``
+    over its stabilization points (``a`` the anchor, ``dF = F_new - F_old``), chunks of
+    :data:`CHUNK` points (partial (n_chunks, 2); summed by the caller in chunk order, so the
+    result does not depend on the thread count)."""
+    P = F_new.shape[0]
+    nch = partial.shape[0]
+    for c in prange(nch):
+        wc = 0.0
+        ws = 0.0
+        for p in range(c * CHUNK, min(P, (c + 1) * CHUNK)):
+            w = weight[p]
+            acc = 0.0
+            if p < n_cons:
+                for i in range(dim):
+                    for j in range(dim):
+                        acc += 0.5 * (P_new[p, i, j] + P_old[p, i, j]) * (F_new[p, i, j] - F_old[p, i, j])
+                wc += w * acc
+            else:
+                a = anchor[p]
+                k = p - n_cons
+                for i in range(dim):
+                    for j in range(dim):
+                        dd = (F_new[p, i, j] - F_old[p, i, j]) - (F_new[a, i, j] - F_old[a, i, j])
+                        acc += 0.5 * (Pst_new[k, i, j] + Pst_old[k, i, j]) * dd
+                ws += w * acc
+        partial[c, 0] = wc
+        partial[c, 1] = ws
