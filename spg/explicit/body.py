@@ -31,6 +31,8 @@ import numpy as np
 
 from .effects import hook
 from .kernels import explicit as nbx
+from .kernels import rows as nrx
+from .rows import anchored_rows
 from .stabilization import STAB_READINGS, make_stabilization, resolve_stabilization  # noqa: F401
 from ..integration.mass import lumped_mass
 from ..integration.discretization import Discretization
@@ -43,6 +45,10 @@ from ..integration.points import IntegrationPoints
 #: functions have no Newton solution exactly on the convex hull; 1e-7 of the distance to the
 #: nodal-domain centroid moves the value by far less than round-off of the displacement).
 HULL_NUDGE = 1e-7
+#: storage of the gradient rows the explicit force streams: "float32" (anchored rows,
+#: :mod:`spg.explicit.rows`; the default: half the memory traffic, affine fields and rigid
+#: motions to round-off) or "float64" (the seam's rows as they are)
+ROW_PRECISIONS = ("float32", "float64")
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +86,8 @@ class Body:
         neighbour pairs of every shape-function evaluation (the discretization's
         ``pair_filters``) and whose ``reset`` hooks run at the end of :meth:`reset`. A
         :class:`spg.explicit.job.Job` adds its effects here (:meth:`add_hooks`).
+    row_precision : "float32" (default) or "float64": storage of the gradient rows the force
+        streams (:data:`ROW_PRECISIONS`, :mod:`spg.explicit.rows`).
 
     Attributes
     ----------
@@ -95,10 +103,13 @@ class Body:
 
     def __init__(self, cloud: ParticleCloud, material, density: float, options: Options | None = None,
                  effects=frozenset(), stabilization_stress: str = "elastic", temperature=None,
-                 stabilization_modulus: str | None = None, hooks=()):
+                 stabilization_modulus: str | None = None, hooks=(), row_precision: str = "float32"):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         stabilization_modulus = resolve_stabilization(stabilization_stress, stabilization_modulus)
+        if row_precision not in ROW_PRECISIONS:
+            raise InputError(f"row_precision must be one of {ROW_PRECISIONS}, got {row_precision!r}")
+        self.row_precision = row_precision
         self.stabilization_modulus = stabilization_modulus
         self.options = Options() if options is None else options
         self.material = material
@@ -190,6 +201,8 @@ class Body:
         self._cons_count = np.maximum(cnt, 1.0)
         # per-point loads (consistency, stabilization) of the force gather: scratch of this reference
         self._loads = (np.empty((p.n_points, self.dim, self.dim)), np.empty((p.n_points, self.dim, self.dim)))
+        S = 0 if self._rows is None else self._rows.anc.shape[0]
+        self._anchored_loads = np.empty((S, self.dim, self.dim))
         self.timings["setup"] = self.timings.get("setup", 0.0) + time.perf_counter() - t0
 
     def rebuild_approximation(self) -> None:
@@ -222,8 +235,16 @@ class Body:
 
     @property
     def streamed_entries(self) -> int:
-        """Number of gradient entries the force gather streams per evaluation."""
+        """Number of gradient entries the force gather streams per evaluation (anchored rows:
+        the stored entries and one anchor entry per streamed point)."""
+        if self._rows is not None:
+            return self._rows.n_entries + int(self._rows.anc.shape[0])
         return int(self._col_row.shape[0])
+
+    @property
+    def anchored(self) -> bool:
+        """Whether the force streams anchored float32 rows (:mod:`spg.explicit.rows`)."""
+        return self._rows is not None
 
     @property
     def pending_state(self):
@@ -244,6 +265,13 @@ class Body:
         p = self.points
         self._means = bool(means)
         start = int(p.indptr[self.n_cons]) if self._means else 0
+        self._rows = None
+        if self.row_precision == "float32":
+            self._rows = anchored_rows(p, self.cloud.X, self.n_cons if self._means else 0,
+                                       periodic=self.cloud.period is not None)
+        if self._rows is not None:
+            self._col_ptr = self._col_row = self._col_trial = self._col_test = None
+            return
         idx = p.indices[start:]
         order = np.argsort(idx, kind="stable")
         self._col_ptr = np.zeros(p.n_particles + 1, dtype=np.int64)
@@ -332,7 +360,12 @@ class Body:
         F = np.empty((p.n_points, 3, 3))
         J = np.empty(p.n_points)
         d = np.ascontiguousarray(d, dtype=float)
-        if self._means:
+        r = self._rows
+        if r is not None:
+            nrx.anchored_deformation_gradients(r.r_ptr, r.r_col, r.r_g, r.anc, r.Ainv, d, r.start, F, J)
+            if self._means:
+                nbx.consistency_from_means(F, J, p.weight, p.cons_ptr, p.stab_ptr, self.n_cons)
+        elif self._means:
             nc = self.n_cons
             nbx.deformation_gradients(p.indptr[nc:], p.indices, p.trial, d, F[nc:], J[nc:])
             nbx.consistency_from_means(F, J, p.weight, p.cons_ptr, p.stab_ptr, nc)
@@ -422,7 +455,12 @@ class Body:
         f = np.zeros((p.n_particles, dim))
         if self._means:
             nbx.fold_consistency_loads(Tc, p.weight, p.cons_ptr, p.stab_ptr, nc, dim)
-        if p.petrov:
+        r = self._rows
+        if r is not None:
+            Tp = self._anchored_loads
+            nrx.anchored_loads(Tc, r.Ainv, r.start, Tp)
+            nrx.anchored_gather(r.c_ptr, r.c_row, r.c_g, r.a_ptr, r.a_pts, r.ga, Tp, f)
+        elif p.petrov:
             nbx.gather_forces(self._col_ptr, self._col_row, self._col_test, Tc, f)
             nbx.gather_forces(self._col_ptr, self._col_row, self._col_trial, Ts, f)
         else:

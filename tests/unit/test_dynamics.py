@@ -693,8 +693,9 @@ def test_reset_3d_scni_hex_deformed_boundary():
     assert np.array_equal(job.body.mass, m0)
 
 
+@pytest.mark.parametrize("precision", ["float64", "float32"])
 @pytest.mark.parametrize("cell", ["tet", "hex", "tri"])
-def test_reset_after_affine_motion_keeps_the_force(cell):
+def test_reset_after_affine_motion_keeps_the_force(cell, precision):
     # An affine motion x = A X (a quarter turn about z with a stretch) of a jittered scni body:
     # the stress is uniform, so f_J = sigma . int_Gamma Psi_J n da (divergence identity), and a
     # quarter turn maps the per-axis supports onto each other, so the rebuilt shape functions are
@@ -703,13 +704,18 @@ def test_reset_after_affine_motion_keeps_the_force(cell):
     # positions evaluated 1e-7 inside the hull (the nudge) the boundary particles left their
     # facet planes by ~|A - I| 1e-8 h and the force changed by 8.4 % (tet), 1.7 % (hex), 2.5 % (tri).
     # (A general rotation angle is not invariant: axis-aligned supports; measured 5 % for tet at
-    # 0.3 rad.)
+    # 0.3 rad.) With the anchored float32 rows of the explicit force (spg.explicit.rows) the
+    # rebuilt rows are the old ones moved but rounded to float32 afresh, so the divergence
+    # identity holds to the float32 rounding of the entries (relative 6e-8 each): there the bound
+    # is 1e-6 (the module's stated level; measured 6.7e-9 for tet), with float64 rows round-off.
     from scipy.spatial.transform import Rotation
 
     dim = 2 if cell == "tri" else 3
     cloud = spg.ParticleCloud.grid([0.0] * dim, [1.0] * dim, (4,) * dim, jitter=0.2, seed=3, cell=cell)
     A = Rotation.from_rotvec([0.0, 0.0, np.pi / 2]).as_matrix()[:dim, :dim] @ np.diag([1.02, 0.99, 1.01][:dim])
-    body = _body(cloud)
+    body = Body(cloud, _elastic(dim), RHO, spg.Options(integration="scni"), stabilization_stress="material",
+                row_precision=precision)
+    assert body.anchored == (precision == "float32")
     d = cloud.X @ (A - np.eye(dim)).T
     f0, _ = body.internal_force(d)
     body.commit()
@@ -717,7 +723,8 @@ def test_reset_after_affine_motion_keeps_the_force(cell):
     assert np.abs(x - cloud.X @ A.T).max() < 1e-12
     body.reset(d)
     f1, _ = body.internal_force(np.zeros_like(d))
-    assert np.linalg.norm(f1 - f0) < 1e-10 * np.linalg.norm(f0)
+    bound = 1e-10 if precision == "float64" else 1e-6
+    assert np.linalg.norm(f1 - f0) < bound * np.linalg.norm(f0)
 
 
 def _tangent_pair(material, dim=3):
@@ -805,7 +812,10 @@ def test_gather_over_stabilization_rows_equals_the_full_gather(dim, integration,
 
     shape = (7, 6) if dim == 2 else (4, 4, 3)
     cloud = spg.ParticleCloud.grid([0.0] * dim, [1.0] * dim, shape, jitter=0.2, seed=3, cell=cell)
-    body = _body(cloud, integration, "elastic")
+    # float64 rows: the regrouping is exact only for the seam's rows as they are (the anchored
+    # float32 rows round the consistency rows and the sub-cell rows separately)
+    body = Body(cloud, _elastic(dim), RHO, spg.Options(integration=integration), stabilization_stress="elastic",
+                row_precision="float64")
     assert consistency_rows_are_means(body.points) == (integration == "scni")
     assert body.gather_from_subcells == (integration == "scni")
     d = 1e-3 * np.sin(np.pi * cloud.X) * np.cos(2.0 * cloud.X[:, ::-1])
