@@ -45,9 +45,14 @@ from ..integration.points import IntegrationPoints
 #: functions have no Newton solution exactly on the convex hull; 1e-7 of the distance to the
 #: nodal-domain centroid moves the value by far less than round-off of the displacement).
 HULL_NUDGE = 1e-7
-#: storage of the gradient rows the explicit force streams: "float32" (anchored rows,
-#: :mod:`spg.explicit.rows`; the default: half the memory traffic, affine fields and rigid
-#: motions to round-off) or "float64" (the seam's rows as they are)
+#: storage of the gradient rows the explicit force streams: "float64" (the default: the seam's
+#: rows as they are, with int32 column copies for the gather) or "float32" (anchored rows,
+#: :mod:`spg.explicit.rows`: 16 instead of 28 bytes an entry in 3D, affine fields, rigid
+#: motions and momentum to round-off). Measured on the Taylor bar, one thread (2-core AMD EPYC,
+#: 32 MB L3, shared with other work): kinematics 2.9 / 9.7 / 33.9 ms (float32) against
+#: 2.3 / 8.5 / 26.9 ms (float64) at 0.53 / 0.4 / 0.27 mm, gather 2.6 / 8.8 / 31.7 against
+#: 2.4 / 7.7 / 31.4 ms: the kernels are bound by arithmetic here, not by memory, so the smaller
+#: rows do not pay and the default keeps float64
 ROW_PRECISIONS = ("float32", "float64")
 
 
@@ -86,7 +91,7 @@ class Body:
         neighbour pairs of every shape-function evaluation (the discretization's
         ``pair_filters``) and whose ``reset`` hooks run at the end of :meth:`reset`. A
         :class:`spg.explicit.job.Job` adds its effects here (:meth:`add_hooks`).
-    row_precision : "float32" (default) or "float64": storage of the gradient rows the force
+    row_precision : "float64" (default) or "float32": storage of the gradient rows the force
         streams (:data:`ROW_PRECISIONS`, :mod:`spg.explicit.rows`).
 
     Attributes
@@ -103,7 +108,7 @@ class Body:
 
     def __init__(self, cloud: ParticleCloud, material, density: float, options: Options | None = None,
                  effects=frozenset(), stabilization_stress: str = "elastic", temperature=None,
-                 stabilization_modulus: str | None = None, hooks=(), row_precision: str = "float32"):
+                 stabilization_modulus: str | None = None, hooks=(), row_precision: str = "float64"):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         stabilization_modulus = resolve_stabilization(stabilization_stress, stabilization_modulus)

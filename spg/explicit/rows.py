@@ -3,7 +3,7 @@
 The kinematics ``F_p = I + sum_J d_J (x) grad Psi_J(x_p)`` and the gather
 ``f_J = sum_p T_p grad Psi_J(x_p)`` stream every gradient entry of the streamed points once
 per force evaluation each; in 3D that is hundreds of entries per particle and the two passes
-are bound by memory bandwidth. :class:`AnchoredRows` stores the entries in float32 with int32
+may be bound by memory bandwidth. :class:`AnchoredRows` (``Body(row_precision="float32")``) stores the entries in float32 with int32
 indices (16 bytes an entry in 3D instead of 32), relative to an anchor, so that what the
 float64 rows guarantee exactly still holds exactly:
 

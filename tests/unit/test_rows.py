@@ -73,7 +73,8 @@ def test_float64_rows_where_anchoring_does_not_apply():
 
     cloud = spg.ParticleCloud.grid([0.0, 0.0], [1.0, 1.0], (6, 6), jitter=0.1, seed=2, cell="quad")
     mat = spg.LinearElastic(200e9, 0.3, plane="strain")
-    b = Body(cloud, mat, RHO, spg.Options(integration="scni"))
+    assert not Body(cloud, mat, RHO, spg.Options(integration="scni")).anchored  # the default: float64
+    b = Body(cloud, mat, RHO, spg.Options(integration="scni"), row_precision="float32")
     assert b.anchored
     # a periodic cloud keeps the seam's float64 rows (X_q - X_a would cross the period)
     assert anchored_rows(b.points, cloud.X, b.n_cons, periodic=True) is None
