@@ -145,12 +145,15 @@ def _digest(files) -> str:
     return h.hexdigest()[:12]
 
 
+@lru_cache(maxsize=None)
 def _package_files(package: str) -> list[tuple[str, bytes]]:
-    """``(name, bytes)`` of the ``*.py`` files of the imported ``package`` (sorted by name)."""
+    """``(path, bytes)`` of every ``*.py`` file of the imported ``package``, its sub-packages
+    included (paths relative to the package folder, sorted). Read once per process."""
     import importlib
 
     folder = Path(importlib.import_module(package).__file__).parent
-    return [(f.name, f.read_bytes()) for f in sorted(folder.glob("*.py"))]
+    files = sorted(f for f in folder.rglob("*.py") if "__pycache__" not in f.parts)
+    return [(f.relative_to(folder).as_posix(), f.read_bytes()) for f in files]
 
 
 @lru_cache(maxsize=None)
@@ -201,9 +204,17 @@ def code_state(package: str = "spg", depth: int = 20) -> str:
     return f"{package} sources {mine}: uncommitted changes on top of HEAD {log[0] if log else '?'}"
 
 
-def _key(params: dict) -> str:
-    blob = json.dumps({"v": CACHE_VERSION, "src": source_hash(), **params}, sort_keys=True, default=str)
+def _key(params: dict, sources: tuple = ("spg", "references")) -> str:
+    src = source_hash() if tuple(sources) == ("spg", "references") else \
+        _digest([pair for pkg in sources for pair in _package_files(pkg)])
+    blob = json.dumps({"v": CACHE_VERSION, "src": src, **params}, sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+def cache_path(study: str, params: dict, sources: tuple = ("spg", "references")) -> Path:
+    """Where :func:`cached` keeps the case ``params`` of ``study`` (``.json``; a long case may keep
+    its checkpoint beside it, in the folder of the same name without the suffix)."""
+    return CACHE / study / f"{_key(params, sources)}.json"
 
 
 def json_round_trip(record: dict) -> dict:
@@ -212,15 +223,16 @@ def json_round_trip(record: dict) -> dict:
 
 
 def cached(study: str, params: dict, compute: Callable[[], dict], use_cache: bool = True,
-           write: bool = True) -> dict:
+           write: bool = True, sources: tuple = ("spg", "references")) -> dict:
     """``{**params, **compute()}`` for one case, from ``reports/.cache/<study>/`` if already computed.
 
     ``use_cache``: return a stored result if there is one. ``write``: store a computed result
     (replacing a stored one). With both False nothing touches the cache; every path returns
     the same JSON types. ``compute`` must return a JSON-serialisable dict (numbers, strings,
-    lists, numpy scalars and arrays).
+    lists, numpy scalars and arrays). ``sources``: the packages whose sources the key carries (a
+    case that runs only spg code need not be recomputed when ``references`` changes).
     """
-    path = CACHE / study / f"{_key(params)}.json"
+    path = cache_path(study, params, sources)
     if use_cache and path.exists():
         return json.loads(path.read_text())
     result = json_round_trip({**params, **compute()})
@@ -280,6 +292,38 @@ def pairwise_rates(h, err) -> np.ndarray:
     r = np.full(len(h), np.nan)
     r[1:] = np.log(e[1:] / e[:-1]) / np.log(h[1:] / h[:-1])
     return r
+
+
+def richardson(h, f) -> tuple[float, float]:
+    """Richardson extrapolation ``f(h) = f_0 + C h^p`` through three results ``f`` at spacings
+    ``h`` (any order of the levels, any ratios): ``(f_0, p)``, with ``p`` the observed order found
+    from ``(f_1 - f_2) / (f_2 - f_3) = (h_1^p - h_2^p) / (h_2^p - h_3^p)`` (levels sorted coarse to
+    fine) by bisection on ``0.05 <= p <= 10``. Differences of opposite sign (not in the asymptotic
+    range) or no root in that interval: ``(nan, nan)``."""
+    h = np.asarray(h, float)
+    f = np.asarray(f, float)
+    o = np.argsort(-h)
+    h, f = h[o], f[o]
+    d1, d2 = f[0] - f[1], f[1] - f[2]
+    if not (np.isfinite(d1) and np.isfinite(d2)) or d1 * d2 <= 0.0:
+        return float("nan"), float("nan")
+    target = d1 / d2
+
+    def g(p):
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - target
+
+    lo, hi = 0.05, 10.0
+    if g(lo) * g(hi) > 0.0:
+        return float("nan"), float("nan")
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if g(lo) * g(mid) <= 0.0:
+            hi = mid
+        else:
+            lo = mid
+    p = 0.5 * (lo + hi)
+    C = d2 / (h[1] ** p - h[2] ** p)
+    return float(f[2] - C * h[2] ** p), float(p)
 
 
 # -- plots ---------------------------------------------------------------------------------------

@@ -1,29 +1,31 @@
-"""Speed of the explicit engine: particle-steps per second per variant, and the internal-force
-cost per node next to the hexahedral finite-element step of :mod:`references.explicit_fe`.
+"""Speed of the explicit engine against an optimized explicit hex8, with bandwidth floors and
+thread scaling (issue 17), and the step loop per variant.
 
-``python -m verification.dynamics_benchmark [--quick] [--threads 1]`` writes
+``python -m verification.dynamics_benchmark [--quick] [--threads 1] [--all]`` writes
 ``reports/dynamics_benchmark/`` (``--quick``: ``reports/quick/dynamics_benchmark/``, small sizes).
+Run it with the machine to itself: every number is a wall time.
 
-Step-loop variants: a jittered box of about ``n`` particles in 2D (plane strain) and 3D (hexahedral
-particle sets; the default scheme also on a tetrahedral set), either a J2 material falling onto a rigid wall (so the return map and the contact
-search run) or a free elastic body (the default scheme, nothing else built), timed over
-``steps`` steps of :meth:`spg.explicit.job.Job.run` after one warm-up step (numba compilation cached).
-Reported: set-up time (discretization and lumped mass), particle-steps per second of the step loop,
-and the split of the step time into kinematics (F at all points), material (return map + first
-Piola), force (stabilization + per-point loads + gather), contact (all kinematic conditions) and
-the rest (energy book, checks, reset trigger). The stable step is estimated once with 10 power
-iterations (its value does not change the cost of a step; ``t_dt_s`` is that estimate's time).
+Sections, in the order they run (each written to the page as soon as it is measured):
 
-Internal-force cost per node (issue 7 target: at most 3x a hexahedral FE step with 8 Gauss
-points): in one process, with the same numba thread count, the spg internal force
-(:meth:`spg.explicit.body.Body.internal_force`: F at all points, Hencky update, stabilization, gather) of
-the default scheme on a jittered hexahedral (and a tetrahedral) particle box, and the hexahedral FE internal force of
-:mod:`references.explicit_fe` (trilinear hex8, 2x2x2 Gauss points, Hencky/J2 return map in the
-elastic range, scatter) on the quarter-cylinder O-grid mesh with the closest node count, with
-F-bar and without, and the optimized hex8 force of :mod:`references.hex8_fast` on the same mesh
-(one fused parallel kernel, no allocation, Hencky elastic; the same forces as the F-bar-free
-``explicit_fe`` force): the issue's yardstick. All at a small smooth deformation, best of 3
-repetitions of ``reps`` calls.
+1. memory bandwidth: a streaming copy on 1 and on all of numba's threads
+   (:func:`verification.bandwidth.stream_bandwidth`);
+2. internal force per node (:func:`force_comparison`): spg's default scheme with J2 (elastic
+   range) on jittered hexahedral and tetrahedral particle boxes of about 1e4 particles against
+   the optimized J2 + F-bar hex8 of :mod:`references.hex8_fast` (and its elastic twin) on the
+   quarter-cylinder O-grid with the closest node count, alternated in one process, on 1 and 2
+   threads, each beside its bandwidth floor (bytes read and written once / the bandwidth);
+3. the whole run of the shipped Taylor scene (resets amortized) per particle-step on 1 and 2
+   threads, and its build time (:func:`taylor_step`);
+4. the 3D body build against statics from the same cloud to its integration points
+   (:func:`build_times`, 1e4 and 1e5 particles);
+5. the step loop per variant (2D/3D, scheme, stabilization reading, J2 falling onto a wall or a
+   free elastic body; :func:`run_variant`) with the split of the step into kinematics, material,
+   force, contact and the rest, and the earlier force-cost ratio against the Taylor reference's
+   own FE force (:func:`force_cost_ratio`).
+
+Step-loop details: set-up time (discretization and lumped mass), particle-steps per second over
+``steps`` steps of :meth:`spg.explicit.job.Job.run` after one warm-up step (numba compilation
+cached); the stable step is estimated once with 10 power iterations (``t_dt_s``).
 """
 from __future__ import annotations
 
@@ -54,7 +56,7 @@ VARIANTS = [
 #: 3D J2 variants of the step loop: only with ``--all`` (each costs minutes of set-up on a busy machine)
 VARIANTS_3D_J2 = [v for v in VARIANTS if v[0] == 3 and v[3] == "j2"]
 #: the 3D elastic cases also carry the force-cost ratio against the FE reference
-FULL = dict(n=10_000, steps=20, large=[(3, "scni", "elastic", "elastic", 100_000, 10)], reps=5)
+FULL = dict(n=10_000, steps=20, large=[], reps=5)
 QUICK = dict(n=2_000, steps=10, large=[], reps=3)
 #: the default scheme on a tetrahedral particle set (6 tetrahedra per grid cell), with the force-cost ratio
 TET_VARIANT = (3, "scni", "elastic", "elastic")
@@ -194,46 +196,242 @@ def force_cost_ratio(body, setup: float, reps: int = 5, threads: int = 1) -> dic
     return out
 
 
-def write_report(table: pd.DataFrame, ratio: pd.DataFrame, threads: int) -> None:
+# -- issue 17: force per node against the optimized hex8 with the same material, floors, threads -----
+
+#: particle sets of the force comparison (cell, particles), hexahedral and tetrahedral
+FORCE_SETS = {"full": (("hex", 10_000), ("tet", 10_000)), "quick": (("hex", 2_000),)}
+#: Taylor-scene levels (mm) of the whole-step measurement, full run of the shipped scene
+TAYLOR_STEP = {"full": (0.53,), "quick": (0.8,)}
+#: particle counts of the body-build measurement (3D hexahedral boxes)
+BUILD_SIZES = {"full": (10_000, 100_000), "quick": (2_000,)}
+#: J2 material of the comparisons (elastic range at the small deformation used)
+J2 = dict(E=200e9, nu=0.3, yield_stress=300e6, hardening=1e9, density=8000.0)
+
+
+def _timed(fn, reps: int, threads: int) -> float:
+    import numba
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        return _best(fn, reps)
+    finally:
+        numba.set_num_threads(old)
+
+
+def force_comparison(cell: str, n: int, reps: int, bandwidth: dict, thread_counts=(1, 2)) -> dict:
+    """Internal force per node of the default spg scheme (J2 material, elastic range) on a jittered
+    ``cell`` particle box and of the optimized hex8 forces of :mod:`references.hex8_fast` (J2 with
+    F-bar: :class:`~references.hex8_fast.Hex8J2FbarForce`; Hencky elastic:
+    :class:`~references.hex8_fast.Hex8Force`) on the quarter-cylinder O-grid with the closest
+    node count, alternated in this process, on every thread count; with each force's bandwidth
+    floor (:mod:`verification.bandwidth`)."""
+    from references import explicit_fe as fe
+    from references.hex8_fast import Hex8Force, Hex8J2FbarForce
+
+    from .bandwidth import hex8_force_bytes, spg_force_bytes
+
+    cloud = _box(3, n, cell)
+    mat = spg.J2Plasticity(J2["E"], J2["nu"], J2["yield_stress"], J2["hardening"])
+    t0 = time.perf_counter()
+    body = Body(cloud, mat, J2["density"], spg.Options(), effects={"plasticity"})
+    setup = time.perf_counter() - t0
+    d = 1e-4 * np.sin(np.pi * cloud.X) * np.cos(2.0 * cloud.X[:, ::-1])
+    fmat = fe.Material(rho=J2["density"], E=J2["E"], nu=J2["nu"], A=J2["yield_stress"], B=J2["hardening"], n=1.0)
+    model = fe.quarter_model(*fe.quarter_dims_for_nodes(cloud.n), material=fmat)
+    xfe = model.X + 1e-4 * model.R0 * np.sin(model.X / model.R0)
+    j2f = Hex8J2FbarForce.from_model(model)
+    ela = Hex8Force.from_model(model)
+    b_spg, b_j2, b_el = spg_force_bytes(body), hex8_force_bytes(j2f), hex8_force_bytes(ela)
+    out = dict(cell=cloud.cell_type, particles=cloud.n, points=body.points.n_points,
+               streamed_entries=body.streamed_entries, spg_setup_s=setup, fe_nodes=model.nodes,
+               fe_elements=model.elements, spg_bytes_per_node=b_spg / cloud.n, j2fbar_bytes_per_node=b_j2 / model.nodes,
+               hex8_bytes_per_node=b_el / model.nodes)
+    for th in thread_counts:
+        bw = bandwidth[th]
+        t_s = _timed(lambda: body.internal_force(d, 1e-7), reps, th)
+        t_j = _timed(lambda: j2f(xfe), reps, th)
+        t_e = _timed(lambda: ela(xfe), reps, th)
+        out[f"spg_us_per_node_{th}t"] = 1e6 * t_s / cloud.n
+        out[f"j2fbar_us_per_node_{th}t"] = 1e6 * t_j / model.nodes
+        out[f"hex8_us_per_node_{th}t"] = 1e6 * t_e / model.nodes
+        out[f"ratio_vs_j2fbar_{th}t"] = out[f"spg_us_per_node_{th}t"] / out[f"j2fbar_us_per_node_{th}t"]
+        out[f"spg_floor_us_{th}t"] = 1e6 * b_spg / bw / cloud.n
+        out[f"j2fbar_floor_us_{th}t"] = 1e6 * b_j2 / bw / model.nodes
+        out[f"spg_time_over_floor_{th}t"] = t_s / (b_spg / bw)
+        out[f"j2fbar_time_over_floor_{th}t"] = t_j / (b_j2 / bw)
+    if len(thread_counts) > 1:
+        a, b = thread_counts[0], thread_counts[-1]
+        out["spg_speedup"] = out[f"spg_us_per_node_{a}t"] / out[f"spg_us_per_node_{b}t"]
+        out["j2fbar_speedup"] = out[f"j2fbar_us_per_node_{a}t"] / out[f"j2fbar_us_per_node_{b}t"]
+    return out
+
+
+def taylor_step(spacing_mm: float, threads: int) -> dict:
+    """The whole run of the shipped Taylor scene (``verification/scenes/taylor_a.toml``: 3D quarter
+    bar, J2, wall, two symmetry planes, resets) at ``spacing_mm`` on ``threads`` threads: build time
+    (everything before the first step) and run time per particle-step (resets amortized)."""
+    import tomllib
+
+    from .taylor import SCENE
+
+    with open(SCENE, "rb") as fh:
+        d = tomllib.load(fh)
+    d["geometry"]["spacing"] = float(spacing_mm) * 1e-3
+    d.get("output", {}).pop("dir", None)
+    d.setdefault("control", {})["threads"] = int(threads)
+    t0 = time.perf_counter()
+    job = spg.Scene.from_dict(d).build()
+    job.start()
+    build = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    res = job.run(progress=False)
+    wall = time.perf_counter() - t1
+    n = job.body.n_particles
+    return dict(spacing_mm=spacing_mm, threads=threads, particles=n, steps=res.steps, resets=res.resets,
+                build_s=build, run_s=wall, us_per_particle_step=1e6 * wall / (n * res.steps),
+                total_s=build + wall)
+
+
+def build_times(n: int, threads: int) -> dict:
+    """3D hexahedral particle box of about ``n`` particles: the explicit body build (J2, default
+    options; everything before the first step but the stable step) against statics from the same
+    cloud to its integration points (:class:`spg.integration.discretization.Discretization`:
+    neighbours, shape functions, smoothing), on ``threads`` threads."""
+    import numba
+
+    from spg.integration.discretization import Discretization
+
+    cloud = _box(3, n)
+    mat = spg.J2Plasticity(J2["E"], J2["nu"], J2["yield_stress"], J2["hardening"])
+    old = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        t0 = time.perf_counter()
+        Discretization(cloud, spg.Options())
+        t_st = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        Body(cloud, mat, J2["density"], spg.Options(), effects={"plasticity"})
+        t_body = time.perf_counter() - t0
+    finally:
+        numba.set_num_threads(old)
+    return dict(particles=cloud.n, threads=threads, statics_points_s=t_st, body_build_s=t_body,
+                ratio=t_body / t_st)
+
+
+def write_report(table: pd.DataFrame, ratio: pd.DataFrame, threads: int, extra: dict | None = None) -> None:
     out = study_dir(STUDY)
+    extra = extra or {}
     table.to_csv(out / "dynamics_benchmark.csv", index=False)
     if len(ratio):
         ratio.to_csv(out / "force_cost_ratio.csv", index=False)
-    lines = [provenance(STUDY), "", "# Explicit dynamics: speed of the step loop and the internal-force cost per node", "",
-             f"numba threads: {threads}; warm numba cache; one process (this machine: 2 cores shared with other work, "
-             "so expect a spread of 10-20 % between runs). See the docstring of `verification/dynamics_benchmark.py` "
-             "for what is timed.", "",
-             "## Step loop (particle-steps per second)", "",
-             "`material`: j2 = J2 plasticity falling at 50 m/s onto a rigid wall (return map and contact search "
-             "run); elastic = free Hencky body, nothing else built. `stabilization` elastic = reading (b), "
-             "co-rotational, with `modulus` tangent: the default scheme with scni; material = reading (a), the "
-             "material at every stress point. `frac_*`: share of the step time.", "",
-             table[["dim", "cell", "integration", "stabilization", "modulus", "material", "particles", "points", "nnz", "setup_s",
-                    "t_dt_s", "steps", "step_ms", "particle_steps_per_s", "frac_kinematics", "frac_material",
-                    "frac_force", "frac_contact", "frac_other"]].to_markdown(index=False, floatfmt=".3g"), "",
-             "## Internal force per node: spg (default scheme) vs hexahedral FE (references/explicit_fe.py, references/hex8_fast.py)", "",
-             "spg: `Body.internal_force` of a jittered hexahedral (`cell` hex) or tetrahedral (`tet`, 6 per grid cell) "
-             "particle box (scni, GMF, dilation 1.5, deviatoric stabilization, reading `stabilization`: elastic = "
-             "the default, reading (b) with the tangent modulus; material = reading (a); Hencky). `spg_streamed_nnz`: "
-             "gradient entries the kinematics and the gather stream (the sub-cell rows; the nodal rows of scni are "
-             "their weighted means, docs/method.md section 11). FE: the Taylor-bar reference's force kernel on its quarter-cylinder "
-             "O-grid with the closest node count, trilinear hexahedra with 2x2x2 Gauss points, with F-bar (`fbar`) "
-             "and without (`hex8`); `fast`: the optimized hex8 force of references/hex8_fast.py on the same mesh "
-             "(one fused parallel numba kernel, no allocation; Hencky elastic, the same forces as `hex8`). "
-             "`ratio_vs_*` = spg ns per node / FE ns per node (issue 7 target: <= 3 against the optimized "
-             "8-Gauss-point hexahedron, `ratio_vs_fast`). `*_max_threads`: speed-up of each force and their "
-             "ratio on `threads_max` numba threads, measured right after in the same process.", "",
-             ratio.to_markdown(index=False, floatfmt=".3g") if len(ratio) else "(not measured yet)", ""]
+    for name, df in extra.items():
+        if len(df):
+            df.to_csv(out / f"{name}.csv", index=False)
+    nt = _thread_counts()
+    lines = [provenance(STUDY), "", "# Explicit dynamics: speed of the engine against an optimized explicit hex8", "",
+             f"One process, warm numba cache, thread counts {', '.join(map(str, nt))} (this machine: "
+             f"{os.cpu_count()} cores). Every comparison alternates spg and the FE reference in the same process "
+             "(best of 3 repetitions). See the docstring of `verification/dynamics_benchmark.py` for what is timed "
+             "and `verification/bandwidth.py` for the floors.", ""]
+    if "bandwidth" in extra and len(extra["bandwidth"]):
+        lines += ["## Memory bandwidth (streaming copy, measured in this run)", "",
+                  extra["bandwidth"].to_markdown(index=False, floatfmt=".3g"), ""]
+    if "force" in extra and len(extra["force"]):
+        f = extra["force"]
+        lines += ["## Internal force per node: spg against the optimized hex8 with the same material", "",
+                  "spg: `Body.internal_force` of the default scheme (`spg.Options()`) with J2 (E 200 GPa, nu 0.3, "
+                  "sigma_y 300 MPa, H 1 GPa; elastic range at the small smooth deformation used) on a jittered "
+                  "hexahedral (`hex`) or tetrahedral (`tet`, 6 per grid cell) particle box. FE: "
+                  "`references.hex8_fast.Hex8J2FbarForce` (trilinear hexahedra, 2x2x2 Gauss points, the same J2 "
+                  "Hencky return map, F-bar; one fused parallel kernel, no allocation) and the elastic "
+                  "`Hex8Force` on the quarter-cylinder O-grid with the closest node count. `*_floor_us`: the bytes "
+                  "the force must read and write once divided by the streaming bandwidth of the same thread "
+                  "count (`*_bytes_per_node`); `*_time_over_floor`: measured time / floor. Issue 17 targets: "
+                  "spg at most 1.5x `j2fbar` on hexahedral particles, at most 3x on tetrahedral ones.", "",
+                  f.to_markdown(index=False, floatfmt=".3g"), ""]
+    if "taylor_step" in extra and len(extra["taylor_step"]):
+        lines += ["## Whole step of the Taylor scene", "",
+                  "The shipped scene `verification/scenes/taylor_a.toml` (3D quarter bar, J2, rigid wall, two "
+                  "symmetry planes, reference resets) run to its end time (80 us) on each thread count: "
+                  "`build_s` everything before the first step (particles, body, mass, stable step), `run_s` the "
+                  "steps with their resets. Issue 17 targets: at most 2 us per particle-step on one thread, at "
+                  "least 1.8x faster on two.", "",
+                  extra["taylor_step"].to_markdown(index=False, floatfmt=".3g"), ""]
+    if "build" in extra and len(extra["build"]):
+        lines += ["## Body build against statics to its integration points (same cloud)", "",
+                  "Jittered hexahedral particle box; `statics_points_s`: `Discretization(cloud, Options())` "
+                  "(neighbours, shape functions, smoothed integration points); `body_build_s`: the explicit "
+                  "`Body` (the same discretization plus the force gather, the particle values and the lumped "
+                  "mass). Issue 17 target: ratio at most 1.5.", "",
+                  extra["build"].to_markdown(index=False, floatfmt=".3g"), ""]
+    lines += ["## Step loop (particle-steps per second)", "",
+              f"numba threads: {threads}. `material`: j2 = J2 plasticity falling at 50 m/s onto a rigid wall (return "
+              "map and contact search run); elastic = free Hencky body, nothing else built. `stabilization` "
+              "elastic = reading (b), co-rotational, with `modulus` tangent: the default; material = reading (a), "
+              "the material at every stress point. `frac_*`: share of the step time.", "",
+              table[["dim", "cell", "integration", "stabilization", "modulus", "material", "particles", "points", "nnz",
+                     "setup_s", "t_dt_s", "steps", "step_ms", "particle_steps_per_s", "frac_kinematics", "frac_material",
+                     "frac_force", "frac_contact", "frac_other"]].to_markdown(index=False, floatfmt=".3g")
+              if len(table) else "(not measured)", "",
+              "## Internal force per node against the Taylor reference's own FE force (references/explicit_fe.py)", "",
+              "As in the earlier benchmark (issue 7): the elastic default scheme against the force kernel of the "
+              "explicit FE reference with F-bar (`fbar`) and without (`hex8`) and the elastic optimized hex8 "
+              "(`fast`); `*_max_threads`: the same on every numba thread.", "",
+              ratio.to_markdown(index=False, floatfmt=".3g") if len(ratio) else "(not measured)", ""]
     (out / "dynamics_benchmark.md").write_text("\n".join(lines) + "\n")
 
 
+def _thread_counts() -> tuple:
+    import numba
+
+    nt = int(numba.config.NUMBA_NUM_THREADS)
+    return (1, nt) if nt > 1 else (1,)
+
+
 def run(quick: bool = False, threads: int = 1, progress=print, all_variants: bool = False):
+    mode = "quick" if quick else "full"
     cfg = QUICK if quick else FULL
     variants = [v for v in VARIANTS if all_variants or v not in VARIANTS_3D_J2]
-    levels = (f"variants at n = {cfg['n']} x {cfg['steps']} steps{'' if all_variants else ' (3D J2 variants skipped)'}"
-              + "".join(f"; {d}D {i} {m} at n = {n} x {s} steps" for d, i, r, m, n, s in cfg["large"])
-              + "; force-cost ratio on every 3D elastic case")
+    nt = _thread_counts()
+    levels = (f"bandwidth and force comparison on {', '.join(f'{c} {n}' for c, n in FORCE_SETS[mode])} particles "
+              f"at {', '.join(map(str, nt))} threads; Taylor scene at {', '.join(f'{h:g}' for h in TAYLOR_STEP[mode])} mm; "
+              f"body build at {', '.join(map(str, BUILD_SIZES[mode]))} particles; step-loop variants at n = {cfg['n']} x "
+              f"{cfg['steps']} steps{'' if all_variants else ' (3D J2 variants skipped)'}"
+              + "".join(f"; {d}D {i} {m} at n = {n} x {s} steps" for d, i, r, m, n, s in cfg["large"]))
     begin_study(STUDY, quick, levels)
+    from .bandwidth import stream_bandwidth
+
+    extra = {}
+    bw = {th: stream_bandwidth(th) for th in nt}
+    extra["bandwidth"] = pd.DataFrame([dict(threads=th, GB_per_s=bw[th] / 1e9) for th in nt])
+    progress("bandwidth: " + ", ".join(f"{th} threads {bw[th] / 1e9:.1f} GB/s" for th in nt))
+    rows_f = []
+    for cell, n in FORCE_SETS[mode]:
+        r = force_comparison(cell, n, cfg["reps"], bw, nt)
+        rows_f.append(r)
+        progress(f"force {cell} N={r['particles']}: " + ", ".join(
+            f"{th}t spg {r[f'spg_us_per_node_{th}t']:.2f} us/node vs J2 F-bar hex8 {r[f'j2fbar_us_per_node_{th}t']:.2f} "
+            f"(ratio {r[f'ratio_vs_j2fbar_{th}t']:.2f})" for th in nt))
+        extra["force"] = pd.DataFrame(rows_f)
+        write_report(pd.DataFrame(), pd.DataFrame(), threads, extra)
+    rows_t = []
+    for h in TAYLOR_STEP[mode]:
+        for th in nt:
+            r = taylor_step(h, th)
+            rows_t.append(r)
+            progress(f"taylor {h} mm {th} threads: {r['us_per_particle_step']:.2f} us/particle-step, build "
+                     f"{r['build_s']:.1f} s, run {r['run_s']:.1f} s")
+            extra["taylor_step"] = pd.DataFrame(rows_t)
+            write_report(pd.DataFrame(), pd.DataFrame(), threads, extra)
+    rows_b = []
+    for n in BUILD_SIZES[mode]:
+        r = build_times(n, nt[-1])
+        rows_b.append(r)
+        progress(f"build N={r['particles']}: statics to points {r['statics_points_s']:.1f} s, body "
+                 f"{r['body_build_s']:.1f} s (ratio {r['ratio']:.2f})")
+        extra["build"] = pd.DataFrame(rows_b)
+        write_report(pd.DataFrame(), pd.DataFrame(), threads, extra)
     rows = []
     cases = [(d, i, r, m, cfg["n"], cfg["steps"], None) for d, i, r, m in variants] + \
         [(*TET_VARIANT, cfg["n"], cfg["steps"], "tet")] + [(*c, None) for c in cfg["large"]]
@@ -243,20 +441,12 @@ def run(quick: bool = False, threads: int = 1, progress=print, all_variants: boo
                         cell=cell)
         rows.append(r)
         progress(f"{dim}D {integ:5s} {reading:8s} {mat:7s} N={r['particles']:6d} P={r['points']:7d} setup "
-                 f"{r['setup_s']:6.1f} s  {r['step_ms']:8.1f} ms/step  {r['particle_steps_per_s']:9.0f} particle-steps/s  "
-                 f"kin {r['frac_kinematics']:.0%} mat {r['frac_material']:.0%} force {r['frac_force']:.0%} "
-                 f"contact {r['frac_contact']:.0%} other {r['frac_other']:.0%}")
-        if "ratio" not in r:
-            continue
-        r = r.pop("ratio")
-        ratios.append(r)
-        progress(f"force cost N={r['particles']}: spg {r['spg_ns_per_node']:.0f} ns/node, FE F-bar "
-                 f"{r['fe_fbar_ns_per_node']:.0f} ns/node ({r['fe_nodes']} nodes), hex8 {r['fe_hex8_ns_per_node']:.0f}, "
-                 f"fast hex8 {r['fe_fast_ns_per_node']:.0f}: ratio {r['ratio_vs_fbar']:.2f} / {r['ratio_vs_hex8']:.2f} / "
-                 f"{r['ratio_vs_fast']:.2f}")
-        write_report(pd.DataFrame(rows), pd.DataFrame(ratios), threads)  # after every case: partial results survive
+                 f"{r['setup_s']:6.1f} s  {r['step_ms']:8.1f} ms/step  {r['particle_steps_per_s']:9.0f} particle-steps/s")
+        if "ratio" in r:
+            ratios.append(r.pop("ratio"))
+        write_report(pd.DataFrame(rows), pd.DataFrame(ratios), threads, extra)  # partial results survive
     table, ratio = pd.DataFrame(rows), pd.DataFrame(ratios)
-    write_report(table, ratio, threads)
+    write_report(table, ratio, threads, extra)
     return table, ratio
 
 

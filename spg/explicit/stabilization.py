@@ -172,12 +172,10 @@ class TangentStress(ElasticStress):
         ndir = np.zeros((1, 3, 3))  # read only where gamma > 0: none without plastic flow
         flow = material.flow_data(old_state, new_state, nc)  # None: no plastic flow
         if flow is not None:
-            s = sig[:nc]
-            dev = s - np.trace(s, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
-            nrm = np.sqrt(np.einsum("pij,pij->p", dev, dev))
-            ndir = np.where(nrm[:, None, None] > 0.0, dev / np.where(nrm > 0.0, nrm, 1.0)[:, None, None], 0.0)
             flowing, H = flow
-            gamma = np.where(flowing, 3.0 * self.mu / (3.0 * self.mu + H), 0.0)
+            ndir = np.empty((nc, 3, 3))
+            nbx.flow_directions(sig, np.ascontiguousarray(flowing), np.ascontiguousarray(H, dtype=float),
+                                float(self.mu), ndir, gamma)
         new = self.spare
         if new is None:
             S = self.current["Sigma"].shape[0]

@@ -88,3 +88,21 @@ def test_log_axis_narrow_range_uses_1_2_5_ticks():
     visible = [m for m in major if m]
     assert len(visible) >= 3 and set(visible) <= {"0.01", "0.02", "0.05", "0.1"} | {f"0.0{k}" for k in range(1, 10)}
     assert not any(minor)
+
+
+def test_source_fingerprint_covers_the_sub_packages():
+    # the case cache is keyed on the sources of spg and references: with spg in layer packages
+    # (spg/explicit/kernels/...), a fingerprint of the top-level files alone would let a cached
+    # case outlive a change of the numerics
+    names = [name for name, _ in common._package_files("spg")]
+    assert "explicit/kernels/explicit.py" in names and "materials/kernels/hencky.py" in names
+    assert "__init__.py" in names
+
+
+def test_richardson_recovers_order_and_limit_at_unequal_ratios():
+    h = np.array([0.8, 0.53, 0.4, 0.27, 0.2])
+    f = 7.3 - 0.9 * h ** 1.4
+    f0, p = common.richardson(h[2:], f[2:])
+    assert abs(f0 - 7.3) < 1e-12 and abs(p - 1.4) < 1e-9
+    # differences of opposite sign: no extrapolation
+    assert np.isnan(common.richardson([0.4, 0.27, 0.2], [7.2, 7.3, 7.25])[0])

@@ -687,3 +687,25 @@ def step_work(F_old, F_new, P_old, P_new, Pst_old, Pst_new, weight, anchor, n_co
                 ws += w * acc
         partial[c, 0] = wc
         partial[c, 1] = ws
+
+
+@njit(cache=True, parallel=True)
+def flow_directions(sig, flowing, H, mu, ndir, gamma):
+    """Per anchor ``p`` (the first ``gamma.shape[0]`` points of ``sig``): the unit deviator
+    ``ndir[p] = dev(sig_p) / |dev(sig_p)|`` (zero where the deviator vanishes) and the tangent
+    factor ``gamma[p] = 3 mu / (3 mu + H_p)`` where the point flowed plastically (0 otherwise)."""
+    n = gamma.shape[0]
+    for p in prange(n):
+        m = (sig[p, 0, 0] + sig[p, 1, 1] + sig[p, 2, 2]) / 3.0
+        nrm2 = 0.0
+        for i in range(3):
+            for j in range(3):
+                v = sig[p, i, j] - (m if i == j else 0.0)
+                ndir[p, i, j] = v
+                nrm2 += v * v
+        nrm = np.sqrt(nrm2)
+        inv = 1.0 / nrm if nrm > 0.0 else 0.0
+        for i in range(3):
+            for j in range(3):
+                ndir[p, i, j] *= inv
+        gamma[p] = 3.0 * mu / (3.0 * mu + H[p]) if flowing[p] else 0.0
