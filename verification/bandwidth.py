@@ -53,22 +53,12 @@ def spg_force_bytes(body) -> int:
     stabilization history (read and written)."""
     p = body.points
     dim = body.dim
-    n_cons = body.n_cons
-    stab = body.points.n_points - n_cons
-    if getattr(body, "anchored", False):
-        r = body._rows  # noqa: SLF001 (the benchmark reads the layout it measures)
-        rows = 2 * (r.r_col.nbytes + r.r_g.nbytes) + r.ga.nbytes + r.Ainv.nbytes
-    else:
-        start = int(p.indptr[n_cons]) if body.gather_from_subcells else 0
-        m = p.indices.shape[0] - start
-        rows = m * (p.indices.itemsize + dim * 8) + m * (4 + dim * 8)
+    rows = body.streamed_bytes
     pts = p.n_points
     per_point = pts * (2 * 72 + 2 * 72 + 2 * dim * dim * 8)
-    nm = body.n_material_points
     state = sum(2 * np.asarray(v).nbytes for v in body.state.values()) if body.state else 0
     st = body.stab_state
     stab_state = sum(2 * np.asarray(v).nbytes for v in st.values()) if st else 0
-    del nm, stab
     return int(rows + 2 * p.n_particles * dim * 8 + per_point + state + stab_state)
 
 

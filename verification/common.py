@@ -146,7 +146,7 @@ def _digest(files) -> str:
 
 
 @lru_cache(maxsize=None)
-def _package_files(package: str) -> list[tuple[str, bytes]]:
+def package_files(package: str) -> list[tuple[str, bytes]]:
     """``(path, bytes)`` of every ``*.py`` file of the imported ``package``, its sub-packages
     included (paths relative to the package folder, sorted). Read once per process."""
     import importlib
@@ -161,14 +161,14 @@ def package_hash(package: str) -> str:
     """Fingerprint of the Python sources of ``package`` (``spg`` or ``references``) as loaded by
     this process. Taken once per process, right after the import, so that it describes the code
     this process runs even if the files change on disk later; cached cases carry it in their key."""
-    return _digest(_package_files(package))
+    return _digest(package_files(package))
 
 
 @lru_cache(maxsize=None)
 def source_hash() -> str:
     """Fingerprint of ``spg`` and ``references`` together: part of every cache key, so a cached case
     is never reused after the numerics change."""
-    return _digest(_package_files("spg") + _package_files("references"))
+    return _digest(package_files("spg") + package_files("references"))
 
 
 def _git(*args, text: bool = False):
@@ -206,7 +206,7 @@ def code_state(package: str = "spg", depth: int = 20) -> str:
 
 def _key(params: dict, sources: tuple = ("spg", "references")) -> str:
     src = source_hash() if tuple(sources) == ("spg", "references") else \
-        _digest([pair for pkg in sources for pair in _package_files(pkg)])
+        _digest([pair for pkg in sources for pair in package_files(pkg)])
     blob = json.dumps({"v": CACHE_VERSION, "src": src, **params}, sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 

@@ -167,12 +167,31 @@ def measure(X, x, face=None):
                 lip=float(x[face[k], 2]))
 
 
-def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> dict:
+#: particle-steps between checkpoints of a long case (about 10 minutes of one core at 3 us each)
+CHECKPOINT_PARTICLE_STEPS = 2e8
+#: cases with at least this many particles keep a checkpoint, so that a run interrupted (or a
+#: session that ends) resumes where it stopped instead of starting over
+CHECKPOINT_MIN_PARTICLES = 20_000
+SAMPLES_NAME = "samples.json"
+
+
+def simulate(spacing_mm: float, scheme: str, end_time: float | None = None, checkpoint=None,
+             progress=None) -> dict:
     """Run one case; returns numbers (mm, J, s), the histories and the final outer profile.
 
     A run that stops (J <= 0, non-finite values, energy limit) is returned with
-    ``status = "failed: <message>"`` and the quantities at the last completed step."""
+    ``status = "failed: <message>"`` and the quantities at the last completed step.
+
+    ``checkpoint``: a folder for a long case. The job writes a checkpoint there every
+    :data:`CHECKPOINT_PARTICLE_STEPS` / particles steps, and the sampled histories and the
+    CPU seconds so far beside it (:data:`SAMPLES_NAME`); a checkpoint found there is resumed
+    (the samples taken after it are dropped) and the folder is removed when the case is done.
+    Wall and CPU seconds are those of all the segments together."""
+    import json
+    import shutil
+
     import spg
+    from spg.explicit.job import CHECKPOINT_NAME
 
     t0, c0 = time.perf_counter(), time.process_time()
     sc = spg.Scene.from_dict(scene_dict(spacing_mm, scheme, end_time))
@@ -182,6 +201,24 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
     face = np.flatnonzero(np.abs(X[:, 2]) < 1e-9 * L0)
     samples = {"t_us": [], "L_f_mm": [], "R_f_mm": []}
     nxt = [0.0]
+    before = {"wall": 0.0, "cpu": 0.0, "setup": setup}
+    side = None
+    if checkpoint is not None:
+        ck = Path(checkpoint)
+        ck.mkdir(parents=True, exist_ok=True)
+        side = ck / SAMPLES_NAME
+        job.checkpoint_dir = str(ck)
+        job.checkpoint_every = max(100, int(CHECKPOINT_PARTICLE_STEPS / X.shape[0]))
+        if (ck / CHECKPOINT_NAME).exists() and side.exists():
+            job.load_checkpoint()
+            saved = json.loads(side.read_text())
+            keep = [i for i, t in enumerate(saved["samples"]["t_us"]) if t <= job.integ.time * 1e6 + 1e-9]
+            samples = {k: [v[i] for i in keep] for k, v in saved["samples"].items()}
+            nxt[0] = saved["next_sample"] if keep else 0.0
+            before = dict(wall=saved["wall"], cpu=saved["cpu"], setup=saved["setup"])
+            if progress:
+                progress(f"{STUDY}: resuming {spacing_mm:g} mm {scheme} at t = {job.integ.time * 1e6:.2f} us "
+                         f"(step {job.integ.step})")
 
     def record(j):
         t = j.integ.time
@@ -191,6 +228,11 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
             samples["L_f_mm"].append(m["L_f"] * 1e3)
             samples["R_f_mm"].append(m["R_f"] * 1e3)
             nxt[0] = (np.floor(t / SAMPLE + 1e-9) + 1) * SAMPLE
+        if side is not None and j.checkpoint_every and j.integ.step % j.checkpoint_every == 0:
+            # written before the job's checkpoint of this step (the callback runs first)
+            side.write_text(json.dumps(dict(samples=samples, next_sample=nxt[0], setup=before["setup"],
+                                            wall=before["wall"] + time.perf_counter() - t0,
+                                            cpu=before["cpu"] + time.process_time() - c0)))
 
     job.callback = record
     status = "completed"
@@ -205,7 +247,7 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
 
         hist = _pd.DataFrame(job.rows, columns=list(HISTORY_COLUMNS))
         steps, resets, info = job.integ.step, job.resets, {"reset_failures": job.reset_failures}
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    wall, cpu = before["wall"] + time.perf_counter() - t0, before["cpu"] + time.process_time() - c0
     fields = job.fields()
     x = job.body.positions(job.integ.d)
     m = measure(X, x, face)
@@ -213,20 +255,25 @@ def simulate(spacing_mm: float, scheme: str, end_time: float | None = None) -> d
     outer = np.abs(Rref - R0) < 1e-6 * R0
     order = np.argsort(x[outer, 2])
     eps = fields.get("plastic_strain", np.zeros(1))
+    temp = fields.get("temperature")
     J = fields["J"]
-    return dict(
+    out = dict(
         status=status, particles=int(X.shape[0]), time_us=float(job.integ.time * 1e6),
         L_f_mm=m["L_f"] * 1e3, R_f_mm=m["R_f"] * 1e3, R_f_plane_mm=m["R_f_plane"] * 1e3, lip_mm=m["lip"] * 1e3,
-        peak_eps=float(np.max(eps)), J_min=float(np.min(J)), J_max=float(np.max(J)),
+        peak_eps=float(np.max(eps)), T_max=float(np.max(temp)) if temp is not None else float("nan"),
+        J_min=float(np.min(J)), J_max=float(np.max(J)),
         energy_error=float(hist["energy_error"].iloc[-1]) if len(hist) else float("nan"),
         max_energy_error=float(hist["energy_error"].max()) if len(hist) else float("nan"),
         steps=int(steps), resets=int(resets), reset_failures=int(info.get("reset_failures", 0)), wall_s=wall,
-        cpu_s=cpu, setup_s=setup, threads=_threads(),
+        cpu_s=cpu, setup_s=before["setup"], threads=int(job.threads),
         force_s=float(sum(job.body.timings.get(k, 0.0) for k in ("kinematics", "material", "force"))),
         history=samples, energy={c: hist[c].tolist() for c in hist.columns},
         plane=_plane_field(X, x, eps),
         profile={"z_mm": (x[outer, 2][order] * 1e3).tolist(),
                  "r_mm": (np.hypot(x[outer, 0], x[outer, 1])[order] * 1e3).tolist()})
+    if checkpoint is not None:
+        shutil.rmtree(checkpoint, ignore_errors=True)
+    return out
 
 
 def _plane_field(X, x, eps) -> dict:

@@ -247,6 +247,21 @@ class Body:
         return int(self._col_row.shape[0])
 
     @property
+    def streamed_bytes(self) -> int:
+        """Bytes of the gradient rows one force evaluation streams: the kinematics rows and the
+        gather's column copies (index and gradient entries), or the anchored rows with their
+        per-point anchor entries and corrections."""
+        r = self._rows
+        if r is not None:
+            return int(2 * (r.r_col.nbytes + r.r_g.nbytes) + r.ga.nbytes + r.Ainv.nbytes + r.anc.nbytes)
+        p = self.points
+        start = int(p.indptr[self.n_cons]) if self._means else 0
+        m = p.indices.shape[0] - start
+        rows = m * (p.indices.itemsize + p.trial.shape[1] * p.trial.itemsize)
+        cols = self._col_row.nbytes + self._col_trial.nbytes + (self._col_test.nbytes if p.petrov else 0)
+        return int(rows + cols)
+
+    @property
     def anchored(self) -> bool:
         """Whether the force streams anchored float32 rows (:mod:`spg.explicit.rows`)."""
         return self._rows is not None

@@ -36,7 +36,7 @@ def test_affine_field_and_rigid_rotation_to_round_off(dim, cell, integration):
     assert b32.anchored
     rng = np.random.default_rng(0)
     G = 0.01 * rng.standard_normal((dim, dim))
-    F, _ = b32._kinematics(cloud.X @ G.T + rng.standard_normal(dim))
+    F = b32.internal_force(cloud.X @ G.T + rng.standard_normal(dim))[1]["F"]
     Fex = np.eye(3)
     Fex[:dim, :dim] += G
     assert np.abs(F - Fex).max() < 1e-13
@@ -44,7 +44,7 @@ def test_affine_field_and_rigid_rotation_to_round_off(dim, cell, integration):
     if np.linalg.det(R) < 0:
         R[:, 0] *= -1.0
     d = cloud.X @ (R - np.eye(dim)).T
-    F, _ = b32._kinematics(d)
+    F = b32.internal_force(d)[1]["F"]
     Fex = np.eye(3)
     Fex[:dim, :dim] = R
     assert np.abs(F - Fex).max() < 1e-13

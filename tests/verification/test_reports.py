@@ -94,7 +94,7 @@ def test_source_fingerprint_covers_the_sub_packages():
     # the case cache is keyed on the sources of spg and references: with spg in layer packages
     # (spg/explicit/kernels/...), a fingerprint of the top-level files alone would let a cached
     # case outlive a change of the numerics
-    names = [name for name, _ in common._package_files("spg")]
+    names = [name for name, _ in common.package_files("spg")]
     assert "explicit/kernels/explicit.py" in names and "materials/kernels/hencky.py" in names
     assert "__init__.py" in names
 
