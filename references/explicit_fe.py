@@ -99,6 +99,7 @@ import numpy as np
 import skfem
 from numba import njit, prange
 
+from .fe_fast import element_forces, node_incidence
 from .plasticity_nb import _inv3, point_update
 
 __all__ = [
@@ -112,12 +113,27 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Material:
+    """Hencky elasticity and a Johnson-Cook flow stress (SI units: kg/m3, Pa, 1/s, K, J/(kg K)).
+
+    ``sigma_f = (A + B ep^n)(1 + C ln(max(epdot/eps_dot0, 1)))(1 - T*^m)``,
+    ``T* = clip((T - T_room)/(T_melt - T_room), 0, 1)`` (:mod:`references.plasticity_nb`): the
+    rate factor with ``C > 0``, the softening factor and the adiabatic heating ``dT =
+    taylor_quinney dw / (rho heat_capacity)`` with a ``heat_capacity``. Linear isotropic
+    hardening is ``A = sigma_y, B = H, n = 1``. Every Gauss point starts at ``T_room``.
+    """
     rho: float
     E: float
     nu: float
     A: float           # initial yield stress
     B: float = 0.0     # hardening modulus (n = 1) or Johnson-Cook B
     n: float = 1.0
+    C: float = 0.0     # strain-rate coefficient (rate factor with C > 0)
+    eps_dot0: float = 1.0
+    m: float = 1.0     # thermal softening exponent
+    T_room: float = 293.15
+    T_melt: float = 1793.15
+    heat_capacity: float | None = None   # J/(kg K); None: isothermal (no heating, no softening)
+    taylor_quinney: float = 0.9
 
     @property
     def K(self):
@@ -127,10 +143,52 @@ class Material:
     def G(self):
         return self.E / (2.0 * (1.0 + self.nu))
 
+    @property
+    def rate(self) -> bool:
+        return self.C > 0.0
+
+    @property
+    def thermal(self) -> bool:
+        return self.heat_capacity is not None
+
+    @property
+    def heat(self) -> float:
+        """Temperature rise per unit plastic work density (K/Pa)."""
+        return self.taylor_quinney / (self.rho * self.heat_capacity) if self.thermal else 0.0
+
+    @property
+    def jc(self) -> tuple:
+        """``(A, B, n, C, eps_dot0, m, T_room, T_melt)`` of :func:`references.plasticity_nb.point_update`."""
+        return tuple(float(v) for v in (self.A, self.B, self.n, self.C, self.eps_dot0, self.m,
+                                         self.T_room, self.T_melt))
+
+    def flow_stress(self, ep, epdot=0.0, T=None):
+        """Johnson-Cook flow stress (Pa) at plastic strain ``ep``, rate ``epdot`` (1/s) and
+        temperature ``T`` (K; default ``T_room``); the rate factor only with ``C > 0``, the
+        softening only with a heat capacity."""
+        ep = np.asarray(ep, dtype=float)
+        s = self.A + self.B * (np.ones_like(ep) if self.n == 0.0 else ep ** self.n)
+        if self.rate:
+            s = s * (1.0 + self.C * np.log(np.maximum(np.asarray(epdot, float) / self.eps_dot0, 1.0)))
+        if self.thermal and T is not None:
+            Ts = np.clip((np.asarray(T, float) - self.T_room) / (self.T_melt - self.T_room), 0.0, 1.0)
+            s = s * (1.0 - Ts ** self.m)
+        return s
+
 
 #: case A: geometry (m), impact speed (m/s), end time (s), copper
 CASE_A = dict(L0=32.4e-3, R0=3.2e-3, v0=227.0, t_end=80e-6,
               material=Material(rho=8930.0, E=117e9, nu=0.35, A=400e6, B=100e6, n=1.0))
+
+#: steel case: 42CrMo4 with the Johnson-Cook rate and thermal terms and adiabatic heating
+#: (Taylor-Quinney 0.9), the geometry of case A, 287 m/s onto the rigid frictionless wall, 80 us
+CASE_STEEL = dict(L0=32.4e-3, R0=3.2e-3, v0=287.0, t_end=80e-6,
+                  material=Material(rho=7830.0, E=206.9e9, nu=0.3, A=806e6, B=614e6, n=0.168,
+                                    C=0.0089, eps_dot0=1.0, m=1.1, T_room=293.15,
+                                    T_melt=1813.15, heat_capacity=460.0, taylor_quinney=0.9))
+
+#: named cases of the CLI
+CASES = {"A": CASE_A, "steel": CASE_STEEL}
 
 #: published converged values (m): R_f of converged Q1/P0 hexahedra (Foulk et al. 2021); L_f of
 #: converged TET15-P1 (same collection)
@@ -288,10 +346,12 @@ def quarter_dims_for_nodes(n_nodes: int, R0=CASE_A["R0"], L0=CASE_A["L0"]):
 # numba kernels
 # --------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _element(e, x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
-             K, G, A, B, n, fe, Fn, ben, epn, dwe, psie):
-    """Element ``e`` of :func:`_element_forces` (its own function: the parallel kernel stays
-    small, so that numba's parfor passes compile it in a fraction of the time)."""
+def _element_plain(e, x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo, To, dt,
+                   K, G, jc, rate, thermal, heat, fe, Fn, ben, epn, Tn, dwe, psie):
+    """Element ``e`` of :func:`_element_forces_plain`: the straightforward kernel (small
+    arrays per element and point, :func:`references.plasticity_nb.point_update`). The force
+    of the runs is :mod:`references.fe_fast`, which computes the same operations in the same
+    order in registers; this one is its cross-check (``Forces(..., kernel="plain")``)."""
     ne, nq, nen = N.shape
     dim = x.shape[1]
     Fl = np.zeros((nq, 3, 3))
@@ -332,12 +392,13 @@ def _element(e, x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
                     Fb[i, j] *= c
         t = np.empty((3, 3))
         b = np.empty((3, 3))
-        e1, d1, s1 = point_update(Fb, Fo[e, g], beo[e, g], epo[e, g], K, G, A, B, n,
-                                  elastic_only, t, b)
+        e1, d1, s1 = point_update(Fb, Fo[e, g], beo[e, g], epo[e, g], To[e, g], dt, K, G, jc,
+                                  rate, thermal, elastic_only, t, b)
         taul[g] = t
         Fn[e, g] = Fb
         ben[e, g] = b
         epn[e, g] = e1
+        Tn[e, g] = To[e, g] + heat * d1 if thermal else To[e, g]
         dws += w0[e, g] * d1
         psis += w0[e, g] * s1
         pl[g] = (t[0, 0] + t[1, 1] + t[2, 2]) / 3.0
@@ -372,15 +433,14 @@ def _element(e, x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
 
 
 @njit(cache=True, parallel=True)
-def _element_forces(x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
-                    K, G, A, B, n, fe, Fn, ben, epn, dwe, psie):
+def _element_forces_plain(x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo, To, dt,
+                          K, G, jc, rate, thermal, heat, fe, Fn, ben, epn, Tn, dwe, psie):
     """Element internal forces ``fe`` (ne, nen, dim), new history, element sums of
-    ``w0 dw`` and ``w0 psi``."""
+    ``w0 dw`` and ``w0 psi`` (straightforward kernel)."""
     ne, nq, nen = N.shape
-    dim = x.shape[1]
     for e in prange(ne):
-        _element(np.int64(e), x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo, epo,
-                 K, G, A, B, n, fe, Fn, ben, epn, dwe, psie)
+        _element_plain(np.int64(e), x, conn, N, dNdX, w0, Rg, axi, fbar, elastic_only, Fo, beo,
+                       epo, To, dt, K, G, jc, rate, thermal, heat, fe, Fn, ben, epn, Tn, dwe, psie)
 
 
 @njit(cache=True)
@@ -395,53 +455,90 @@ def _scatter(conn, fe, f):
 
 
 class Forces:
-    """Internal force evaluation with committed history and scratch buffers."""
+    """Internal force evaluation with committed history and preallocated buffers.
 
-    def __init__(self, model: Model, fbar: bool = True):
+    ``kernel="fast"`` (default): the fused kernel :func:`references.fe_fast.element_forces`;
+    ``"plain"``: the straightforward :func:`_element_forces_plain` and a sequential scatter
+    (the same arithmetic, for the cross-check and the timing of the old code). History per
+    Gauss point: ``Fo`` (F-bar deformation gradient), ``beo`` (elastic left Cauchy-Green),
+    ``epo`` (equivalent plastic strain), ``To`` (temperature, K; ``T_room`` throughout for an
+    isothermal material).
+    """
+
+    def __init__(self, model: Model, fbar: bool = True, kernel: str = "fast"):
+        if kernel not in ("fast", "plain"):
+            raise ValueError(f"kernel must be 'fast' or 'plain', got {kernel!r}")
         m = model
         self.m = m
         self.fbar = fbar
+        self.kernel = kernel
         ne, nq, nen = m.N.shape
         dim = m.X.shape[1]
+        mat = m.material
         self.Fo = np.tile(np.eye(3), (ne, nq, 1, 1))
         self.beo = self.Fo.copy()
         self.epo = np.zeros((ne, nq))
-        self.Fn, self.ben, self.epn = self.Fo.copy(), self.Fo.copy(), self.epo.copy()
+        self.To = np.full((ne, nq), float(mat.T_room))
+        self.Fn, self.ben, self.epn, self.Tn = self.Fo.copy(), self.Fo.copy(), self.epo.copy(), self.To.copy()
         self.fe = np.zeros((ne, nen, dim))
         self.dwe = np.zeros(ne)
         self.psie = np.zeros(ne)
         self.f = np.zeros((m.nodes, dim))
-        self.scratch = (self.Fo.copy(), self.Fo.copy(), self.epo.copy(), np.zeros(ne), np.zeros(ne))
-        mat = m.material
-        self.par = (mat.K, mat.G, mat.A, mat.B, mat.n)
+        # trial (elastic) evaluations: their own output buffers, history untouched
+        self.fe_trial = np.zeros((ne, nen, dim))
+        self.f_trial = np.zeros((m.nodes, dim))
+        self.scratch = (self.Fo.copy(), self.Fo.copy(), self.epo.copy(), self.To.copy(),
+                        np.zeros(ne), np.zeros(ne))
+        self.work = (np.zeros((ne, nq, 9)), np.zeros((ne, nq, 9)), np.zeros((ne, nq)),
+                     np.zeros((ne, nq)))
+        self.node_ptr, self.node_inc = node_incidence(m.conn, m.nodes)
+        self.K, self.G = float(mat.K), float(mat.G)
+        self.jc = mat.jc
+        self.rate, self.thermal, self.heat = bool(mat.rate), bool(mat.thermal), float(mat.heat)
+        self.mat = (self.K, self.G) + self.jc + (self.heat,)
         self.Wp = 0.0
         self.calls = 0
         self.seconds = 0.0
 
-    def trial(self, x, out=None):
-        """Elastic-trial internal force at ``x`` (history untouched)."""
-        out = np.zeros_like(self.f) if out is None else out
-        fe = np.empty_like(self.fe)
-        Fn, ben, epn, dwe, psie = self.scratch
-        _element_forces(x, self.m.conn, self.m.N, self.m.dNdX, self.m.w0, self.m.Rg, self.m.axi,
-                        self.fbar, True, self.Fo, self.beo, self.epo, *self.par, fe, Fn, ben, epn,
-                        dwe, psie)
-        _scatter(self.m.conn, fe, out)
-        return out
+    def _evaluate(self, x, dt, elastic_only, hist_new, fe, f):
+        m = self.m
+        Fn, ben, epn, Tn, dwe, psie = hist_new
+        x = np.ascontiguousarray(x, dtype=float)
+        if self.kernel == "fast":
+            element_forces(x, m.conn, m.N, m.dNdX, m.w0, m.Rg, self.Fo, self.beo, self.epo,
+                           self.To, float(dt), self.mat,
+                           (bool(m.axi), bool(self.fbar), bool(elastic_only), self.rate, self.thermal),
+                           Fn, ben, epn, Tn, dwe, psie, fe, f, *self.work, self.node_ptr,
+                           self.node_inc)
+        else:
+            _element_forces_plain(x, m.conn, m.N, m.dNdX, m.w0, m.Rg, m.axi, self.fbar,
+                                  elastic_only, self.Fo, self.beo, self.epo, self.To, float(dt),
+                                  self.K, self.G, self.jc, self.rate, self.thermal, self.heat,
+                                  fe, Fn, ben, epn, Tn, dwe, psie)
+            _scatter(m.conn, fe, f)
 
-    def step(self, x):
-        """Internal force at ``x`` with the return map; commits the history. Returns
-        ``(f, elastic energy, plastic work so far)``."""
+    def trial(self, x, out=None):
+        """Elastic-trial internal force at ``x`` (history untouched). Returns ``out`` if given,
+        else a buffer that the next call overwrites."""
+        self._evaluate(x, 0.0, True, self.scratch, self.fe_trial, self.f_trial)
+        if out is not None:
+            out[...] = self.f_trial
+            return out
+        return self.f_trial
+
+    def step(self, x, dt=0.0):
+        """Internal force at ``x`` with the return map over a step ``dt`` (s; used by the rate
+        term); commits the history. Returns ``(f, elastic energy)``; the plastic work so far
+        is :attr:`Wp`."""
         t0 = time.perf_counter()
-        _element_forces(x, self.m.conn, self.m.N, self.m.dNdX, self.m.w0, self.m.Rg, self.m.axi,
-                        self.fbar, False, self.Fo, self.beo, self.epo, *self.par, self.fe,
-                        self.Fn, self.ben, self.epn, self.dwe, self.psie)
-        _scatter(self.m.conn, self.fe, self.f)
+        self._evaluate(x, dt, False, (self.Fn, self.ben, self.epn, self.Tn, self.dwe, self.psie),
+                       self.fe, self.f)
         self.seconds += time.perf_counter() - t0
         self.calls += 1
         self.Fo, self.Fn = self.Fn, self.Fo
         self.beo, self.ben = self.ben, self.beo
         self.epo, self.epn = self.epn, self.epo
+        self.To, self.Tn = self.Tn, self.To
         self.Wp += float(self.dwe.sum())
         return self.f, float(self.psie.sum())
 
@@ -463,7 +560,7 @@ def stable_step(forces: Forces, x, mass, fixed, v0=None, iterations=40, safety=0
     for _ in range(iterations):
         v /= np.abs(v).max()
         if f0 is None:
-            Kv = (forces.trial(x + eps * v) - forces.trial(x - eps * v)) / (2.0 * eps)
+            Kv = (forces.trial(x + eps * v).copy() - forces.trial(x - eps * v)) / (2.0 * eps)
         else:
             Kv = (forces.trial(x + eps * v) - f0) / eps
         Kv[fixed] = 0.0
@@ -484,7 +581,7 @@ def elastic_stiffness(model: Model, x=None, fbar: bool = True, eps: float = 1e-7
         d = np.zeros(n)
         d[k] = h
         d = d.reshape(x.shape)
-        K[:, k] = ((forces.trial(x + d) - forces.trial(x - d)) / (2.0 * h)).ravel()
+        K[:, k] = ((forces.trial(x + d).copy() - forces.trial(x - d)) / (2.0 * h)).ravel()
     return 0.5 * (K + K.T)
 
 
@@ -513,6 +610,13 @@ class TaylorResult:
     profile: np.ndarray = field(repr=False, default=None)     # (k, 2): height z, radius r
     eps_field: np.ndarray = field(repr=False, default=None)   # (ne*nq, dim + 1): gp position, ep
     x: np.ndarray = field(repr=False, default=None)           # final positions
+    T_max: float = float("nan")        # largest Gauss-point temperature at the end (K)
+    T_field: np.ndarray = field(repr=False, default=None)     # (ne*nq,): gp temperature (K)
+
+    @property
+    def D_f(self) -> float:
+        """Footprint diameter ``2 R_f`` (m)."""
+        return 2.0 * self.R_f
 
 
 def _edges(model):
@@ -521,9 +625,56 @@ def _edges(model):
     return np.ascontiguousarray(e.T.astype(np.int64))
 
 
+@njit(cache=True)
 def _min_edge(x, edges):
-    d = x[edges[:, 0]] - x[edges[:, 1]]
-    return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
+    """Length of the shortest edge (``edges`` (k, 2) node pairs) at the positions ``x``."""
+    dim = x.shape[1]
+    best = np.inf
+    for k in range(edges.shape[0]):
+        a = edges[k, 0]
+        b = edges[k, 1]
+        d2 = 0.0
+        for i in range(dim):
+            d = x[a, i] - x[b, i]
+            d2 += d * d
+        if d2 < best:
+            best = d2
+    return np.sqrt(best)
+
+
+@njit(cache=True)
+def _kick_drift(x, v, vb, f, mass, fixed, dt, dt_prev, first, wall):
+    """One central-difference update in place: ``a = -f / m`` (0 on the fixed components),
+    ``vb`` the velocity before the update (``v - dt/2 a`` at the first step: ``v^{-1/2}``),
+    ``v += (dt_prev + dt)/2 a``; with the ``wall``, a node whose ``z + dt v_z`` would be
+    negative gets ``v_z = -z / dt`` (and lands on the wall); ``x += dt v``. Returns the work
+    of the wall impulses of the step (J, <= 0): impulse times the mean of the velocities
+    before and after."""
+    nn, dim = x.shape
+    h = 0.5 * (dt_prev + dt)
+    hb = 0.5 * dt
+    wc = 0.0
+    for k in range(nn):
+        for i in range(dim):
+            a = -f[k, i] / mass[k]
+            if fixed[k, i]:
+                a = 0.0
+            vb[k, i] = v[k, i] - hb * a if first else v[k, i]
+            v[k, i] = v[k, i] + h * a
+        hit = False
+        if wall:
+            z = x[k, dim - 1]
+            vz = v[k, dim - 1]
+            if z + dt * vz < 0.0:
+                hit = True
+                vn = -z / dt
+                v[k, dim - 1] = vn
+                wc -= mass[k] * (vn - vz) * 0.5 * (vn + vb[k, dim - 1])
+        for i in range(dim):
+            x[k, i] = x[k, i] + dt * v[k, i]
+        if hit:
+            x[k, dim - 1] = 0.0
+    return wc
 
 
 def _radius(model, x):
@@ -535,23 +686,23 @@ class Run:
     (the object pickles), :meth:`result` collects the outputs."""
 
     def __init__(self, model: Model, velocity, t_end=None, nsteps=None, wall=True, fbar=True,
-                 dt_every=100, record_every=10, label="", fixed_dt=None):
+                 dt_every=100, record_every=10, label="", fixed_dt=None, kernel="fast"):
         m = self.model = model
         self.t_end, self.nsteps, self.wall, self.label = t_end, nsteps, wall, label
         self.dt_every, self.record_every, self.fixed_dt = dt_every, record_every, fixed_dt
         self.x = m.X.copy()
         self.v = np.array(velocity, dtype=float, copy=True)
         self.v[m.fixed] = 0.0
-        self.forces = Forces(m, fbar)
+        self.forces = Forces(m, fbar, kernel)
         self.f, self.U = self.forces.step(self.x)
-        self.f = self.f.copy()
         self.forces.seconds, self.forces.calls = 0.0, 0   # the first call compiles: not timed
         self.T0 = 0.5 * float(np.sum(m.mass[:, None] * self.v * self.v))
         self.Wc = 0.0
         self.t = 0.0
         self.step = 0
         self.wall_time = 0.0
-        self.hist = {k: [] for k in ("t", "L_f", "R_f", "T", "U_el", "W_p", "W_c", "err", "dt")}
+        self.hist = {k: [] for k in ("t", "L_f", "R_f", "T", "U_el", "W_p", "W_c", "err", "dt",
+                                     "T_max")}
         t0 = time.perf_counter()
         if fixed_dt:
             self.dt, self.evec = fixed_dt, None
@@ -577,6 +728,7 @@ class Run:
         h["W_c"].append(self.Wc)
         h["err"].append((T + Uavg + Wp + self.Wc - self.T0) / self.T0 if self.T0 > 0 else 0.0)
         h["dt"].append(self.dt)
+        h["T_max"].append(float(self.forces.To.max()))
 
     @property
     def done(self):
@@ -590,6 +742,7 @@ class Run:
         m, fixed, forces = self.model, self.model.fixed, self.forces
         mm = m.mass[:, None]
         x, v, f = self.x, self.v, self.f
+        vb = np.empty_like(v)
         while not self.done:
             if max_wall is not None and time.perf_counter() - t_start > max_wall:
                 break
@@ -606,30 +759,13 @@ class Run:
             if self.t_end is not None:
                 dt = min(dt, self.t_end - self.t)
             self.dt = dt
-            a = -f / mm
-            a[fixed] = 0.0
-            v_before = v
-            if self.step == 0:   # v^{-1/2} of the conserved kinetic energy
-                v_before = v - 0.5 * dt * a
-            v = v + 0.5 * (self.dt_prev + dt) * a
-            if self.wall:
-                z = x[:, -1]
-                hit = z + dt * v[:, -1] < 0.0
-                if np.any(hit):
-                    vz_pred = v[hit, -1].copy()
-                    vz = -z[hit] / dt
-                    v[hit, -1] = vz
-                    # work of the wall impulses (negative): impulse times the mean velocity
-                    self.Wc -= float(np.sum(m.mass[hit] * (vz - vz_pred)
-                                            * 0.5 * (vz + v_before[hit, -1])))
+            # kick, wall, drift in place (the arithmetic of the numpy form, one compiled call)
+            self.Wc += _kick_drift(x, v, vb, f, m.mass, fixed, dt, self.dt_prev, self.step == 0,
+                                   self.wall)
             if self.step % self.record_every == 0:
-                self._record(0.5 * float(np.sum(mm * v_before * v)), self.U, forces.Wp)
-            x = x + dt * v
-            if self.wall:
-                x[hit, -1] = 0.0
-            self.x, self.v = x, v
-            fn, U = forces.step(x)
-            f = fn.copy()
+                self._record(0.5 * float(np.sum(mm * vb * v)), self.U, forces.Wp)
+            fn, U = forces.step(x, dt)
+            f = fn
             self.f = f
             self.t += dt
             self.step += 1
@@ -661,15 +797,17 @@ class Run:
             energy_error=float(abs(hist["err"][-1])),
             max_energy_error=float(np.abs(hist["err"]).max()),
             T0=self.T0, history=hist, profile=profile,
-            eps_field=np.column_stack([xq, forces.epo.ravel()]), x=x)
+            eps_field=np.column_stack([xq, forces.epo.ravel()]), x=x,
+            T_max=float(forces.To.max()), T_field=forces.To.ravel().copy())
 
 
 def simulate(model: Model, velocity, t_end: float | None = None, nsteps: int | None = None,
              wall: bool = True, fbar: bool = True, dt_every: int = 100, record_every: int = 10,
-             label: str = "", fixed_dt: float | None = None) -> TaylorResult:
+             label: str = "", fixed_dt: float | None = None, kernel: str = "fast") -> TaylorResult:
     """Central-difference run from the reference configuration with initial ``velocity``
     (nn, dim) up to ``t_end`` or ``nsteps`` steps (see :class:`Run`)."""
-    run = Run(model, velocity, t_end, nsteps, wall, fbar, dt_every, record_every, label, fixed_dt)
+    run = Run(model, velocity, t_end, nsteps, wall, fbar, dt_every, record_every, label, fixed_dt,
+              kernel)
     run.advance()
     return run.result()
 

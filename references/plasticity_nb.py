@@ -1,27 +1,46 @@
-"""Vectorized numba J2 return map (Hencky elasticity, isotropic hardening), for the explicit FE reference.
+"""Vectorized numba J2 / Johnson-Cook return map (Hencky elasticity), for the explicit FE reference.
 
 Independent of :mod:`spg`. Same formulation as :mod:`references.plasticity` (Simo 1992, CMAME
 99:61; Simo & Hughes 1998, section 9.2, in the incremental form): history ``F_n``, elastic left
-Cauchy-Green ``be_n`` and equivalent plastic strain ``ep_n`` per point; ``f = F_{n+1} F_n^-1``,
-``be_tr = f be_n f^T``, principal logarithmic elastic strains, radial return of the Kirchhoff
-deviator. The eigen-decomposition is a cyclic Jacobi iteration written here (the numpy module
-uses LAPACK ``eigh``), so the two implementations share no numerical code; the test
-``tests/references/test_explicit_fe.py`` cross-checks them.
+Cauchy-Green ``be_n``, equivalent plastic strain ``ep_n`` and temperature ``T_n`` per point;
+``f = F_{n+1} F_n^-1``, ``be_tr = f be_n f^T``, principal logarithmic elastic strains, radial
+return of the Kirchhoff deviator. The eigen-decomposition is a cyclic Jacobi iteration written
+here (the numpy module uses LAPACK ``eigh``), so the two implementations share no numerical
+code; ``tests/references/test_explicit_fe.py`` and ``tests/verification/test_fe_johnson_cook.py``
+cross-check them (and this module against spg's own return map).
 
-Flow stress: ``A + B ep^n`` (Johnson & Cook 1983 without rate and temperature terms; linear
-isotropic hardening is ``n = 1``, solved in closed form; otherwise a safeguarded Newton
-iteration on ``q_tr - 3 G dg = A + B (ep + dg)^n``).
+Flow stress (Johnson & Cook 1983, Proc. 7th Int. Symp. Ballistics, p. 541)::
+
+    sigma_f = (A + B ep^n) (1 + C ln(max(epdot / eps_dot0, 1))) (1 - T*^m),
+    T* = clip((T - T_room) / (T_melt - T_room), 0, 1)
+
+with the rate factor only when ``rate`` is set and the softening factor only when ``thermal``
+is set. The rate is that of the step, ``epdot = dg / dt`` (implicit in the return map); the
+temperature is the one at the start of the step (isothermal split). The plastic increment
+``dg`` solves ``q_tr - 3 G dg - sigma_f(ep_n + dg, dg / dt, T_n) = 0``: closed form for
+linear hardening without rate (``n = 1``: ``dg = f_tr / (3 G + B S)``, ``S`` the softening
+factor), otherwise a Newton iteration safeguarded by bisection inside the bracket
+``[0, f_tr / (3 G)]`` (the residual is positive at 0 and <= 0 at the upper end, since
+``sigma_f`` does not decrease with ``dg``), iterated to round-off (step below 1e-15 of the
+iterate or the bracket below 1e-16 of its upper end). With the rate term a step ``dt <= 0``
+admits no plastic increment (the rate factor is unbounded): elastic trial.
 
 The per-point kernel :func:`point_update` returns the Kirchhoff stress, the new ``be`` and
-``ep``, the plastic work density increment ``dw`` and the Hencky elastic energy density
-``psi = K/2 (tr e)^2 + G |dev e|^2`` of the new elastic log strain.
+``ep``, the plastic work density increment ``dw = sum_a tau_a d eps^p_a`` (``= q_{n+1} dg``)
+and the Hencky elastic energy density ``psi = K/2 (tr e)^2 + G |dev e|^2`` of the new elastic
+log strain; the caller adds the adiabatic heating ``T_{n+1} = T_n + heat dw`` with ``heat =
+taylor_quinney / (density heat_capacity)``.
+
+Units: any consistent set (stresses, moduli and ``dw`` in one unit; time; absolute
+temperatures).
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["point_update", "return_map_batch", "jacobi_eigh3"]
+__all__ = ["point_update", "return_map_batch", "jc_return_map_batch", "jacobi_eigh3", "softening",
+           "solve_increment"]
 
 
 @njit(cache=True)
@@ -89,6 +108,7 @@ def _inv3(F, out):
 
 @njit(cache=True)
 def _flow(A, B, n, ep):
+    """Hardening part ``A + B ep^n`` (``ep^0 = 1``)."""
     if n == 0.0:
         return A + B
     if ep <= 0.0:
@@ -97,8 +117,71 @@ def _flow(A, B, n, ep):
 
 
 @njit(cache=True)
-def point_update(F_new, F_old, be_old, ep_old, K, G, A, B, n, elastic_only, tau, be_new):
-    """One point: writes ``tau`` and ``be_new`` (3, 3); returns ``(ep_new, dw, psi)``."""
+def _dflow(B, n, ep):
+    """``d (A + B ep^n) / d ep`` (0 at ``ep = 0`` for ``n < 1``: the Newton step is then
+    rejected by the bracket and replaced by bisection)."""
+    if n == 0.0 or ep <= 0.0:
+        return B if n == 1.0 else 0.0
+    return B * n * ep ** (n - 1.0)
+
+
+@njit(cache=True)
+def softening(T, T_room, T_melt, m):
+    """Thermal softening factor ``1 - T*^m``, ``T* = clip((T - T_room)/(T_melt - T_room), 0, 1)``."""
+    Ts = (T - T_room) / (T_melt - T_room)
+    if Ts <= 0.0:
+        return 1.0
+    if Ts >= 1.0:
+        return 0.0
+    return 1.0 - Ts ** m
+
+
+@njit(cache=True)
+def solve_increment(q_tr, ftr, ep_old, dt, G, A, B, n, C, epsdot0, soft, rate):
+    """Plastic increment ``dg > 0`` of ``q_tr - 3 G dg - sigma_f(ep_old + dg, dg / dt) = 0``
+    with ``sigma_f = (A + B ep^n) R S``, ``R = 1 + C ln(max(dg / (dt epsdot0), 1))`` (``R = 1``
+    without ``rate``), ``S = soft``; ``ftr = q_tr - (A + B ep_old^n) S > 0`` the trial
+    overstress. Newton safeguarded by bisection (module docstring)."""
+    if n == 1.0 and not rate:
+        return ftr / (3.0 * G + B * soft)
+    x0 = dt * epsdot0          # rate factor 1 below this increment
+    lo = 0.0
+    hi = ftr / (3.0 * G)
+    x = 0.5 * hi
+    for it in range(200):
+        h = _flow(A, B, n, ep_old + x)
+        R = 1.0
+        dR = 0.0
+        if rate and x > x0:
+            R = 1.0 + C * np.log(x / x0)
+            dR = C / x
+        g = q_tr - 3.0 * G * x - h * R * soft
+        if g > 0.0:
+            lo = x
+        else:
+            hi = x
+        dh = _dflow(B, n, ep_old + x)
+        xn = x + g / (3.0 * G + (dh * R + h * dR) * soft)
+        if not (xn > lo and xn < hi):
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-15 * (abs(x) + 1e-300) or hi - lo <= 1e-16 * hi:
+            x = xn
+            break
+        x = xn
+    return x
+
+
+@njit(cache=True)
+def point_update(F_new, F_old, be_old, ep_old, T_old, dt, K, G, jc, rate, thermal, elastic_only,
+                 tau, be_new):
+    """One point: writes ``tau`` and ``be_new`` (3, 3); returns ``(ep_new, dw, psi)``.
+
+    ``F_new``, ``F_old``, ``be_old`` (3, 3); ``ep_old``, ``T_old`` (absolute) scalars; ``dt``
+    the step (time); ``K``, ``G`` bulk and shear moduli; ``jc = (A, B, n, C, epsdot0, m,
+    T_room, T_melt)`` the flow stress (module docstring); ``rate``, ``thermal`` its factors;
+    ``elastic_only``: the elastic trial (no return).
+    """
+    A, B, n, C, epsdot0, m, T_room, T_melt = jc
     Finv = np.empty((3, 3))
     _inv3(F_old, Finv)
     f = np.zeros((3, 3))
@@ -134,33 +217,11 @@ def point_update(F_new, F_old, be_old, ep_old, K, G, A, B, n, elastic_only, tau,
     q_tr = np.sqrt(1.5 * nrm2)
     press = K * vol
     dg = 0.0
-    if not elastic_only:
-        ftr = q_tr - _flow(A, B, n, ep_old)
+    if not elastic_only and not (rate and not dt > 0.0):
+        soft = softening(T_old, T_room, T_melt, m) if thermal else 1.0
+        ftr = q_tr - _flow(A, B, n, ep_old) * soft
         if ftr > 0.0:
-            if n == 1.0:
-                dg = ftr / (3.0 * G + B)
-            else:
-                lo = 0.0
-                hi = ftr / (3.0 * G)
-                x = 0.5 * hi
-                for it in range(100):
-                    g = q_tr - 3.0 * G * x - _flow(A, B, n, ep_old + x)
-                    if g > 0.0:
-                        lo = x
-                    else:
-                        hi = x
-                    epx = ep_old + x
-                    dh = 0.0
-                    if n != 0.0 and epx > 0.0:
-                        dh = B * n * epx ** (n - 1.0)
-                    xn = x + g / (3.0 * G + dh)
-                    if not (xn > lo and xn < hi):
-                        xn = 0.5 * (lo + hi)
-                    if abs(xn - x) <= 1e-15 * (abs(x) + 1e-300) or hi - lo <= 1e-16 * hi:
-                        x = xn
-                        break
-                    x = xn
-                dg = x
+            dg = solve_increment(q_tr, ftr, ep_old, dt, G, A, B, n, C, epsdot0, soft, rate)
     scale = 1.0
     if dg > 0.0:
         scale = 1.0 - 3.0 * G * dg / q_tr
@@ -190,24 +251,33 @@ def point_update(F_new, F_old, be_old, ep_old, K, G, A, B, n, elastic_only, tau,
 
 
 @njit(cache=True, parallel=True)
-def _batch(F_new, F_old, be_old, ep_old, K, G, A, B, n, tau, be_new, ep_new, dw, psi):
+def _batch(F_new, F_old, be_old, ep_old, T_old, dt, K, G, jc, rate, thermal, heat,
+           tau, be_new, ep_new, T_new, dw, psi):
     for p in prange(F_new.shape[0]):
         t = np.empty((3, 3))
         b = np.empty((3, 3))
         # elastic_only as a run-time False (shape < 0), not the constant: a literal argument
         # would compile point_update a second time, for Literal[bool](False)
-        e1, d1, s1 = point_update(F_new[p], F_old[p], be_old[p], ep_old[p], K, G, A, B, n, F_new.shape[0] < 0, t, b)
+        e1, d1, s1 = point_update(F_new[p], F_old[p], be_old[p], ep_old[p], T_old[p], dt, K, G,
+                                  jc, rate, thermal, F_new.shape[0] < 0, t, b)
         tau[p] = t
         be_new[p] = b
         ep_new[p] = e1
+        T_new[p] = T_old[p] + heat * d1 if thermal else T_old[p]
         dw[p] = d1
         psi[p] = s1
 
 
-def return_map_batch(F_new, F_old, be_old, ep_old, *, E, nu, A, B=0.0, n=1.0):
-    """Vectorized update of ``P`` points: arrays (P, 3, 3), (P, 3, 3), (P, 3, 3), (P,).
+def jc_return_map_batch(F_new, F_old, be_old, ep_old, T_old, dt, *, E, nu, A, B=0.0, n=1.0,
+                        C=0.0, eps_dot0=1.0, m=1.0, T_room=293.0, T_melt=1793.0, heat=0.0,
+                        rate=False, thermal=False):
+    """Vectorized Johnson-Cook update of ``P`` points over one step ``dt`` (time).
 
-    Returns ``(tau, be_new, ep_new, dw, psi)``.
+    ``F_new``, ``F_old``, ``be_old`` (P, 3, 3); ``ep_old``, ``T_old`` (P,) (absolute
+    temperatures); ``heat = taylor_quinney / (density heat_capacity)`` (temperature per unit
+    of ``dw``). Returns ``(tau, be_new, ep_new, T_new, dw, psi)``: Kirchhoff stress (P, 3, 3),
+    new ``be`` (P, 3, 3), plastic strain, temperature (``T_old + heat dw`` with ``thermal``,
+    else ``T_old``), plastic work density increment and elastic energy density (P,).
     """
     F_new = np.ascontiguousarray(F_new, dtype=float)
     P = F_new.shape[0]
@@ -216,9 +286,25 @@ def return_map_batch(F_new, F_old, be_old, ep_old, *, E, nu, A, B=0.0, n=1.0):
     tau = np.empty((P, 3, 3))
     be_new = np.empty((P, 3, 3))
     ep_new = np.empty(P)
+    T_new = np.empty(P)
     dw = np.empty(P)
     psi = np.empty(P)
+    jc = (float(A), float(B), float(n), float(C), float(eps_dot0), float(m), float(T_room),
+          float(T_melt))
     _batch(F_new, np.ascontiguousarray(F_old, dtype=float), np.ascontiguousarray(be_old, dtype=float),
-           np.ascontiguousarray(ep_old, dtype=float), K, G, float(A), float(B), float(n),
-           tau, be_new, ep_new, dw, psi)
+           np.ascontiguousarray(ep_old, dtype=float), np.ascontiguousarray(T_old, dtype=float),
+           float(dt), K, G, jc, bool(rate), bool(thermal), float(heat),
+           tau, be_new, ep_new, T_new, dw, psi)
+    return tau, be_new, ep_new, T_new, dw, psi
+
+
+def return_map_batch(F_new, F_old, be_old, ep_old, *, E, nu, A, B=0.0, n=1.0):
+    """Vectorized J2 update (``A + B ep^n``, no rate, no temperature) of ``P`` points: arrays
+    (P, 3, 3), (P, 3, 3), (P, 3, 3), (P,).
+
+    Returns ``(tau, be_new, ep_new, dw, psi)``.
+    """
+    P = np.shape(F_new)[0]
+    tau, be_new, ep_new, _, dw, psi = jc_return_map_batch(
+        F_new, F_old, be_old, ep_old, np.zeros(P), 0.0, E=E, nu=nu, A=A, B=B, n=n)
     return tau, be_new, ep_new, dw, psi
