@@ -103,7 +103,7 @@ from .fe_fast import element_forces, node_incidence
 from .plasticity_nb import _inv3, point_update
 
 __all__ = [
-    "Material", "CASE_A", "PUBLISHED_CASE_A", "Model", "TaylorResult", "axisymmetric_mesh",
+    "Material", "CASE_A", "CASE_STEEL", "CASES", "PUBLISHED_CASE_A", "Model", "TaylorResult", "axisymmetric_mesh",
     "quarter_cylinder_mesh", "axisymmetric_model", "quarter_model", "simulate", "run_taylor",
     "elastic_stiffness", "stable_step", "Run", "taylor_run", "extrapolate",
     "quarter_dims_for_nodes",
@@ -611,6 +611,9 @@ class TaylorResult:
     eps_field: np.ndarray = field(repr=False, default=None)   # (ne*nq, dim + 1): gp position, ep
     x: np.ndarray = field(repr=False, default=None)           # final positions
     T_max: float = float("nan")        # largest Gauss-point temperature at the end (K)
+    thermal: bool = False              # the material heats (Johnson-Cook with a heat capacity)
+    length: float = float("nan")       # bar length z_max - z_min at the end (m)
+    z_min: float = float("nan")        # height of the lowest node above the wall (> 0: rebounded)
     T_field: np.ndarray = field(repr=False, default=None)     # (ne*nq,): gp temperature (K)
 
     @property
@@ -714,14 +717,20 @@ class Run:
         self.dt_meas, self.h_meas = self.dt, _min_edge(self.x, self.edges)
         self.dt_prev = 0.0   # the first velocity update is a half step
 
-    def _record(self, T, Uavg, Wp):
-        """Energies at step n: kinetic ``T_n = 1/2 v^{n-1/2} M v^{n+1/2}`` (the form that the
-        central difference conserves exactly with ``U(x_n)`` for a linear system), stored
-        elastic energy and plastic work at step n, contact work up to step n."""
-        h, m, x = self.hist, self.model, self.x
+    def _geometry(self, x):
+        """``(L_f, R_f)`` of the positions ``x``."""
+        m = self.model
+        return float(x[:, -1].max()), float(_radius(m, x[m.face]).max())
+
+    def _record(self, T, Uavg, Wp, geometry):
+        """Record of step n: ``geometry = (L_f, R_f)`` of ``x_n``; energies: kinetic ``T_n =
+        1/2 v^{n-1/2} M v^{n+1/2}`` (the form that the central difference conserves exactly with
+        ``U(x_n)`` for a linear system), stored elastic energy and plastic work at step n,
+        contact work up to step n; the largest temperature at step n."""
+        h = self.hist
         h["t"].append(self.t)
-        h["L_f"].append(float(x[:, -1].max()))
-        h["R_f"].append(float(_radius(m, x[m.face]).max()))
+        h["L_f"].append(geometry[0])
+        h["R_f"].append(geometry[1])
         h["T"].append(T)
         h["U_el"].append(Uavg)
         h["W_p"].append(Wp)
@@ -759,11 +768,14 @@ class Run:
             if self.t_end is not None:
                 dt = min(dt, self.t_end - self.t)
             self.dt = dt
+            record = self.step % self.record_every == 0
+            if record:
+                geometry = self._geometry(x)
             # kick, wall, drift in place (the arithmetic of the numpy form, one compiled call)
             self.Wc += _kick_drift(x, v, vb, f, m.mass, fixed, dt, self.dt_prev, self.step == 0,
                                    self.wall)
-            if self.step % self.record_every == 0:
-                self._record(0.5 * float(np.sum(mm * vb * v)), self.U, forces.Wp)
+            if record:
+                self._record(0.5 * float(np.sum(mm * vb * v)), self.U, forces.Wp, geometry)
             fn, U = forces.step(x, dt)
             f = fn
             self.f = f
@@ -773,7 +785,7 @@ class Run:
             self.U = U
         if self.done and (not self.hist["t"] or self.hist["t"][-1] < self.t):
             v_next = v - (self.dt_prev * f / mm) * ~fixed     # tentative, for the record only
-            self._record(0.5 * float(np.sum(mm * v * v_next)), self.U, forces.Wp)
+            self._record(0.5 * float(np.sum(mm * v * v_next)), self.U, forces.Wp, self._geometry(x))
         self.wall_time += time.perf_counter() - t_start
         return self.done
 
@@ -798,7 +810,9 @@ class Run:
             max_energy_error=float(np.abs(hist["err"]).max()),
             T0=self.T0, history=hist, profile=profile,
             eps_field=np.column_stack([xq, forces.epo.ravel()]), x=x,
-            T_max=float(forces.To.max()), T_field=forces.To.ravel().copy())
+            T_max=float(forces.To.max()), T_field=forces.To.ravel().copy(),
+            thermal=bool(m.material.thermal), length=float(x[:, -1].max() - x[:, -1].min()),
+            z_min=float(x[:, -1].min()))
 
 
 def simulate(model: Model, velocity, t_end: float | None = None, nsteps: int | None = None,
@@ -844,8 +858,9 @@ def richardson(h, f):
 # case A study
 # --------------------------------------------------------------------------------------------
 #: axisymmetric meshes nr x nz (near-square elements); 4/8/16 is the extrapolation triple, 6 x 60
-#: the comparison for the 3 x 3 x 60 quarter bar
-AXI_MESHES = [(4, 40), (6, 60), (8, 80), (16, 160)]
+#: the comparison for the 3 x 3 x 60 quarter bar; with 12 x 120 the radial element sizes 0.8, 0.53,
+#: 0.4, 0.27, 0.2 mm of the spg spacings (verification/taylor.py, FE_MATCH)
+AXI_MESHES = [(4, 40), (6, 60), (8, 80), (12, 120), (16, 160)]
 #: quarter-bar O-grids: core elements per side, ring elements radially, layers; the radial
 #: resolution (core + ring elements along a symmetry plane) matches the 4 x 40 and 6 x 60 meshes
 HEX_MESHES = [(2, 2, 40), (3, 3, 60)]
@@ -853,23 +868,35 @@ HEX_MESHES = [(2, 2, 40), (3, 3, 60)]
 FIELDS = ["model", "mesh", "nodes", "elements", "L_f_mm", "R_f_mm", "R_f_plane_mm", "R_contact_mm",
           "lip_mm", "peak_eps", "energy_error",
           "max_energy_error", "steps", "wall_time_s", "cost_per_node_step_us"]
+#: the columns of a case with heating (the steel case): those of case A, then the footprint
+#: diameter 2 R_f, the bar length z_max - z_min, the height z_min of its lowest node above the
+#: wall (> 0: the bar has rebounded off the wall) and the largest Gauss-point temperature
+THERMAL_FIELDS = FIELDS + ["D_f_mm", "length_mm", "z_min_mm", "T_max_K"]
+#: quantities extrapolated (case A; the steel case also the temperature)
+QUANTITIES = ("L_f", "R_f", "peak_eps")
+THERMAL_QUANTITIES = ("L_f", "D_f", "length", "peak_eps", "T_max")
 
 
 def _row(res: TaylorResult):
-    return dict(model=res.kind, mesh=res.label, nodes=res.nodes, elements=res.elements,
-                L_f_mm=f"{res.L_f * 1e3:.4f}", R_f_mm=f"{res.R_f * 1e3:.4f}",
-                R_f_plane_mm=f"{res.R_f_plane * 1e3:.4f}", R_contact_mm=f"{res.R_contact * 1e3:.4f}",
-                lip_mm=f"{res.lip * 1e3:.4f}",
-                peak_eps=f"{res.peak_eps:.4f}", energy_error=f"{res.energy_error:.3e}",
-                max_energy_error=f"{res.max_energy_error:.3e}", steps=res.steps,
-                wall_time_s=f"{res.wall_time:.1f}",
-                cost_per_node_step_us=f"{res.cost_per_node_step * 1e6:.3f}")
+    row = dict(model=res.kind, mesh=res.label, nodes=res.nodes, elements=res.elements,
+               L_f_mm=f"{res.L_f * 1e3:.4f}", R_f_mm=f"{res.R_f * 1e3:.4f}",
+               R_f_plane_mm=f"{res.R_f_plane * 1e3:.4f}", R_contact_mm=f"{res.R_contact * 1e3:.4f}",
+               lip_mm=f"{res.lip * 1e3:.4f}",
+               peak_eps=f"{res.peak_eps:.4f}", energy_error=f"{res.energy_error:.3e}",
+               max_energy_error=f"{res.max_energy_error:.3e}", steps=res.steps,
+               wall_time_s=f"{res.wall_time:.1f}",
+               cost_per_node_step_us=f"{res.cost_per_node_step * 1e6:.3f}")
+    if res.thermal:
+        row.update(D_f_mm=f"{res.D_f * 1e3:.4f}", length_mm=f"{res.length * 1e3:.4f}",
+                   z_min_mm=f"{res.z_min * 1e3:.4f}", T_max_K=f"{res.T_max:.2f}")
+    return row
 
 
-def extrapolate(axi_results):
-    """Richardson extrapolation of L_f and R_f from the finest triple of axisymmetric meshes
-    ``n x m``, ``2n x 2m``, ``4n x 4m`` among ``[(spec, TaylorResult)]``:
-    ``{"L_f": (value, order, specs), "R_f": ...}`` (empty without such a triple)."""
+def extrapolate(axi_results, quantities=QUANTITIES):
+    """Richardson extrapolation of ``quantities`` (attributes of :class:`TaylorResult`) from the
+    finest triple of axisymmetric meshes ``n x m``, ``2n x 2m``, ``4n x 4m`` among
+    ``[(spec, TaylorResult)]``: ``{"L_f": (value, order, specs), ...}`` (empty without such a
+    triple)."""
     by = {tuple(int(k) for k in spec.split("x")): (spec, r) for spec, r in axi_results}
     triples = [d for d in sorted(by) if (2 * d[0], 2 * d[1]) in by and (4 * d[0], 4 * d[1]) in by]
     if not triples:
@@ -878,39 +905,47 @@ def extrapolate(axi_results):
     chain = [by[d], by[(2 * d[0], 2 * d[1])], by[(4 * d[0], 4 * d[1])]]
     h = [1.0, 0.5, 0.25]
     out = {}
-    for q in ("L_f", "R_f"):
+    for q in quantities:
         fx, p = richardson(h, [getattr(r, q) for _, r in chain])
         out[q] = (fx, p, [spec for spec, _ in chain])
     return out
 
 
-def mesh_model(kind, spec):
+def mesh_model(kind, spec, case=CASE_A):
+    """The model of ``case`` (:data:`CASES`) on the mesh ``spec``: ``"nr x nz"`` (``kind``
+    "axi") or ``"core x ring x layers"`` ("hex")."""
     dims = tuple(int(k) for k in spec.split("x"))
-    return axisymmetric_model(*dims) if kind == "axi" else quarter_model(*dims)
+    kw = dict(R0=case["R0"], L0=case["L0"], material=case["material"])
+    return axisymmetric_model(*dims, **kw) if kind == "axi" else quarter_model(*dims, **kw)
 
 
 def main(argv=None):
-    """Case-A mesh study, resumable: each call advances the runs for at most ``--budget``
-    seconds, keeps unfinished runs as pickles in ``--work`` and exits with status 3 until all
-    are done; then writes the tables and prints the extrapolation."""
+    """Mesh study of a case (``--case A`` or ``steel``), resumable: each call advances the
+    runs for at most ``--budget`` seconds, keeps unfinished runs as pickles in ``--work`` and
+    exits with status 3 until all are done; then writes the tables and prints the
+    extrapolation."""
     import os
     import pickle
     import sys
-    ap = argparse.ArgumentParser(description="explicit FE Taylor bar, case A mesh study")
+    ap = argparse.ArgumentParser(description="explicit FE Taylor bar, mesh study of a case")
+    ap.add_argument("--case", default="A", choices=sorted(CASES), help="case A (copper, J2) or "
+                    "steel (42CrMo4, Johnson-Cook with rate and heating)")
     ap.add_argument("--axi", nargs="*", default=[f"{a}x{b}" for a, b in AXI_MESHES],
-                    help="axisymmetric meshes nr x nz (coarse to fine, ratio 2)")
+                    help="axisymmetric meshes nr x nz (coarse to fine)")
     ap.add_argument("--hex", nargs="*", default=["x".join(map(str, m)) for m in HEX_MESHES],
                     help="quarter-bar O-grids core x ring x layers")
     ap.add_argument("--work", default="taylor_fe_work", help="directory for runs and results")
     ap.add_argument("--budget", type=float, default=None, help="seconds of stepping per call")
     ap.add_argument("--csv", default=None, help="summary table (history and profile tables next to it)")
     args = ap.parse_args(argv)
+    case = CASES[args.case]
+    thermal = case["material"].thermal
     os.makedirs(args.work, exist_ok=True)
     t_start = time.perf_counter()
     results = []
     for kind, spec in [("axi", s_) for s_ in args.axi] + [("hex", s_) for s_ in args.hex]:
-        done_path = os.path.join(args.work, f"{kind}-{spec}.result.pkl")
-        run_path = os.path.join(args.work, f"{kind}-{spec}.run.pkl")
+        done_path = os.path.join(args.work, f"{args.case}-{kind}-{spec}.result.pkl")
+        run_path = os.path.join(args.work, f"{args.case}-{kind}-{spec}.run.pkl")
         if os.path.exists(done_path):
             with open(done_path, "rb") as fh:
                 results.append((kind, spec, pickle.load(fh)))
@@ -919,7 +954,8 @@ def main(argv=None):
             with open(run_path, "rb") as fh:
                 run = pickle.load(fh)
         else:
-            run = taylor_run(mesh_model(kind, spec), label=spec)
+            run = taylor_run(mesh_model(kind, spec, case), v0=case["v0"], t_end=case["t_end"],
+                             label=spec)
         left = None if args.budget is None else args.budget - (time.perf_counter() - t_start)
         if left is not None and left <= 0 or not run.advance(left):
             with open(run_path, "wb") as fh:
@@ -933,30 +969,36 @@ def main(argv=None):
             os.remove(run_path)
         print(_row(res), flush=True)
         results.append((kind, spec, res))
-    for q, (fx, p, triple) in extrapolate([(spec, r) for k, spec, r in results if k == "axi"]).items():
-        print(f"{q}: extrapolated {fx * 1e3:.4f} mm (observed order {p:.2f}) from {'/'.join(triple)}; "
-              f"published {PUBLISHED_CASE_A[q] * 1e3:.2f} mm")
+    quantities = THERMAL_QUANTITIES if thermal else QUANTITIES
+    for q, (fx, p, triple) in extrapolate([(spec, r) for k, spec, r in results if k == "axi"],
+                                          quantities).items():
+        unit = (1e3, "mm") if q in ("L_f", "R_f", "D_f", "length") else (1.0, "K" if q == "T_max" else "")
+        pub = PUBLISHED_CASE_A.get(q) if args.case == "A" else None
+        print(f"{q}: extrapolated {fx * unit[0]:.4f} {unit[1]} (observed order {p:.2f}) from "
+              f"{'/'.join(triple)}" + (f"; published {pub * 1e3:.2f} mm" if pub else ""))
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
-            wr = csv.DictWriter(fh, FIELDS)
+            wr = csv.DictWriter(fh, THERMAL_FIELDS if thermal else FIELDS)
             wr.writeheader()
             for _, _, r in results:
                 wr.writerow(_row(r))
         base = args.csv[:-4] if args.csv.endswith(".csv") else args.csv
+        t_us = case["t_end"] * 1e6
         with open(base + "_history.csv", "w", newline="") as fh:
             wr = csv.writer(fh)
             # wall_work_J: work of the wall impulses on the bar (negative: energy taken out)
             wr.writerow(["model", "mesh", "t_us", "L_f_mm", "R_f_mm", "kinetic_J", "elastic_J",
-                         "plastic_J", "wall_work_J", "balance_error"])
+                         "plastic_J", "wall_work_J", "balance_error"] + (["T_max_K"] if thermal else []))
             for _, spec, r in results:
                 hh = r.history
-                idx = np.unique(np.r_[np.searchsorted(hh["t"], np.arange(0, 80.01, 1.0) * 1e-6),
+                idx = np.unique(np.r_[np.searchsorted(hh["t"], np.arange(0, t_us + 0.01, 1.0) * 1e-6),
                                       len(hh["t"]) - 1].clip(0, len(hh["t"]) - 1))
                 for k in idx:
                     wr.writerow([r.kind, spec, f"{hh['t'][k] * 1e6:.3f}", f"{hh['L_f'][k] * 1e3:.4f}",
                                  f"{hh['R_f'][k] * 1e3:.4f}", f"{hh['T'][k]:.4f}",
                                  f"{hh['U_el'][k]:.4f}", f"{hh['W_p'][k]:.4f}",
-                                 f"{-hh['W_c'][k]:.4f}", f"{hh['err'][k]:.3e}"])
+                                 f"{-hh['W_c'][k]:.4f}", f"{hh['err'][k]:.3e}"]
+                                + ([f"{hh['T_max'][k]:.2f}"] if thermal else []))
         with open(base + "_profile.csv", "w", newline="") as fh:
             wr = csv.writer(fh)
             wr.writerow(["model", "mesh", "z_mm", "r_mm"])
