@@ -947,3 +947,43 @@ def facet_geometry(x: np.ndarray, faces: np.ndarray):
 
 def _safe(a: np.ndarray) -> np.ndarray:
     return np.where(a > 0, a, 1.0)
+
+
+def unique_rows(a: np.ndarray, return_index: bool = False, return_inverse: bool = False,
+                return_counts: bool = False):
+    """``np.unique(a, axis=0, ...)`` for an (n, k) integer array, without the structured-dtype
+    sort: rows are encoded as one int64 key when their range allows it (else ``np.lexsort``),
+    and sorted stably, so the unique rows (lexicographic order), the first-occurrence indices,
+    the inverse and the counts are those of ``np.unique``."""
+    a = np.asarray(a)
+    if a.ndim != 2 or a.dtype.kind not in "iu" or a.shape[0] == 0:
+        return np.unique(a, axis=0, return_index=return_index, return_inverse=return_inverse,
+                         return_counts=return_counts)
+    n, k = a.shape
+    lo, hi = int(a.min()), int(a.max())
+    if lo >= 0 and (hi + 1) ** k < 2 ** 62:
+        key = np.zeros(n, dtype=np.int64)
+        for j in range(k):
+            key = key * (hi + 1) + a[:, j].astype(np.int64)
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        flag = np.empty(n, dtype=bool)
+        flag[0] = True
+        np.not_equal(ks[1:], ks[:-1], out=flag[1:])
+    else:
+        order = np.lexsort(a.T[::-1])
+        s = a[order]
+        flag = np.empty(n, dtype=bool)
+        flag[0] = True
+        np.any(s[1:] != s[:-1], axis=1, out=flag[1:])
+    start = np.flatnonzero(flag)
+    out = [a[order[start]]]
+    if return_index:
+        out.append(order[start])
+    if return_inverse:
+        inv = np.empty(n, dtype=np.int64)
+        inv[order] = np.cumsum(flag) - 1
+        out.append(inv)
+    if return_counts:
+        out.append(np.diff(np.append(start, n)))
+    return tuple(out) if len(out) > 1 else out[0]

@@ -724,8 +724,7 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
 def _check_duplicate_cells(cells: np.ndarray, cell_type: str) -> None:
     """Refuse cells that repeat another cell's node set (in any order)."""
     key = np.sort(cells, axis=1)
-    _, first, inverse, counts = np.unique(key, axis=0, return_index=True, return_inverse=True,
-                                          return_counts=True)
+    _, first, inverse, counts = _dc.unique_rows(key, return_index=True, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
     dup = np.flatnonzero(counts[inverse] > 1)
     if dup.size:

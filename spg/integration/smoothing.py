@@ -33,8 +33,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from .kernels import faces as _nb_faces
 from .kernels import smoothing as _nb_smoothing
-from ..geometry.dualcell import BOX_CORNERS, CELL_DIM, CELL_NV, LOCAL_FACES, box_shape, gauss_unit, subcell_corner_weights
+from ..geometry.dualcell import (BOX_CORNERS, CELL_DIM, CELL_NV, LOCAL_FACES, box_shape, gauss_unit,
+                                 subcell_corner_weights, unique_rows)
 from .cells import cell_coordinates, wrap
 from .points import IntegrationPoints, STABILIZATION
 from ..core.errors import MeshError
@@ -102,37 +104,26 @@ def _face_rule(d: int, k: int, side: int):
 
 def _face_points(Xsub: np.ndarray, k: int, side: int):
     """Gauss points (E, q, d) and area vectors n dA (E, q, d) of face (k, side) of sub-cells
-    with corners Xsub (E, 2^d, d); outward for positively oriented sub-cells."""
+    with corners Xsub (E, 2^d, d); outward for positively oriented sub-cells (numba kernel:
+    ``x = sum_a N_a X_a``, ``J = sum_a X_a dN_a^T``, the cofactor of the face tangents)."""
     E, nb, d = Xsub.shape
     xi, w = _face_rule(d, k, side)
     N, dN = box_shape(xi, d)  # (q, nb), (q, d, nb)
-    x = np.einsum("qa,ead->eqd", N, Xsub)
-    J = np.einsum("qja,eai->eqij", dN, Xsub)  # J[..., i, j] = dX_i / dxi_j
-    if d == 2:
-        t = J[..., :, 1 - k]
-        cof = np.stack([t[..., 1], -t[..., 0]], axis=-1) if k == 0 else np.stack([-t[..., 1], t[..., 0]], axis=-1)
-    else:
-        cof = np.cross(J[..., :, (k + 1) % 3], J[..., :, (k + 2) % 3])
-    return x, (2 * side - 1) * cof * w[None, :, None]
+    return _nb_faces.face_points(np.ascontiguousarray(Xsub), N, dN, k, side, w)
 
 
 def _planar_faces(Xsub: np.ndarray, k: int, side: int) -> tuple[np.ndarray, np.ndarray]:
     """For 3D sub-cell faces: which are planar (E,), and the area centroid (E, d) (the caller
     sums the exact bilinear rule's area vectors for those). On a planar face one point at
-    the area centroid integrates linear functions times n dA exactly."""
+    the area centroid integrates linear functions times n dA exactly. A face is planar when
+    its fourth corner lies within :data:`PLANAR_TOL` times the size (cubed) of the plane of
+    the others; the centroid is the area-weighted mean of the two triangles' centroids."""
     R = BOX_CORNERS[3]
     u, v = (k + 1) % 3, (k + 2) % 3
     corners = [int(np.flatnonzero((R[:, k] == side) & (R[:, u] == cu) & (R[:, v] == cv))[0])
                for cu, cv in ((0, 0), (1, 0), (1, 1), (0, 1))]
-    q4 = Xsub[:, corners]  # (E, 4, 3) in cyclic order around the face
-    a, b, c, e = q4[:, 0], q4[:, 1], q4[:, 2], q4[:, 3]
-    size = np.linalg.norm(c - a, axis=1)
-    tri1 = np.cross(b - a, c - a)
-    tri2 = np.cross(c - a, e - a)
-    twist = np.abs(np.einsum("ed,ed->e", e - a, tri1))
-    planar = twist <= PLANAR_TOL * size ** 3
-    A1, A2 = np.linalg.norm(tri1, axis=1), np.linalg.norm(tri2, axis=1)
-    cen = ((a + b + c) * A1[:, None] + (a + c + e) * A2[:, None]) / (3.0 * np.maximum(A1 + A2, 1e-300)[:, None])
+    planar, cen, A1, A2 = _nb_faces.planar_faces(np.ascontiguousarray(Xsub), np.array(corners, dtype=np.int64),
+                                                 PLANAR_TOL)
     return planar, cen, corners, A1, A2
 
 
@@ -236,7 +227,7 @@ def smoothing_geometry(cloud):
     E = cells.shape[0]
     W = subcell_corner_weights(ct)
     Xc = cell_coordinates(cloud)
-    Xsub = np.einsum("sab,ebi->esai", W, Xc)  # (E, nv, 2^d, d)
+    Xsub = _nb_faces.subcell_corners(W, np.ascontiguousarray(Xc))  # (E, nv, 2^d, d)
     interior, on_cell_face = local_faces(ct)
     nface = 2 * d
     sub_rec = np.full((E, nv, nface), -1, dtype=np.int64)
@@ -258,7 +249,7 @@ def smoothing_geometry(cloud):
     lf = LOCAL_FACES[ct]
     keys = sorted(on_cell_face)
     gnodes = np.sort(cells[:, lf], axis=2).reshape(E * lf.shape[0], -1)  # (E*F, k)
-    faces, gface = np.unique(gnodes, axis=0, return_inverse=True)
+    faces, gface = unique_rows(gnodes, return_inverse=True)
     gface = gface.reshape(E, lf.shape[0])
     sub_keys = np.stack([gface[:, on_cell_face[key]] * cloud.n + cells[:, key[0]] for key in keys], axis=1)
     flat = sub_keys.reshape(-1)  # order: cell-major, then local key
@@ -454,7 +445,7 @@ def boundary_rule(disc):
     F = cloud.facets
     fac_rows = np.sort(F.nodes, axis=1)
     allrows = np.concatenate([fac_rows, face_rows], axis=0)
-    _, inv = np.unique(allrows, axis=0, return_inverse=True)
+    _, inv = unique_rows(allrows, return_inverse=True)
     inv = inv.reshape(-1)
     lookup = np.full(inv.max(initial=-1) + 1, -1, dtype=np.int64)
     lookup[inv[: F.count]] = np.arange(F.count)
