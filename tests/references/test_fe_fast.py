@@ -8,15 +8,20 @@ and the whole history (F-bar gradient, ``be``, plastic strain, temperature), ste
 on a deformed mesh far into the plastic range, for the axisymmetric Q1 and the hex8 models,
 J2 with linear hardening (case A) and Johnson-Cook with rate and heating (steel case), with
 and without F-bar, and the elastic trial of the stable-step estimate. A result independent of
-the numba thread count (race-free gather) is checked with all threads against one.
+the numba thread count (race-free gather) is checked with all threads against one, and the
+committed coarse Taylor rows are recomputed (slow).
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numba
 import numpy as np
+import pandas as pd
 import pytest
 
-from references.explicit_fe import CASE_A, CASE_STEEL, Forces, axisymmetric_model, quarter_model
+from references.explicit_fe import (CASE_A, CASE_STEEL, CASES, Forces, _row, axisymmetric_model,
+                                    mesh_model, quarter_model, run_taylor)
 
 pytestmark = [pytest.mark.verification, pytest.mark.long]
 
@@ -73,3 +78,33 @@ def test_fast_kernel_thread_count_independent():
         numba.set_num_threads(old)
     for a, b in zip(*out):
         assert np.array_equal(a, b)
+
+
+DATA = Path(__file__).resolve().parents[2] / "references" / "data"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case, stem", [("A", "taylor_fe_caseA"), ("steel", "taylor_fe_steel")])
+def test_committed_coarse_rows_are_what_the_code_computes(case, stem):
+    """Re-run the 4x40 mesh of each committed Taylor table with the fast kernel: its row and
+    its history (about every microsecond) are reproduced to the printed digits. For case A the
+    table was computed by the former straightforward kernel (before issue 17), so this is also
+    the check that the fast kernel and the in-place stepping change no result."""
+    c = CASES[case]
+    res = run_taylor(mesh_model("axi", "4x40", c), v0=c["v0"], t_end=c["t_end"], label="4x40")
+    table = pd.read_csv(DATA / f"{stem}.csv", dtype=str)
+    row = table[(table["model"] == "axisymmetric") & (table["mesh"] == "4x40")].iloc[0]
+    got = _row(res)
+    for col in ("L_f_mm", "R_f_mm", "R_f_plane_mm", "R_contact_mm", "lip_mm", "peak_eps",
+                "energy_error", "max_energy_error", "steps") + (("D_f_mm", "length_mm", "z_min_mm",
+                                                                 "T_max_K") if case == "steel" else ()):
+        assert str(got[col]) == row[col], col
+    hist = pd.read_csv(DATA / f"{stem}_history.csv")
+    hist = hist[(hist["model"] == "axisymmetric") & (hist["mesh"] == "4x40")]
+    h = res.history
+    for _, r in hist.iterrows():
+        k = int(np.argmin(np.abs(h["t"] * 1e6 - r["t_us"])))
+        assert abs(h["t"][k] * 1e6 - r["t_us"]) < 5e-4
+        assert abs(h["L_f"][k] * 1e3 - r["L_f_mm"]) <= 0.6e-4
+        assert abs(h["R_f"][k] * 1e3 - r["R_f_mm"]) <= 0.6e-4
+        assert abs(h["T"][k] - r["kinetic_J"]) <= 0.6e-4
