@@ -33,7 +33,13 @@ REASONS = {
     "integration": "stabilized conforming nodal integration over the median-dual sub-cells: the divergence "
                    "identity holds by construction, so the linear patch test passes and the solution "
                    "converges at optimal rates on irregular particles with a symmetric stiffness "
-                   "(reports/ablation); 'spg' (multiple nodal stress points) is the seed paper's scheme",
+                   "(reports/ablation); 'spg' (multiple nodal stress points) is the seed paper's scheme. The same "
+                   "default serves explicit dynamics: on a graded O-grid in statics (a plate with a hole) the 'spg' "
+                   "point rule stalls at an L2 error of 2e-2 while SCNI converges at rate 1.9, and the Taylor bar's "
+                   "particles come from such an O-grid; on the Taylor bar (case A, against the extrapolated FE) SCNI "
+                   "gives L_f -0.8 / +0.01 % and R_f -5.8 / -2.3 % at 0.8 / 0.53 mm, the 'spg' point rule L_f "
+                   "-1.2 / -0.4 % and R_f -5.3 / +0.3 % (not monotone at 0.4 mm); reports/taylor has the levels "
+                   "down to the finest run and the other settings' measured effect",
     "stress_points": "corner layout (2^d points): no spurious modes in the free-square spectrum with beta = 1",
     "beta": "beta = 1 with deviatoric stabilization had no intruding modes and the smallest errors in the "
             "ablation; the seed paper's energy has 1/2",
