@@ -308,7 +308,7 @@ def build_times(n: int, threads: int) -> dict:
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     try:
         t0 = time.perf_counter()
-        Discretization(cloud, spg.Options())
+        Discretization(cloud, spg.Options()).points  # lazy: the points are built on first access
         t_st = time.perf_counter() - t0
         t0 = time.perf_counter()
         Body(cloud, mat, J2["density"], spg.Options(), effects={"plasticity"})
@@ -389,7 +389,14 @@ def _thread_counts() -> tuple:
     return (1, nt) if nt > 1 else (1,)
 
 
-def run(quick: bool = False, threads: int = 1, progress=print, all_variants: bool = False):
+SECTIONS = ("bandwidth", "force", "taylor_step", "build", "variants")
+
+
+def run(quick: bool = False, threads: int = 1, progress=print, all_variants: bool = False, only=None):
+    """All sections, or with ``only`` those named (the others are read back from the CSV files
+    an earlier run of this mode wrote, and the page says which sections were rerun)."""
+    if only:
+        return _rerun(quick, threads, progress, all_variants, tuple(only))
     mode = "quick" if quick else "full"
     cfg = QUICK if quick else FULL
     variants = [v for v in VARIANTS if all_variants or v not in VARIANTS_3D_J2]
@@ -450,15 +457,46 @@ def run(quick: bool = False, threads: int = 1, progress=print, all_variants: boo
     return table, ratio
 
 
+def _rerun(quick, threads, progress, all_variants, only):
+    from .bandwidth import stream_bandwidth
+
+    mode = "quick" if quick else "full"
+    begin_study(STUDY, quick, f"sections {', '.join(only)} rerun; the others read back from the earlier run's CSV files")
+    out = study_dir(STUDY)
+    extra = {name: pd.read_csv(out / f"{name}.csv") for name in ("bandwidth", "force", "taylor_step", "build")
+             if (out / f"{name}.csv").exists()}
+    table = pd.read_csv(out / "dynamics_benchmark.csv") if (out / "dynamics_benchmark.csv").exists() else pd.DataFrame()
+    ratio = pd.read_csv(out / "force_cost_ratio.csv") if (out / "force_cost_ratio.csv").exists() else pd.DataFrame()
+    nt = _thread_counts()
+    if "build" in only:
+        rows_b = []
+        for n in BUILD_SIZES[mode]:
+            r = build_times(n, nt[-1])
+            rows_b.append(r)
+            progress(f"build N={r['particles']}: statics to points {r['statics_points_s']:.1f} s, body "
+                     f"{r['body_build_s']:.1f} s (ratio {r['ratio']:.2f})")
+        extra["build"] = pd.DataFrame(rows_b)
+    if "bandwidth" in only:
+        extra["bandwidth"] = pd.DataFrame([dict(threads=th, GB_per_s=stream_bandwidth(th) / 1e9) for th in nt])
+    unknown = set(only) - {"build", "bandwidth"}
+    if unknown:
+        raise SystemExit(f"--only reruns the sections build and bandwidth; run the whole benchmark for {sorted(unknown)}")
+    write_report(table, ratio, threads, extra)
+    return table, ratio
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, written to reports/quick/")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--all", action="store_true", help="also the 3D J2 variants of the step loop")
+    ap.add_argument("--only", action="append", choices=("build", "bandwidth"),
+                    help="rerun only this section (repeatable); the others are read back from the earlier run")
     args = ap.parse_args(argv)
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
     set_command(command_line(argv, module="verification.dynamics_benchmark"))
-    return run(args.quick, args.threads, progress=lambda m: print(m, flush=True), all_variants=args.all)
+    return run(args.quick, args.threads, progress=lambda m: print(m, flush=True), all_variants=args.all,
+               only=args.only)
 
 
 if __name__ == "__main__":

@@ -96,11 +96,12 @@ def target_table(df: pd.DataFrame, target_pct: float = 1.0, time_col: str = "cpu
     return pd.DataFrame(rows)
 
 
-def cost_plot(df: pd.DataFrame, study: str, target_pct: float = 1.0, time_col: str = "cpu_s") -> str:
+def cost_plot(df: pd.DataFrame, study: str, target_pct: float = 1.0, time_col: str = "cpu_s",
+              name: str = "cost.png") -> str:
     from .common import log_axis, new_figure, save_figure
 
     fig, axes = new_figure(2, width=5.0, height=4.0)
-    styles = {"spg": "o-", "spg-elastic": "v-", "spg-material": "^-", "dni": "x-",
+    styles = {"default": "o-", "spg": "P-", "spg-elastic": "v-", "spg-material": "^-", "dni": "x-",
               "FE axisymmetric": "ks--", "FE hexahedra": "kD-."}
     for ax, q in zip(axes, ("R_f", "L_f")):
         for method, g in df.groupby("method", sort=False):
@@ -115,7 +116,7 @@ def cost_plot(df: pd.DataFrame, study: str, target_pct: float = 1.0, time_col: s
         ax.set_title(f"{q}: error against cost")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
-    return save_figure(fig, study, "cost.png")
+    return save_figure(fig, study, name)
 
 
 def step_cost(spacing_mm: float, fe_spec: str, scene_dict, steps: int = 20, repeats: int = 3) -> dict:

@@ -58,7 +58,7 @@ def test_reference_values_are_those_of_the_fe_history():
 def coarse_run():
     from verification.taylor import simulate
 
-    return simulate(0.8, "spg", end_time=T_END)
+    return simulate(0.8, "default", end_time=T_END)
 
 
 @pytest.mark.long
