@@ -181,11 +181,10 @@ def fe_simulate(kind: str, spec: str, material: str = "A") -> dict:
     else:
         pic = dict(r_mm=(q[:, 0] * 1e3).tolist(), z_mm=(q[:, 1] * 1e3).tolist(), eps=q[:, 2].tolist())
     h = res.history
-    row = fe._row(res)
     return dict(model=kind, mesh=spec, material=material, nodes=res.nodes, elements=res.elements,
                 status="completed", L_f_mm=res.L_f * 1e3, R_f_mm=res.R_f * 1e3, D_f_mm=2e3 * res.R_f,
                 R_f_plane_mm=res.R_f_plane * 1e3, lip_mm=res.lip * 1e3, peak_eps=res.peak_eps,
-                T_max_K=float(row.get("T_max_K", float("nan"))), energy_error=res.energy_error,
+                T_max_K=float(res.T_max), energy_error=res.energy_error,
                 max_energy_error=res.max_energy_error, steps=res.steps, wall_s=wall, cpu_s=cpu, threads=1,
                 force_us_per_node_step=res.cost_per_node_step * 1e6, plane=pic,
                 history={"t_us": (np.asarray(h["t"]) * 1e6)[::10].tolist(),
