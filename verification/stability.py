@@ -1,8 +1,10 @@
 """Hard cases that must stay numerically stable (explicit dynamics).
 
-Each case is run with the scheme of the shipped scenes (``spg``: multiple nodal stress points,
-elastic co-rotational stabilization, reference resets where the scene has them) and, for
-contrast, with direct nodal integration (``dni``, no stabilization), which may fail. A run
+Each case is run with the library defaults of the shipped scenes (``default``: SCNI, the
+co-rotational stabilization with beta = 1 and the elastic-plastic tangent, reference resets where
+the scene has them), the same without stabilization (``beta0``), the multiple-nodal-stress-point
+rule (``spg``) and, for contrast, direct nodal integration (``dni``, no stabilization), which may
+fail. A run
 *passes* when it reaches the end time with finite values, ``J > 0`` at every integration point
 in every step (the engine stops a run otherwise, naming the point) and an energy balance error
 (``history.energy_error``, see spg.explicit.integrator.EnergyMonitor) below :data:`ENERGY_BOUND` at every
@@ -50,7 +52,9 @@ TAYLOR_V = 227.0
 SPACING = {"full": 1.2e-3, "quick": 1.6e-3}  # Taylor bar particle spacing (m); 0.8 mm: ~1 h per case here
 VIBRATION_STEPS = {"full": 100_000, "quick": 20_000}
 CASES = ("taylor-1.5x", "taylor-2x", "taylor-jitter0.45", "bar-nu0.499", "vibration-1e5", "thin-bending")
-SCHEMES = {"spg": {}, "dni": {"integration": "dni"}}
+#: [discretization] keys per scheme (on top of the scene's, which have none): the library default
+#: (SCNI, beta = 1), the default without stabilization (beta = 0), the multiple-stress-point rule, DNI
+SCHEMES = {"default": {}, "beta0": {"beta": 0.0}, "spg": {"integration": "spg"}, "dni": {"integration": "dni"}}
 
 
 def _scene(name: str) -> dict:
@@ -77,13 +81,11 @@ def scene_of(case: str, scheme: str, quick: bool) -> dict:
     elif case == "vibration-1e5":
         d = {"scene": {"name": case, "dim": 2, "end_time": 1.0, "effects": []},
              "geometry": {"shape": "box", "lower": [0.0, 0.0], "upper": [0.3, 0.3], "spacing": 0.05},
-             "discretization": {"integration": "spg", "stabilization_stress": "elastic"},
              "material": {"model": "elastic", "density": 8000.0, "E": 200e9, "nu": 0.3},
              "initial": {"velocity": [0.0, 0.0]}}
     elif case == "thin-bending":
         d = {"scene": {"name": case, "dim": 2, "end_time": 1.0, "effects": []},
              "geometry": {"shape": "box", "lower": [0.0, 0.0], "upper": [1.0, 0.05], "spacing": 0.05},
-             "discretization": {"integration": "spg", "stabilization_stress": "elastic"},
              "material": {"model": "elastic", "density": 8000.0, "E": 200e9, "nu": 0.3},
              "initial": {"velocity": [0.0, 0.0]}}
     else:
@@ -229,11 +231,11 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     body = [
         "Hard cases of explicit dynamics (see `verification/stability.py`). A run passes when it reaches the end "
         f"time with finite values, J > 0 at every integration point in every step, and an energy balance error "
-        f"<= {ENERGY_BOUND:g} at every output step. `spg`: the shipped scenes' scheme (multiple nodal stress "
-        "points, co-rotational stabilization (with the elastic-plastic tangent modulus in the Taylor scene), "
-        "resets where the scene has them); `dni`: direct nodal integration, for contrast (it may fail; its "
-        "failure is recorded, not hidden). A case that fails for spg is a failure of the method and is listed "
-        "as such.",
+        f"<= {ENERGY_BOUND:g} at every output step. `default`: the library defaults of the shipped scenes (SCNI, "
+        "co-rotational stabilization with beta = 1 and the elastic-plastic tangent modulus, resets where the "
+        "scene has them); `beta0`: the same without stabilization (beta = 0); `spg`: the multiple-nodal-stress-"
+        "point rule; `dni`: direct nodal integration, for contrast (it may fail; its failure is recorded, not "
+        "hidden). A case that fails for the default is a failure of the method and is listed as such.",
         "## Results", markdown_table(df[cols], index=False, floatfmt=".3g"),
         _summary(df),
     ]

@@ -27,8 +27,9 @@ keys: SCNI over the median-dual sub-cells, the co-rotational deviatoric stabiliz
 anchor's elastic-plastic tangent, reference resets); ``spg`` the multiple-nodal-stress-point rule
 with the same stabilization; ``spg-elastic`` the point rule with the elastic stabilization modulus
 throughout; ``dni`` direct nodal integration for contrast (expected to fail: a failed case is a row
-with its error message); ``beta0.5`` / ``beta0`` the default with the stabilization weight halved
-/ off (the probe of what the stabilization does to the footprint and the outer profile).
+with its error message); ``beta0.5`` / ``beta0.25`` / ``beta0`` the default with the stabilization
+weight at 1/2, 1/4, off (the probe of what the stabilization does to the footprint and the outer
+profile).
 
 References: the explicit FE of ``references/explicit_fe.py`` (axisymmetric Q1 F-bar, meshes
 4x40 .. 16x160, and F-bar quarter-bar hexahedra; ``references/data/taylor_fe_caseA*.csv`` and
@@ -83,6 +84,7 @@ SCHEMES = {
     "spg-elastic": {"integration": "spg", "stabilization_modulus": "elastic"},
     "dni": {"integration": "dni", "stabilization_modulus": "elastic"},
     "beta0.5": {"beta": 0.5},
+    "beta0.25": {"beta": 0.25},
     "beta0": {"beta": 0.0},
 }
 #: the five levels of the default (mm): R0 / 4, R0 / 6, R0 / 8, R0 / 12, R0 / 16
@@ -90,8 +92,8 @@ LEVELS_DEFAULT = (0.8, 0.53, 0.4, 0.27, 0.2)
 #: (material, scheme) -> particle spacings (mm)
 LEVELS = {("A", "default"): LEVELS_DEFAULT, ("steel", "default"): LEVELS_DEFAULT,
           ("A", "spg"): (0.8, 0.53, 0.4), ("steel", "spg"): (0.8, 0.53),
-          ("A", "spg-elastic"): (0.8,), ("A", "dni"): (0.8,), ("A", "beta0.5"): (0.8, 0.53),
-          ("A", "beta0"): (0.8, 0.53)}
+          ("A", "spg-elastic"): (0.8,), ("A", "dni"): (0.8,), ("A", "beta0.5"): (0.8, 0.53), ("A", "beta0.25"): (0.8,),
+          ("A", "beta0"): (0.8, 0.53, 0.4), ("steel", "beta0"): (0.8, 0.53, 0.4)}
 LEVELS_QUICK = {("A", "default"): (0.8,), ("steel", "default"): (0.8,), ("A", "dni"): (0.8,)}
 #: published converged values of case A (mm), see the module docstring
 PUBLISHED = {"L_f": 21.42, "R_f": 7.22}
@@ -607,10 +609,12 @@ def _plots(recs: list[dict], df: pd.DataFrame, material: str) -> list[str]:
 
 def _plastic_picture(recs: list[dict], fe_recs: list[dict], material: str) -> str:
     """Effective plastic strain in the (r, z) half plane at the end: the spg particles of the
-    symmetry plane y = 0 (finest default case) beside the FE Gauss points (axisymmetric: all;
+    symmetry plane y = 0 (the finest default and beta0 cases) beside the FE Gauss points (axisymmetric: all;
     hexahedra: those next to the plane y = 0), one colour scale."""
-    pick = [r for r in recs if r["status"] == "completed" and r["material"] == material and r["scheme"] == "default"]
-    pick = sorted(pick, key=lambda r: r["spacing_mm"])[:1]
+    pick = []
+    for scheme in ("default", "beta0"):
+        g = [r for r in recs if r["status"] == "completed" and r["material"] == material and r["scheme"] == scheme]
+        pick += sorted(g, key=lambda r: r["spacing_mm"])[:1]
     fe_pick = []
     for kind in ("axi", "hex"):
         g = [r for r in fe_recs if r["model"] == kind and r.get("material", "A") == material]

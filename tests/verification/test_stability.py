@@ -31,22 +31,16 @@ def run_case(case, scheme, quick):
 SLOW_CASES = ("taylor-1.5x", "taylor-2x")
 
 
-#: measured miss (reports/stability, and the same message at 8ae4513 and after the layout change):
-#: the 2x-velocity Taylor impact inverts a point near the impact face (J = -1.9e-4 at point 302 of
-#: particle 1, step 946, t = 29.9 us) after its reference resets; strict, so a fix shows up
-TAYLOR_2X_MISS = pytest.mark.xfail(strict=True, reason="measured: taylor-2x stops at J < 0 (step 946, t = 29.9 us)")
-
-
 def _marks(c):
-    if c not in SLOW_CASES:
-        return c
-    return pytest.param(c, marks=[pytest.mark.slow] + ([TAYLOR_2X_MISS] if c == "taylor-2x" else []))
+    return pytest.param(c, marks=[pytest.mark.slow]) if c in SLOW_CASES else c
 
 
 @pytest.mark.long
 @pytest.mark.parametrize("case", [_marks(c) for c in CASES])
-def test_spg_stays_stable(case):
-    r = run_case(case, "spg", quick=True)
+def test_default_stays_stable(case):
+    """The library default (SCNI, co-rotational stabilization, resets) at the quick sizes: all six
+    complete (measured; at the report's 1.2 mm the 2x-velocity bar stops at J < 0, reports/stability)."""
+    r = run_case(case, "default", quick=True)
     assert r["status"] == "completed", r["message"]
     assert r["J_min"] > 0.0
     assert r["energy_error_max"] <= ENERGY_BOUND, f"energy balance error {r['energy_error_max']:.3g}"
@@ -57,9 +51,10 @@ def test_spg_stays_stable(case):
 @pytest.mark.long
 def test_long_vibration_keeps_the_soft_pattern_bounded():
     """The pattern is the softest non-rigid mode of DNI on the particles, given 1e-3 m/s. A
-    bounded oscillation of stiffness k has amplitude v / sqrt(k) (0.1 um here for spg); the
+    bounded oscillation of stiffness k has amplitude v / sqrt(k) (a few um here); the
     largest amplitude over the run must stay within 3x of the largest amplitude in its first
-    tenth (no secular growth)."""
-    r = run_case("vibration-1e5", "spg", quick=True)
+    tenth (no secular growth). Measured with the default: stiffness 7.8e9 1/s^2, amplitude 2.5e-6 m in
+    the first tenth, 2.8e-6 m over the run."""
+    r = run_case("vibration-1e5", "default", quick=True)
     assert r["cb_stiffness"] > 0
     assert r["cb_amplitude_max"] <= 3.0 * r["cb_amplitude_first_tenth"]
