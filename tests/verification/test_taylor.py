@@ -75,10 +75,10 @@ def test_coarse_taylor_bar_runs_and_conserves_energy(coarse_run):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured: L_f 24.510 mm (-0.37 %, inside its band) but R_f 6.982 mm, -3.7 % against the fine FE "
-    "7.250 mm (band 3.5 %) and -1.6 % against the matched coarse FE mesh 4x40 (7.092 mm). The 7.452 mm "
-    "measured before the stabilization history was matched through resets (spg.explicit.body.match_points) came "
-    "partly from history mixed between the stress points of a particle at every reset"))
+    "measured with the library default (SCNI, beta = 1): L_f 24.534 mm (-0.27 %, inside its band) but R_f "
+    "6.953 mm, -4.1 % against the fine FE 7.250 mm (band 3.5 %) and -2.0 % against the matched coarse FE mesh "
+    "4x40 (7.092 mm). The stabilization is the cause (reports/taylor: with beta = 0 the 80 us footprint is "
+    "1.8 % above the extrapolated FE at this spacing, but beta = 0 fails the hard cases of reports/stability)"))
 @pytest.mark.long
 def test_coarse_taylor_bar_length_and_footprint_in_fe_bands(coarse_run):
     r = coarse_run
