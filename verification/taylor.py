@@ -687,9 +687,11 @@ def _levels_text(levels: dict, fe_cases: dict) -> str:
         + "; FE " + "; ".join(f"{k} {', '.join(v)}" for k, v in fe_cases.items())
 
 
-def run(quick: bool = False, progress=print, levels: dict | None = None, compute: bool = True) -> pd.DataFrame:
+def run(quick: bool = False, progress=print, levels: dict | None = None, compute: bool = True,
+        note: str | None = None) -> pd.DataFrame:
     """The study's page. ``compute=False``: the spg cases from the cache only (the others are
-    rows ``not run``); the FE runs and the step costs are computed if not cached."""
+    rows ``not run``); the FE runs and the step costs are computed if not cached. ``note``: a
+    paragraph on how the cases were computed (load, pauses), printed on the page as it is."""
     from .taylor_cost import cost_plot, cost_rows, target_table
 
     levels = levels or (LEVELS_QUICK if quick else LEVELS)
@@ -728,6 +730,8 @@ def run(quick: bool = False, progress=print, levels: dict | None = None, compute
         "collected in the Carina.jl benchmark README). The matched FE mesh has the radial element size of the spg "
         "spacing (R0 / nr).",
     ]
+    if note:
+        body.append(f"**How the cases of this page were computed:** {note}")
     for material in materials:
         ext = fe_extrapolated(material)
         ext_txt = ", ".join(f"{q} {v:.4g} (order {p:.2f})" if np.isfinite(v) else f"{q}: not monotone"
@@ -812,6 +816,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cached-only", action="store_true",
                     help="write the page from the cached spg cases (the others listed as not run)")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--note", default=None, help="a paragraph for the page on how its cases were computed")
     a = ap.parse_args(argv)
     progress = lambda m: print(time.strftime("%H:%M:%S"), m, flush=True)  # noqa: E731
     if a.case:
@@ -837,7 +842,7 @@ def main(argv=None) -> int:
                      f"{r['steps']} steps, {r['wall_s']:.0f} s")
         return 1 if failed else 0
     set_command(command_line(argv, module="verification.taylor"))
-    run(quick=a.quick, progress=progress, compute=not a.cached_only)
+    run(quick=a.quick, progress=progress, compute=not a.cached_only, note=a.note)
     return 0
 
 
