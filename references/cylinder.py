@@ -137,7 +137,8 @@ def mesh_quadrature(mesh, refine: int = 4, order: int = 4):
         N = np.stack([1 - a - b, a, b], axis=1)
         J = 1 - T
         x = np.einsum("qv,evd->eqd", N, P)
-        A = np.abs(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]))  # 2 * area
+        e1, e2 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
+        A = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])  # 2 * area
         return x.reshape(-1, 2), (A[:, None] * (W * J)[None, :]).reshape(-1)
     else:
         raise ValueError(f"mesh_quadrature supports triangles and quadrilaterals, got {P.shape[1]} nodes")

@@ -1,9 +1,30 @@
 """spg: Smoothed Particle Galerkin meshfree solid mechanics.
 
-Layers (one folder each): core -> geometry -> approximation -> integration (the seam) ->
-materials -> statics | explicit -> scene. See README.md for the architecture.
-``EFFECTS`` is the effect registry (:data:`spg.explicit.effects.EFFECTS`): the built-in effects and
-any registered one.
+Particles carry the unknowns; convex generalized meshfree (GMF) shape functions (the default) or
+linear reproducing-kernel functions approximate the displacement; nodal integration is stabilized
+conforming (SCNI, over the median-dual sub-cells, the default) or the multiple nodal stress points
+of SPG. SI units in scenes; any consistent units from Python.
+
+Statics (linear elasticity, 2D plane strain / stress and 3D)::
+
+    import numpy as np, spg
+    cloud = spg.ParticleCloud.grid([0, 0], [1.0, 0.2], [20, 4])
+    model = spg.LinearModel(cloud, spg.LinearElastic(200e9, 0.3, plane="strain"))
+    u = model.solve(dirichlet=[spg.Dirichlet(lambda x: x[:, 0] < 1e-9, value=0.0)],
+                    traction=[spg.Traction(lambda x: x[:, 0] > 1 - 1e-9, value=[0.0, -1e6])])
+
+Explicit dynamics (large strain, J2 / Johnson-Cook plasticity, rigid walls, symmetry planes,
+reference resets) from a TOML scene: ``spg.Scene.from_toml(path).run()``, or on the command line
+``spg check scene.toml`` (validate, estimate the cost) and ``spg run scene.toml [--out DIR]``.
+The scene keys are in the docstring of :mod:`spg.scene.scene` (``help(spg.Scene)``); the checks of
+a scene in :mod:`spg.scene.checks`.
+
+Layers (one folder each): core -> geometry -> approximation -> integration (the seam: weights,
+roles, parents, shape-function values and gradients per integration point) -> materials ->
+statics | explicit -> scene. Registries (materials, shapes, conditions, effects) take new
+entries without edits of spg: ``spg.materials.MATERIALS``, ``spg.EFFECTS``. The method as implemented, its
+references and its verification are documented in the source repository (docs/method.md and the
+reports/ of the verification suite).
 """
 from .statics.boundary import Dirichlet, Traction
 from .core.errors import (InputError, InputTypeError, InvertedCellError, MeshError, ShapeFunctionError, SingularSystemError,

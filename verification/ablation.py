@@ -663,10 +663,13 @@ def _score(row: dict, fe: dict, hs: Sequence[float]) -> float:
 # ==================================================================================== plots
 def _plot_interactions(df: pd.DataFrame, hs) -> list[str]:
     names = []
-    grid = df[df["group"].isin(["beta x D x stab", "one factor", "defaults", "recommended"])]
+    # the point-rule variants over D: the full grid ("beta x D x stab") and, in a quick run that has
+    # no grid, the one-factor variations around the point-rule base ("point rules")
+    grid = df[df["group"].isin(["beta x D x stab", "point rules", "one factor", "defaults", "recommended"])]
     base = _norm(library_defaults())
     sel = grid[(grid["vci"] == base["vci"]) & (grid["stress_points"] == base["stress_points"])
                & (grid["nodal_points"] == base["nodal_points"]) & (grid["integration"] == "spg")]
+    sel = sel.drop_duplicates(subset=["stabilization", "beta", "dilation"])
     hmin = min(hs)
     panels = [
         (f"cant reg h={hmin:g} energy", "cantilever, regular, h = %g: energy error" % hmin, True, "Q1"),

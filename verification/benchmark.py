@@ -69,7 +69,7 @@ def run_spg(dim: int, n: int, solve: bool = True, assemble: bool = True, integra
     out["integration"] = model.options.integration
     sf = model.shape_functions
     out["points"] = sf.n_points
-    out["eval_points"] = int(model.timings.get("face_points", 0) + cloud.n) if model.options.integration == "scni" \
+    out["eval_points"] = int(model.counts.get("face_points", 0) + cloud.n) if model.options.integration == "scni" \
         else sf.n_points
     out["t_neighbors"] = model.timings["neighbors"]
     out["t_shape"] = model.timings["shape_functions"]

@@ -222,7 +222,7 @@ def run_case(case: str, level, levels) -> dict:
         u, model = solve_spg(case, p, cells, cell, method)
         out[method] = _err(u, uref)
         out[f"t_{method}"] = time.perf_counter() - t0
-        out[f"nitsche_{method}"] = int(model.timings.get("nitsche_points", 0))
+        out[f"nitsche_{method}"] = int(model.counts.get("nitsche_points", 0))
     return out
 
 

@@ -38,7 +38,10 @@ def real(key: str, value, lo=None, lo_open: bool = False, hi=None, hi_open: bool
     """A finite real number inside the optional bounds (bool refused)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         fail(key, value, "expected a real number", InputTypeError)
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        fail(key, value, "expected a number representable as a double (|x| < 1.8e308)")
     if not np.isfinite(v):
         fail(key, value, "expected a finite number")
     if lo is not None and (v < lo or (lo_open and v == lo)):

@@ -76,6 +76,12 @@ class Condition:
         return []
 
     @classmethod
+    def check_geometry(cls, spec: dict, key: str, body) -> None:
+        """Refuse a condition that does not fit the body, before the body is built (``body`` a
+        :class:`spg.scene.checks.BodyView`: ``support(n)``, ``lower``, ``upper``, ``tol``); the
+        default checks nothing. Called by :func:`spg.scene.checks.check_scene`."""
+
+    @classmethod
     def from_scene(cls, spec: dict, X: np.ndarray, dim: int, tol: float):
         """The condition of ``spec`` on the particles ``X`` (N, dim) (``tol``: distance within
         which a particle lies on a selection plane); InputError if it selects no particle."""
@@ -119,6 +125,24 @@ class RigidWall(Condition):
         if fr > 0:
             out.append(("friction", f"{key}.friction = {fr!r} > 0 needs 'friction' in scene.effects"))
         return out
+
+    @classmethod
+    def check_geometry(cls, spec, key, body):
+        """The wall may touch the body, but no part of the body lies behind it (by more than
+        ``body.tol``): the body is on the side the normal points to."""
+        n = spec["normal"] / np.linalg.norm(spec["normal"])
+        lo, hi = body.support(n)
+        off = float(n @ spec["point"])
+        lo, hi = lo - off, hi - off
+        if lo >= -body.tol:
+            return
+        if hi <= body.tol:
+            raise InputError(f"{key}.normal = {spec['normal'].tolist()}: the body lies behind the wall (on the side "
+                             f"opposite the normal, up to {-lo:.4g} m): the normal must point into the body "
+                             f"(flip it?) and the body must start in front of the wall")
+        raise InputError(f"{key}: the wall through point = {spec['point'].tolist()} with normal = "
+                         f"{spec['normal'].tolist()} cuts the body ({-lo:.4g} m of it lies behind the wall, "
+                         f"{hi:.4g} m in front): a wall may touch the body but not cut it; move {key}.point")
 
     @classmethod
     def from_scene(cls, spec, X, dim, tol):
@@ -206,6 +230,22 @@ class Prescribed(Condition):
         else:
             integ.v[np.ix_(i, c)] = target
 
+
+    @classmethod
+    def check_geometry(cls, spec, key, body):
+        """The plane (a symmetry plane or a ``where`` selection) is a face of the body: the body
+        lies on one side of it and touches it."""
+        a = spec["axis"]
+        name, v = (f"{key}.position", spec["position"]) if "position" in spec else (f"{key}.where.value",
+                                                                                   spec["value"])
+        lo, hi = float(body.lower[a]), float(body.upper[a])
+        if abs(v - lo) <= body.tol or abs(v - hi) <= body.tol:
+            return
+        axis = "xyz"[a]
+        where = "cuts through the body" if lo < v < hi else "misses the body"
+        raise InputError(f"{name} = {v!r}: the plane {axis} = {v!r} {where}, which spans {axis} = {lo:.6g} .. "
+                         f"{hi:.6g}; a {spec['type']} plane must be a face of the body ({axis} = {lo:.6g} or "
+                         f"{hi:.6g})")
 
     @classmethod
     def _selected(cls, cond, spec):

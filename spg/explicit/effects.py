@@ -244,7 +244,7 @@ class BodyForce(Effect):
     """Constant body force ``m_J g`` on the coefficients (lumped, as the mass).
 
     Scene table ``[body_force]``: ``acceleration`` (vector of length dim, m/s^2, required when
-    the table is given). Named without a table it exerts no force (as the scenes always did).
+    the table is given). Named without its table it is refused: an effect that would do nothing.
     """
 
     kind = "hook"
@@ -260,7 +260,8 @@ class BodyForce(Effect):
     @classmethod
     def read_scene(cls, table: dict, where: str, dim: int) -> dict:
         if not table:
-            return {}
+            raise InputError(f"scene.effects names 'body_force' but the table [{where}] is missing or empty: give "
+                             f"[{where}] acceleration = [...] (m/s^2), or remove 'body_force' from scene.effects")
         return super().read_scene(table, where, dim)
 
     def build(self, job) -> None:

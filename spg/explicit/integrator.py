@@ -125,7 +125,9 @@ class CentralDifference:
     with it, the kinetic energy ``1/2 u^{n-1/2} . M (u^{n-1/2} + dt a^n)`` and trapezoidal
     internal and external work, the energy balance of the scheme is exact for a conservative
     system (the balance error then measures round-off, the material's energy consistency and
-    the conditions).
+    the conditions). Where the step changes from ``h_{n-1}`` to ``h_n`` that identity is off by
+    ``1/4 (h_{n-1} - h_n) M a^n . (u^{n+1/2} - u^{n-1/2})``, which :meth:`advance` books
+    (``step_change``), so the balance stays exact with variable steps.
     """
 
     def __init__(self, body, v0, conditions=(), external=None, forces=(), start: bool = True):
@@ -135,6 +137,8 @@ class CentralDifference:
         self.v = np.array(v0, dtype=float).reshape(N, dim)
         self.u = None
         self.dt_prev = 0.0
+        #: the energy of the changes of step (see :meth:`advance`), subtracted from :meth:`kinetic`
+        self.step_change = 0.0
         self.time = 0.0
         self.step = 0
         self.conditions = list(conditions)
@@ -169,6 +173,7 @@ class CentralDifference:
         state = dict(state)
         state.setdefault("forces", [])
         state.setdefault("started", True)
+        state.setdefault("step_change", 0.0)
         self.__dict__.update(state)
 
     def _external(self, t):
@@ -196,7 +201,7 @@ class CentralDifference:
         if self.u is None:
             h = 0.0 if dt is None else dt
             return float(0.5 * np.sum(m * self.v * self.v) - h * h / 8.0 * np.sum(m * self.a * self.a))
-        return float(0.5 * np.sum(m * self.u * (self.u + self.dt_prev * self.a)))
+        return float(0.5 * np.sum(m * self.u * (self.u + self.dt_prev * self.a))) - self.step_change
 
     def advance(self, dt: float):
         """One step; returns ``(rec_old, rec_new, d_old, work)`` with ``work`` a dict of the
@@ -207,6 +212,7 @@ class CentralDifference:
         if self.u is None:
             self.u = self.v - 0.5 * dt * self.a
             self.dt_prev = dt
+        h_prev = self.dt_prev
         u_prev = self.u
         self.u = u_prev + 0.5 * (self.dt_prev + dt) * self.a
         d_old = self.d
@@ -219,6 +225,12 @@ class CentralDifference:
             changes.append((c.kind, self.u - before))
         for kind, D in changes:
             work[kind] += float(np.sum(m * D * 0.5 * (self.u + u_prev)))
+        if dt != h_prev:
+            # a change of step breaks the exact balance of the kinetic energy below by
+            # 1/4 (h_{n-1} - h_n) M a^n . (u^{n+1/2} - u^{n-1/2}) (the increment after the
+            # conditions); booked here, so the balance stays exact with variable steps (a refreshed
+            # stable step, the shortened last step)
+            self.step_change += 0.25 * (h_prev - dt) * float(np.sum(m * self.a * (self.u - u_prev)))
         body.timings["contact"] = body.timings.get("contact", 0.0) + time.perf_counter() - tc
         t_new = self.time + dt
         f_ext_old = self.f_ext

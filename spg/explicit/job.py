@@ -93,6 +93,10 @@ class Job:
     effects : effect objects (:mod:`spg.explicit.effects`) whose hooks the job calls (build,
         force, step, fields, state); they are added to the body's hooks (approximation, reset),
         and the body's hooks are effects of the job too (after these, in the body's order).
+    fingerprint : a string that identifies the problem (:attr:`spg.Scene.fingerprint`): saved in
+        checkpoints; a resume from a checkpoint with another fingerprint is refused.
+    progress_every : seconds between progress lines when the output is not a terminal (on a
+        terminal: every 2 s).
 
     Attributes
     ----------
@@ -105,7 +109,8 @@ class Job:
                  output_every: float | None = None, writer=None, checkpoint_every: int = 0,
                  checkpoint_dir: str | None = None, dt_every: int = 300, energy_limit: float = 0.05,
                  energy_warning: float = 0.02, callback=None, name: str = "run", safety: float = SAFETY,
-                 threads: int | None = None, effects=()):
+                 threads: int | None = None, effects=(), fingerprint: str | None = None,
+                 progress_every: float = 10.0):
         self.body = body
         self.end_time = float(end_time)
         self.conditions = list(conditions)
@@ -124,6 +129,8 @@ class Job:
         self.threads = default_threads() if threads is None else int(threads)
         if self.threads < 1:
             raise InputError(f"threads must be at least 1, got {self.threads}")
+        self.fingerprint = fingerprint
+        self.progress_every = float(progress_every)
         self.initial_velocity = np.asarray(velocity, dtype=float)
         self.effects = []
         for e in list(effects) + list(body.hooks):  # once each (by identity), the job's first
@@ -183,8 +190,8 @@ class Job:
         dim = body.dim
         out = {"displacement": body.displacement(integ.d), "velocity": body.particle_values @ integ.v,
                "coefficient_velocity": integ.v.copy()}
-        sig = rec["sigma"][: body.n_cons, :dim, :dim]
-        out["stress"] = body.particle_average(sig)
+        # the full 3x3 Cauchy stress (2D plane strain: sigma_zz too), written as a 9-component tensor
+        out["stress"] = body.particle_average(rec["sigma"][: body.n_cons])
         out["J"] = body.particle_average(rec["J"][: body.n_cons])
         for name, values in body.material.fields(body.state).items():  # per material point
             out[name] = body.particle_average(values[: body.n_cons])
@@ -209,7 +216,8 @@ class Job:
                     steps_since_reset=self.steps_since_reset, next_output=self.next_output, frame=self.frame,
                     warned=self.warned, reset_failures=self.reset_failures,
                     reset_blocked_until=self.reset_blocked_until, wall=wall, frames=None if self.writer is None else list(self.writer.frames),
-                    version=CHECKPOINT_VERSION, effects=[(effect_name(e), self._state(e)) for e in self.effects])
+                    version=CHECKPOINT_VERSION, effects=[(effect_name(e), self._state(e)) for e in self.effects],
+                    fingerprint=self.fingerprint, n_particles=self.body.n_particles, dim=self.body.dim)
         with open(tmp, "wb") as fh:
             pickle.dump(data, fh, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, self._checkpoint_path())
@@ -228,20 +236,41 @@ class Job:
         path = self._checkpoint_path()
         if not os.path.exists(path):
             raise InputError(f"--resume: no checkpoint at {path}")
+        if os.path.isdir(path):
+            raise InputError(f"--resume: {path} is a directory, not a checkpoint file")
+        fresh = f"run again without --resume (or delete {path}) to start over"
         try:
             with open(path, "rb") as fh:
                 data = pickle.load(fh)
         except (ImportError, AttributeError) as exc:
             raise InputError(_old_checkpoint(path, f"it refers to code that no longer exists: {exc}")) from None
-        version = data.get("version") if isinstance(data, dict) else None
+        except Exception as exc:  # garbage, truncated, empty: pickle raises many kinds
+            raise InputError(f"checkpoint {path} cannot be read ({type(exc).__name__}: {str(exc)[:200]}): it is "
+                             f"damaged or not an spg checkpoint; {fresh}") from None
+        if not isinstance(data, dict):
+            raise InputError(f"checkpoint {path} is not an spg checkpoint (it holds a {type(data).__name__}); {fresh}")
+        version = data.get("version")
         if version != CHECKPOINT_VERSION:
             raise InputError(_old_checkpoint(path, "checkpoint format " + ("without a version" if version is None
                                                                          else f"{version!r}")))
+        missing = [k for k in ("body", "integ", "effects", "rows", "monitor") if k not in data]
+        if missing:
+            raise InputError(f"checkpoint {path} lacks {missing}: damaged or not an spg checkpoint; {fresh}")
+        if self.fingerprint is not None and data.get("fingerprint") not in (None, self.fingerprint):
+            raise InputError(f"checkpoint {path} was written by another scene (its geometry, material, conditions, "
+                             f"effects or discretization differ from this scene's); {fresh}")
+        for what, mine in (("dim", self.body.dim), ("n_particles", self.body.n_particles)):
+            if data.get(what, mine) != mine:
+                raise InputError(f"checkpoint {path} has {what} = {data[what]} but this scene has {mine}; {fresh}")
         saved = [n for n, _ in data["effects"]]
         names = [effect_name(e) for e in self.effects]
         if saved != names:
             raise InputError(f"checkpoint {path} was saved with the effects {saved} but this run has {names}: "
-                             f"run again without --resume (or delete {path})")
+                             f"{fresh}")
+        t_saved = float(getattr(data["integ"], "time", 0.0))
+        if t_saved > self.end_time * (1.0 + 1e-12):
+            raise InputError(f"checkpoint {path} is at t = {t_saved:.6g} s, past this scene's scene.end_time = "
+                             f"{self.end_time:.6g} s: raise scene.end_time to continue, or {fresh}")
         hooks = self.body.hooks
         self.body = data["body"]
         self.body.set_hooks(hooks)
@@ -293,7 +322,10 @@ class Job:
     # -- loop ----------------------------------------------------------------------------------
     def run(self, progress=None, resume: bool = False, max_steps: int | None = None) -> RunResult:
         """Advance to ``end_time`` (``max_steps``: stop early after that many steps of this call,
-        e.g. to test a resume). The run ends at the first full step at or after ``end_time``."""
+        e.g. to test a resume). The last step is shortened to end on ``end_time``.
+
+        ``progress``: None (default: lines on a terminal, none in CI or under pytest), True
+        (lines every 2 s on a terminal, else every ``progress_every`` s) or False."""
         import numba
 
         old = numba.get_num_threads()
@@ -315,12 +347,14 @@ class Job:
         integ, body = self.integ, self.body
         t0 = time.perf_counter()
         last_print = t0
+        interval = 2.0 if getattr(sys.stderr, "isatty", lambda: False)() else self.progress_every
         steps_here = 0
         eps_t = 1e-12 * self.end_time
         while integ.time < self.end_time - eps_t:
             if max_steps is not None and steps_here >= max_steps:
                 break
-            dt = self.dt  # full steps: the run ends at the first step at or after end_time
+            # the last step is shortened so that the run ends on end_time
+            dt = min(self.dt, self.end_time - integ.time) if integ.time + self.dt > self.end_time else self.dt
             try:
                 rec_old, rec_new, d_old, work = integ.advance(dt)
             except InputError as exc:
@@ -367,7 +401,7 @@ class Job:
                 self.save_checkpoint(self.wall_before + time.perf_counter() - t0)
             if progress:
                 now = time.perf_counter()
-                if now - last_print > 2.0:
+                if now - last_print > interval:
                     last_print = now
                     rate = steps_here / (now - t0)
                     left = (self.end_time - integ.time) / max(self.dt, 1e-300) / max(rate, 1e-300)
@@ -385,13 +419,14 @@ class Job:
 
     def final(self) -> SimpleNamespace:
         """Particle arrays of the current state: ``X``, ``x``, ``u``, ``v``, ``mass``, ``stress``,
-        ``J``, ``time``, the material's fields (``plastic_strain`` / ``temperature`` when it has
+        ``J``, ``time`` (``stress`` (N, dim, dim): the in-plane components in 2D), the material's fields (``plastic_strain`` / ``temperature`` when it has
         them, :meth:`spg.materials.Material.fields`) and the effects' fields."""
         body, integ = self.body, self.integ
         f = self.fields()
         x = body.positions(integ.d)
+        dim = body.dim
         out = dict(X=body.X0.copy(), x=x, u=x - body.X0, v=integ.v.copy(), mass=body.mass.copy(),
-                   stress=f["stress"], J=f["J"], time=integ.time)
+                   stress=f["stress"][:, :dim, :dim], J=f["J"], time=integ.time)
         for k, v in f.items():  # the material's and the effects' fields
             if k not in ("displacement", "velocity", "coefficient_velocity"):
                 out.setdefault(k, v)

@@ -5,6 +5,11 @@ vertex cells at their current positions, with point data: displacement, velocity
 (Cauchy), J, and effective plastic strain / temperature when the run has them) and a ParaView
 collection ``<name>.pvd`` listing the frames with their times, plus the history as
 ``history.csv`` (the columns of :data:`spg.explicit.job.HISTORY_COLUMNS`).
+
+Layout of the point data: vectors have 3 components (x, y, z; z = 0 in 2D); the stress is the
+full 3x3 Cauchy tensor as 9 components in row-major order (xx, xy, xz, yx, yy, yz, zx, zy, zz),
+which ParaView shows as a tensor; in 2D (plane strain) zz is the out-of-plane stress and the
+xz, yz components are zero. Scalars (J, plastic_strain, temperature) have one component.
 """
 from __future__ import annotations
 
@@ -59,6 +64,10 @@ class SeriesWriter:
             if a.ndim == 2 and a.shape[1] == dim and dim == 2:
                 a = np.column_stack([a, np.zeros(N)])
             elif a.ndim == 3:
+                if a.shape[1:] == (2, 2):  # an in-plane tensor: embedded in 3x3
+                    full = np.zeros((N, 3, 3))
+                    full[:, :2, :2] = a
+                    a = full
                 a = a.reshape(N, -1)
             point_data[k] = a
         mesh = meshio.Mesh(pts, [("vertex", np.arange(N).reshape(-1, 1))], point_data=point_data)

@@ -190,6 +190,40 @@ class Shape:
     def build(cls, spec: dict, dim: int) -> ParticleCloud:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    # -- what the scene checks know of the body before it is built ----------------------------
+    @classmethod
+    def support(cls, spec: dict, dim: int, direction) -> tuple[float, float] | None:
+        """``(min, max)`` of ``direction . x`` over the body (exact for the built-in shapes), or
+        None when the shape cannot say without building its cloud (its geometry checks are
+        then skipped)."""
+        return None
+
+    @classmethod
+    def estimate(cls, spec: dict, dim: int) -> dict | None:
+        """``particles`` (the count the build will give, or close to it) and ``h_min`` (the
+        smallest cell size, which sets the stable step) without building, or None."""
+        return None
+
+
+def _corners(lo, hi):
+    d = lo.shape[0]
+    idx = np.array(np.meshgrid(*([[0, 1]] * d), indexing="ij")).reshape(d, -1).T
+    return np.where(idx == 0, lo, hi)
+
+
+def _sector_support(radius: float, sector: str, a: np.ndarray) -> tuple[float, float]:
+    """min and max of ``a . (x, y)`` over the disk (``sector`` "full") or the quarter disk x, y >= 0."""
+    r = float(np.linalg.norm(a))
+    if sector == "full" or r == 0.0:
+        return -radius * r, radius * r
+    cand = [0.0, radius * a[0], radius * a[1]]
+    th = np.arctan2(a[1], a[0])  # the arc point that maximises (th) and minimises (th + pi)
+    for t, sign in ((th, 1.0), (th + np.pi, -1.0)):
+        t = (t + 2 * np.pi) % (2 * np.pi)
+        if t <= 0.5 * np.pi + 1e-15:
+            cand.append(sign * radius * r)
+    return min(cand), max(cand)
+
 
 @SHAPES.register("box")
 class Box(Shape):
@@ -215,6 +249,20 @@ class Box(Shape):
         n = np.maximum(1, np.round((hi - lo) / spec["spacing"]).astype(int))
         cell = spec.get("cell") or ("quad" if dim == 2 else "hex")
         return ParticleCloud.grid(lo, hi, n, jitter=spec.get("jitter", 0.0), seed=spec.get("seed", 0), cell=cell)
+
+    @classmethod
+    def support(cls, spec, dim, direction):
+        v = _corners(spec["lower"], spec["upper"]) @ np.asarray(direction, float)
+        return float(v.min()), float(v.max())
+
+    @classmethod
+    def estimate(cls, spec, dim):
+        lo, hi = spec["lower"], spec["upper"]
+        n = np.maximum(1.0, np.round((hi - lo) / spec["spacing"]))
+        h = float(np.min((hi - lo) / n))
+        if (spec.get("cell") or "") in ("tri", "tet"):
+            h /= np.sqrt(dim)
+        return {"particles": float(np.prod(n + 1.0)), "h_min": h * (1.0 - spec.get("jitter", 0.0))}
 
 
 @SHAPES.register("cylinder")
@@ -245,6 +293,26 @@ class Cylinder(Shape):
             P = jitter_interior(P, H, "hex", jitter, spec.get("seed", 0))
         return ParticleCloud.from_arrays(P, H, "hex", orientation="any")
 
+    @classmethod
+    def support(cls, spec, dim, direction):
+        a = np.asarray(direction, float)
+        lo, hi = _sector_support(spec["radius"], spec.get("sector", "full"), a[:2])
+        zl = spec["length"] * a[2]
+        return lo + min(0.0, zl), hi + max(0.0, zl)
+
+    @classmethod
+    def estimate(cls, spec, dim):
+        # the node count of quarter_disk / disk / extrude without building them
+        R, h = spec["radius"], spec["spacing"]
+        k = max(1.0, round(np.pi * R / (4.0 * h)))
+        m = max(1.0, round((R - 0.6 * R) / h))
+        quarter = (k + 1.0) ** 2 + (2.0 * k + 1.0) * m
+        section = quarter if spec.get("sector", "full") == "quarter" else 4.0 * quarter - 4.0 * (k + m) - 3.0
+        nz = max(1.0, round(spec["length"] / h))
+        return {"particles": section * (nz + 1.0),
+                "h_min": min(0.5 * R / k, (1.0 - 0.5 * np.sqrt(2.0)) * R / m, spec["length"] / nz)
+                * (1.0 - spec.get("jitter", 0.0))}
+
 
 @SHAPES.register("mesh")
 class Mesh(Shape):
@@ -255,12 +323,65 @@ class Mesh(Shape):
     REQUIRED = ("file",)
     COMMON = ()
 
+    #: a cell whose volume^(1/d) is below this fraction of its longest edge is refused as degenerate
+    DEGENERATE = 1e-3
+
     @classmethod
     def read_own(cls, g, dim):
         f = string("geometry.file", g["file"])
         if not os.path.exists(f):
             fail("geometry.file", f, "the mesh file does not exist")
-        return {"file": f, "scale": real("geometry.scale", g.get("scale", 1.0), 0.0, lo_open=True)}
+        if os.path.isdir(f):
+            fail("geometry.file", f, "expected a mesh file, found a directory")
+        spec = {"file": f, "scale": real("geometry.scale", g.get("scale", 1.0), 0.0, lo_open=True)}
+        points, cells, cell_type = cls._read(spec, dim)
+        spec["_points"] = points  # for the geometry checks and the estimate (the build reads the file again)
+        spec["_h_min"] = cls._check_cells(spec["file"], points, cells, cell_type)
+        return spec
+
+    @staticmethod
+    def _read(spec, dim):
+        """Points (N, dim), cells and cell type of the mesh file; every failure an InputError
+        naming ``geometry.file``."""
+        import meshio
+
+        from .particles import _parse_mesh
+
+        f = spec["file"]
+        try:
+            mesh = meshio.read(f)
+        except SystemExit:  # meshio's format guess exits on an unknown extension
+            fail("geometry.file", f, "meshio cannot tell the format of this file from its extension")
+        except Exception as exc:  # meshio raises many kinds (ReadError, UnicodeDecodeError, ValueError, ...)
+            fail("geometry.file", f, f"meshio cannot read it ({type(exc).__name__}: {str(exc)[:200]})")
+        try:
+            points, cells, cell_type, _ = _parse_mesh(mesh)
+        except Exception as exc:  # unsupported cells, bad shapes, indices out of range
+            fail("geometry.file", f, f"not a mesh spg can use ({type(exc).__name__}: {str(exc)[:200]})")
+        points = np.asarray(points, float) * spec["scale"]
+        if points.shape[1] != dim:
+            raise InputError(f"geometry.file = {f!r} holds a {points.shape[1]}D mesh but scene.dim = {dim}")
+        if not np.all(np.isfinite(points)):
+            fail("geometry.file", f, "the mesh has non-finite coordinates")
+        return points, np.asarray(cells, np.int64), cell_type
+
+    @classmethod
+    def _check_cells(cls, f, points, cells, cell_type) -> float:
+        """Refuse degenerate cells by index; return the smallest cell height (volume over the
+        largest edge^(d-1)), which sets the stable step."""
+        d = points.shape[1]
+        if cells.size == 0 or cells.min() < 0 or cells.max() >= points.shape[0]:
+            fail("geometry.file", f, "the mesh has no cells, or cells that refer to missing points")
+        X = points[cells]  # (E, nv, d)
+        edges = np.linalg.norm(X[:, :, None, :] - X[:, None, :, :], axis=-1).max(axis=(1, 2))
+        vol = np.abs(cell_quality(points, cells, cell_type))
+        ratio = np.where(edges > 0, vol ** (1.0 / d) / np.where(edges > 0, edges, 1.0), 0.0)
+        bad = np.flatnonzero(~(ratio >= cls.DEGENERATE))
+        if bad.size:
+            e = int(bad[0])
+            fail("geometry.file", f, f"cell {e} ({cell_type}) is degenerate: volume^(1/{d}) / longest edge = "
+                                     f"{ratio[e]:.3g} < {cls.DEGENERATE:g} ({bad.size} such cell(s))")
+        return float(np.min(vol / edges ** (d - 1)))
 
     @classmethod
     def build(cls, spec, dim):
@@ -272,6 +393,15 @@ class Mesh(Shape):
         if cloud.dim != dim:
             raise InputError(f"geometry.file = {spec['file']!r} holds a {cloud.dim}D mesh but scene.dim = {dim}")
         return cloud
+
+    @classmethod
+    def support(cls, spec, dim, direction):
+        v = spec["_points"] @ np.asarray(direction, float)
+        return float(v.min()), float(v.max())
+
+    @classmethod
+    def estimate(cls, spec, dim):
+        return {"particles": float(spec["_points"].shape[0]), "h_min": spec["_h_min"]}
 
 
 def build_cloud(geo: dict, dim: int) -> ParticleCloud:

@@ -68,7 +68,10 @@ class Discretization:
         self.dilation = dilation_vector(options.dilation, cloud.dim)
         self.support = support_sizes(cloud.spacing, self.dilation)
         self.pair_filters = tuple(pair_filters)
+        #: wall times (s) of the stages; counts (points, fallbacks) are in :attr:`counts`
         self.timings: dict[str, float] = {}
+        #: counts of the build: "face_points", "facet_fallback_points", "nitsche_points"
+        self.counts: dict[str, int] = {}
 
     def rebuild(self, cloud: ParticleCloud) -> "Discretization":
         """The same options and pair filters on a new reference configuration (a kernel reset)."""

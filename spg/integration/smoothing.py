@@ -414,8 +414,8 @@ def smoothed_points(disc) -> IntegrationPoints:
     t3 = time.perf_counter()
     disc.timings["smoothing_geometry"] = t1 - t0
     disc.timings["smoothing"] = t3 - t2
-    disc.timings["face_points"] = Q
-    disc.timings["facet_fallback_points"] = n_fallback
+    disc.counts["face_points"] = int(Q)
+    disc.counts["facet_fallback_points"] = int(n_fallback)
     sub_parent = g["sub_parent"][sorder]
     P = N + S
     role = np.zeros(P, dtype=np.int8)

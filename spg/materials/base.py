@@ -260,8 +260,8 @@ def _count(n) -> int:
 
 #: The scene keys of the isotropic elastic constants (every Hencky material takes them).
 ELASTIC_KEYS = (
-    Key("E", "real", required=True, lo=0.0, lo_open=True,
-        doc="Young's modulus (stress unit, e.g. Pa)"),
+    Key("E", "real", required=True, lo=1e-6, hi=1e16,
+        doc="Young's modulus (Pa; scenes are SI: 1e-6 <= E <= 1e16)"),
     Key("nu", "real", required=True, lo=-1.0, lo_open=True, hi=0.5, hi_open=True,
         doc="Poisson's ratio (-), -1 < nu < 0.5"),
 )

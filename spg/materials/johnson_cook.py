@@ -64,7 +64,9 @@ class JohnsonCook(PlasticHenckyMaterial):
         Key("n", "real", required=True, doc="hardening exponent n >= 0 (-)"),
         Key("C", "real", doc="strain-rate coefficient C >= 0 (-; default 0); C > 0 needs the effect "
                              "'rate_dependence'"),
-        Key("eps_dot0", "real", doc="reference plastic strain rate eps_dot0 > 0 (1/time; default 1)"),
+        Key("eps_dot0", "real", lo=1e-6, hi=1e12,
+            doc="reference plastic strain rate (1/s; default 1; 1e-6 <= eps_dot0 <= 1e12, the range in which "
+                "the rate factor's return map is well-posed in double precision)"),
         Key("m", "real", doc="thermal softening exponent m > 0 (-; default 1)"),
         Key("T_room", "real", doc="room temperature T_room >= 0 (absolute temperature; default 293)"),
         Key("T_melt", "real", doc="melting temperature T_melt > T_room (absolute temperature; default 1793)"),

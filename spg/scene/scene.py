@@ -52,7 +52,10 @@ cannot supply is refused.
 from __future__ import annotations
 
 import copy
+import hashlib
+import json
 import os
+import re
 import tomllib
 
 import numpy as np
@@ -70,6 +73,7 @@ from ..explicit.job import Job
 from ..explicit.output import FIELDS, SeriesWriter
 from ..geometry.shapes import SHAPES, build_cloud, disk, extrude, quarter_disk  # noqa: F401 (re-exported)
 from ..materials import MATERIALS
+from .checks import MAX_STEPS, check_cost, check_scene, estimate
 
 #: tables every scene may have (effects add their own, see :func:`allowed_tables`)
 CORE_TABLES = ("scene", "geometry", "discretization", "material", "initial", "boundary", "output", "control")
@@ -81,7 +85,7 @@ SCENE_KEYS = (
     Key("end_time", "real", required=True, lo=0.0, lo_open=True, doc="end time (s)"),
     Key("effects", "any", default=(), doc="effects the scene needs (list of names)"),
 )
-DENSITY = Key("density", "real", required=True, lo=0.0, lo_open=True, doc="mass density (kg/m^3)")
+DENSITY = Key("density", "real", required=True, lo=1e-6, hi=1e16, doc="mass density (kg/m^3; 1e-6 .. 1e16)")
 INITIAL_KEYS = (
     Key("velocity", "vector", length="dim", doc="initial velocity (m/s)"),
     Key("angular_velocity", "any", doc="initial angular velocity (rad/s; a scalar in 2D)"),
@@ -100,7 +104,13 @@ CONTROL_KEYS = (
     Key("dt_every", "int", lo=0, default=300, doc="steps between stable-step refreshes"),
     Key("safety", "real", lo=0.0, lo_open=True, hi=1.0, default=SAFETY, doc="factor on the stable step"),
     Key("threads", "int", lo=0, default=0, doc="numba threads of the run (0: all the machine's cores, or SPG_THREADS)"),
+    Key("max_steps", "int", lo=1, default=MAX_STEPS,
+        doc="largest estimated step count a run starts with (spg.scene.checks.MAX_STEPS); raise it on purpose"),
+    Key("progress_every", "real", lo=0.0, lo_open=True, default=10.0,
+        doc="seconds of wall time between progress lines of spg run when the output is not a terminal"),
 )
+#: a scene name: the stem of every output file, so it stays inside output.dir
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}$")
 DISCRETIZATION_EXTRA = ("stabilization_stress", "stabilization_modulus", "reset")
 
 
@@ -136,14 +146,24 @@ class Scene:
 
     @classmethod
     def from_toml(cls, path) -> "Scene":
-        path = os.fspath(path)
+        if not isinstance(path, (str, bytes, os.PathLike)):
+            raise InputTypeError(f"a scene file path must be a string or a path, got {type(path).__name__}")
+        path = os.fsdecode(os.fspath(path))
+        if "\x00" in path:
+            raise InputError(f"scene file {path!r}: a path cannot contain a NUL byte")
         if not os.path.exists(path):
             raise InputError(f"scene file {path!r} does not exist")
-        with open(path, "rb") as fh:
-            try:
+        if os.path.isdir(path):
+            raise InputError(f"scene file {path!r} is a directory, expected a TOML file")
+        try:
+            with open(path, "rb") as fh:
                 data = tomllib.load(fh)
-            except tomllib.TOMLDecodeError as exc:
-                raise InputError(f"scene file {path!r} is not valid TOML: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"scene file {path!r} is not valid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise InputError(f"scene file {path!r} is not UTF-8 text (TOML files are UTF-8): {exc}") from None
+        except OSError as exc:
+            raise InputError(f"scene file {path!r} cannot be read: {exc.strerror or exc}") from None
         base = os.path.dirname(os.path.abspath(path))
         geo = data.get("geometry", {})
         if isinstance(geo, dict) and isinstance(geo.get("file"), str) and not os.path.isabs(geo["file"]):
@@ -175,10 +195,32 @@ class Scene:
         self._read_effects(d)
         self._read_output(table(d, "output"))
         self._read_control(table(d, "control"))
+        check_scene(self)
+
+    def check(self, out_dir: str | None = None) -> dict | None:
+        """The checks that need the output directory and the cost (``spg check`` and the start of
+        ``spg run``, before anything is allocated): checkpoint settings need a directory, the
+        estimate (:func:`spg.scene.checks.estimate`) must fit in the available memory and under
+        ``control.max_steps``. Returns the estimate."""
+        check_scene(self, out_dir, check_output=True)
+        est = estimate(self)
+        check_cost(self, est)
+        return est
+
+    @property
+    def fingerprint(self) -> str:
+        """A hash of the tables that define the physics and the discretization (every table but
+        ``[output]`` and ``[control]``, and ``scene.end_time``): a checkpoint carries it, and a
+        resume into a scene with another fingerprint is refused."""
+        return hashlib.sha256(json.dumps(_physics_tables(self.raw), sort_keys=True, default=str).encode()).hexdigest()
 
     def _read_scene(self, sc: dict) -> None:
         check_keys(sc, "scene", {k.name for k in SCENE_KEYS}, ("dim", "end_time"))
         self.name = string("scene.name", sc.get("name", "scene"))
+        if not NAME_PATTERN.match(self.name):
+            fail("scene.name", self.name, "expected 1 to 100 characters out of letters, digits and _ . + - (not "
+                                          "starting with . + -): the name is the stem of the output files, which "
+                                          "must stay inside output.dir")
         if sc["dim"] not in (2, 3) or isinstance(sc["dim"], bool):
             fail("scene.dim", sc["dim"], "expected 2 (plane strain) or 3")
         self.dim = int(sc["dim"])
@@ -275,6 +317,8 @@ class Scene:
     def _read_output(self, out: dict) -> None:
         check_keys(out, "output", {k.name for k in OUTPUT_KEYS})
         self.out_dir = string("output.dir", out["dir"]) if "dir" in out else None
+        if self.out_dir is not None and (not self.out_dir.strip() or "\x00" in self.out_dir):
+            fail("output.dir", self.out_dir, "expected a directory path (leave the key out to write nothing)")
         self.output_every = real("output.every", out["every"], 0.0, lo_open=True) if "every" in out else None
         allowed = output_fields(self.effects)
         fields = out.get("fields", list(allowed))
@@ -296,8 +340,14 @@ class Scene:
         """New instances of the hook effects the scene names, in registry order."""
         return [cls(dict(params), self.dim) for cls, params in self.effect_specs]
 
-    def build(self, out_dir: str | None = None) -> Job:
-        """Particles, body, conditions, effects and the :class:`spg.explicit.job.Job` (no steps yet)."""
+    def build(self, out_dir: str | None = None, estimate: dict | None = None) -> Job:
+        """Particles, body, conditions, effects and the :class:`spg.explicit.job.Job` (no steps
+        yet), after :meth:`check` (skipped when its ``estimate`` is passed in)."""
+        if estimate is None:
+            self.check(out_dir)
+        out_dir = out_dir if out_dir is not None else self.out_dir
+        if out_dir:
+            _prepare_dir(out_dir, "output.dir" if out_dir == self.out_dir else "--out")
         cloud = build_cloud(self.geometry, self.dim)
         effects = self.effect_objects()
         body = Body(cloud, self.material, self.density, self.options, effects=self.material_effects,
@@ -313,18 +363,39 @@ class Scene:
         size = float(np.max(X.max(0) - X.min(0)))
         tol = 1e-8 * size
         conds = build_conditions(self.boundary, X, self.dim, tol)
-        out_dir = out_dir if out_dir is not None else self.out_dir
         writer = SeriesWriter(out_dir, self.name, cloud.X, self.fields) if out_dir else None
         return Job(body, v, self.end_time, conds, None, reset=self.reset, output_every=self.output_every,
                    writer=writer, checkpoint_every=self.checkpoint_every, checkpoint_dir=out_dir,
                    dt_every=self.dt_every, energy_limit=self.energy_limit, energy_warning=self.energy_warning,
                    name=self.name, safety=self.safety, effects=effects,
-                   threads=self.threads or None)
+                   threads=self.threads or None, fingerprint=self.fingerprint, progress_every=self.progress_every)
 
     def run(self, progress=None, resume: bool = False, out: str | None = None, max_steps: int | None = None):
         """Build and run; returns :class:`spg.explicit.job.RunResult`."""
         job = self.build(out)
         return job.run(progress=progress, resume=resume, max_steps=max_steps)
+
+
+def _physics_tables(raw: dict) -> dict:
+    d = {k: v for k, v in raw.items() if k not in ("output", "control")}
+    sc = dict(d.get("scene", {}))
+    sc.pop("end_time", None)
+    sc.pop("name", None)
+    d["scene"] = sc
+    return d
+
+
+def _prepare_dir(path: str, key: str) -> None:
+    """Create the output directory (refusing a path that is a file or cannot be created, naming
+    ``key``) before anything is built."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise InputError(f"{key} = {path!r} exists and is not a directory")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{key} = {path!r} cannot be created: {exc.strerror or exc}") from None
+    if not os.access(path, os.W_OK):
+        raise InputError(f"{key} = {path!r} is not writable")
 
 
 __all__ = ["AXES", "CORE_TABLES", "EFFECTS", "BodyForce", "Scene", "allowed_tables", "build_cloud", "disk",

@@ -108,7 +108,13 @@ class LinearModel:
 
     @property
     def timings(self) -> dict:
+        """Wall times in seconds of the stages ("neighbors", "shape_functions", "smoothing", "assembly", "solve")."""
         return self.discretization.timings
+
+    @property
+    def counts(self) -> dict:
+        """Counts of the build ("face_points", "facet_fallback_points", "nitsche_points")."""
+        return self.discretization.counts
 
     @property
     def rule(self):

@@ -92,7 +92,7 @@ def solve(disc: Discretization, material, K, dirichlet=(), traction=(), body_for
         f = f + fN
         keep = pl.strong[dofs]
         dofs, vals = dofs[keep], vals[keep]
-        disc.timings["nitsche_points"] = pl.count
+        disc.counts["nitsche_points"] = int(pl.count)
     u = np.zeros(d * N)
     u[dofs] = vals
     Kff, rhs, free = condense(K, f, dofs, vals)

@@ -417,6 +417,7 @@ def test_progress_lines_and_energy_warning(capsys):
     t0 = _time.perf_counter()
     job.callback = lambda j: _time.sleep(0.3) if _time.perf_counter() - t0 < 2.5 else None
     with pytest.warns(RuntimeWarning, match="energy balance error"):
+        job.progress_every = 0.5  # lines every 0.5 s although stderr is not a terminal here
         job.run(progress=True, max_steps=12)
     err = capsys.readouterr().err
     for word in ("step", "t =", "dt =", "energy error", "steps/s", "ETA"):
@@ -562,7 +563,7 @@ def test_johnson_cook_run_heating_and_rate():
         q = np.sqrt(1.5 * np.einsum("pij,pij->p", dev, dev))
         dep = states[-1]["plastic_strain"] - states[-2]["plastic_strain"]
         Ts = (states[-2]["temperature"] - k["T0"]) / (k["Tm"] - k["T0"])
-        flow = (k["A"] + k["B"] * ep ** k["n"]) * (1 + k["C"] * np.log(dep / job.dt)) * (1 - Ts ** k["m"])
+        flow = (k["A"] + k["B"] * ep ** k["n"]) * (1 + k["C"] * np.log(dep / job.integ.dt_prev)) * (1 - Ts ** k["m"])
         assert np.abs(q / flow - 1).max() < 1e-10
         q_end[rate] = q.mean()
     assert q_end[1e4] > 1.05 * q_end[1e2]
@@ -669,7 +670,7 @@ def test_reset_3d_scni_hex_deformed_boundary():
     def watch(j):
         errors.append((j.resets, j.monitor.error()))
         if len(fallback) < j.resets:
-            fallback.append(j.body.disc.timings.get("facet_fallback_points", 0))
+            fallback.append(j.body.disc.counts.get("facet_fallback_points", 0))
 
     job = Job(body, v0, end_time=1.0, output_every=1e30, reset=ResetTrigger(interval=40), callback=watch)
     job.start()
@@ -824,3 +825,25 @@ def test_gather_over_stabilization_rows_equals_the_full_gather(dim, integration,
     f_full, r_full = body.internal_force(d)
     assert np.abs(r_fold["F"] - r_full["F"]).max() <= 1e-14
     assert np.abs(f_fold - f_full).max() <= 1e-12 * np.abs(f_full).max()
+
+
+def test_energy_balance_is_exact_with_variable_steps():
+    """The central difference with steps that change every step (0.3..1 of the stable step): the
+    balance error stays at round-off, because the step-change term of the kinetic energy
+    (``CentralDifference.step_change``, 1/4 (h_prev - h) M a . (u^{n+1/2} - u^{n-1/2})) is booked. Without it
+    the same run has an error of order (h_prev - h) / h times the energy exchanged per step."""
+    d = {"scene": {"name": "v", "dim": 2, "end_time": 1.0, "effects": []},
+         "geometry": {"shape": "box", "lower": [0.0, 0.0], "upper": [0.1, 0.02], "spacing": 0.01,
+                      "jitter": 0.2, "seed": 3},
+         "material": {"model": "elastic", "density": 1000.0, "E": 1e8, "nu": 0.3},
+         "initial": {"angular_velocity": 50.0, "velocity": [3.0, -1.0]}}
+    job = spg.Scene.from_dict(d).build()
+    job.start()
+    integ, body = job.integ, job.body
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        rec_old, rec_new, _, work = integ.advance(job.dt * rng.uniform(0.3, 1.0))
+        job.monitor.update(body, rec_old, rec_new, integ.kinetic(), work)
+    assert job.monitor.error() < 1e-12
+    # without the term the error would be |step_change| / peak kinetic: a thousand times the bound
+    assert abs(integ.step_change) > 1e3 * 1e-12 * job.monitor.peak_kinetic

@@ -285,7 +285,7 @@ def test_builtin_scene_keys_from_scene_and_requirements():
     J2, JC, LE = spg.J2Plasticity, spg.JohnsonCook, spg.LinearElastic
     assert [MATERIALS.get(k) for k in ("elastic", "j2", "johnson_cook")] == [LE, J2, JC]
     read = lambda tab, cls: schema.read(tab, cls.SCENE_KEYS, "material", extra=("model", "density"))
-    for bad, words in (({"E": 0.0, "nu": 0.3}, "material.E = 0.0 is not allowed: expected a number > 0.0"),
+    for bad, words in (({"E": 0.0, "nu": 0.3}, "material.E = 0.0 is not allowed: expected a number >= 1e-06"),
                        ({"E": 1.0, "nu": 0.5}, "material.nu = 0.5 is not allowed: expected a number < 0.5"),
                        ({"E": 1.0, "nu": -1.0}, "material.nu = -1.0 is not allowed: expected a number > -1.0")):
         with pytest.raises(InputError, match=words.replace(".", r"\.")):

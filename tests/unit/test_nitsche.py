@@ -101,7 +101,7 @@ def test_rk_statics_is_solvable_and_passes_the_patch_test(integration, vci):
     pts = cloud.X[~_boundary_mask(cloud)] * 0.97 + 0.015
     err = np.abs(sol.displacement(pts) - u(pts)).max() / np.abs(u(cloud.X)).max()
     assert err < 1e-10
-    assert model.timings["nitsche_points"] > 0
+    assert model.counts["nitsche_points"] > 0
 
 
 def test_rk_with_strong_imposition_is_refused():

@@ -66,7 +66,7 @@ def test_warped_cloud_smoothed_gradients_and_divergence_identity():
     cloud = _warped_cloud()
     disc = spg.Discretization(cloud, spg.Options(integration="scni"))
     p = disc.points
-    assert disc.timings["facet_fallback_points"] > 0
+    assert disc.counts["facet_fallback_points"] > 0
     A = np.array([[0.3, -0.2, 0.1], [0.5, 0.7, -0.4], [0.2, 0.1, 0.9]])
     u = cloud.X @ A.T
     G = np.stack([p.gradient_matrix(k) @ u for k in range(3)], axis=2)

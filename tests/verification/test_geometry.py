@@ -87,7 +87,7 @@ def test_nitsche_on_a_concave_arc_converges_at_optimal_rates():
                                      spg.Dirichlet(np.abs(X[:, 0]) < 1e-12, 0.0, components=[0]),
                                      spg.Dirichlet(np.abs(X[:, 1]) < 1e-12, 0.0, components=[1])],
                           traction=[spg.Traction(lambda x: np.hypot(*x.T) > 1.5, ex.traction)])
-        assert model.timings["nitsche_points"] > 0
+        assert model.counts["nitsche_points"] > 0
         q, w = mesh_quadrature(mesh, refine=2)  # the polygonal domain the particles cover
         pv = sol.evaluate(q)
         e_u = pv.u - ex.displacement(q)
