@@ -43,9 +43,10 @@ MAX_STEPS = 2_000_000
 #: the side of more steps.
 DT_FACTOR = 0.12
 #: bytes per particle of a run (body, integration points, shape-function rows, material history,
-#: integrator): measured peak resident memory of a 3D SCNI hexahedral body of about 1e5 particles
-#: 7.5-8.6 GB (issue 17), i.e. about 85 kB; 2D about 8 kB. The estimate uses these (upper) values.
-BYTES_PER_PARTICLE = {2: 10e3, 3: 90e3}
+#: integrator): the peak resident memory of a run grows by 33-37 kB per particle for the 3D Taylor
+#: bar (SCNI, J2; 7 216 and 23 595 particles) and by 9.8 kB for a 2D bar (25 551 particles); the
+#: estimate takes these with about 25 % margin
+BYTES_PER_PARTICLE = {2: 12e3, 3: 45e3}
 #: particle-steps per second and thread of the whole step (the Taylor bar, 3D J2 SCNI: 5.0 us per
 #: particle-step on one thread, reports/dynamics_benchmark), 2D about three times faster
 SECONDS_PER_PARTICLE_STEP = {2: 1.7e-6, 3: 5.0e-6}
