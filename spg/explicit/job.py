@@ -187,7 +187,6 @@ class Job:
         """Particle fields of the current state (point data for the output)."""
         body, integ = self.body, self.integ
         rec = integ.rec
-        dim = body.dim
         out = {"displacement": body.displacement(integ.d), "velocity": body.particle_values @ integ.v,
                "coefficient_velocity": integ.v.copy()}
         # the full 3x3 Cauchy stress (2D plane strain: sigma_zz too), written as a 9-component tensor
@@ -324,8 +323,8 @@ class Job:
         """Advance to ``end_time`` (``max_steps``: stop early after that many steps of this call,
         e.g. to test a resume). The last step is shortened to end on ``end_time``.
 
-        ``progress``: None (default: lines on a terminal, none in CI or under pytest), True
-        (lines every 2 s on a terminal, else every ``progress_every`` s) or False."""
+        ``progress``: None (default: on a terminal, none in CI or under pytest), True (on a
+        terminal a bar redrawn every 0.5 s, else a line every ``progress_every`` s) or False."""
         import numba
 
         old = numba.get_num_threads()
@@ -347,7 +346,9 @@ class Job:
         integ, body = self.integ, self.body
         t0 = time.perf_counter()
         last_print = t0
-        interval = 2.0 if getattr(sys.stderr, "isatty", lambda: False)() else self.progress_every
+        tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
+        interval = 0.5 if tty else self.progress_every
+        drew = False
         steps_here = 0
         eps_t = 1e-12 * self.end_time
         while integ.time < self.end_time - eps_t:
@@ -405,9 +406,17 @@ class Job:
                     last_print = now
                     rate = steps_here / (now - t0)
                     left = (self.end_time - integ.time) / max(self.dt, 1e-300) / max(rate, 1e-300)
-                    print(f"[{self.name}] step {integ.step}  t = {integ.time:.4e} s  dt = {self.dt:.3e} s  "
-                          f"energy error {100 * self.monitor.error():.3f} %  {rate:.1f} steps/s  "
-                          f"ETA {left:.0f} s", file=sys.stderr, flush=True)
+                    line = (f"[{self.name}] step {integ.step}  t = {integ.time:.4e} s  dt = {self.dt:.3e} s  "
+                            f"energy error {100 * self.monitor.error():.3f} %  {rate:.1f} steps/s  ETA {left:.0f} s")
+                    if tty:  # a bar that redraws itself in place
+                        frac = min(1.0, integ.time / self.end_time)
+                        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+                        print(f"\r[{bar}] {100 * frac:5.1f} % " + line, end="", file=sys.stderr, flush=True)
+                        drew = True
+                    else:
+                        print(line, file=sys.stderr, flush=True)
+        if drew:
+            print(file=sys.stderr, flush=True)
         wall = self.wall_before + time.perf_counter() - t0
         if self.writer is not None:
             self.writer.close(pd.DataFrame(self.rows, columns=list(HISTORY_COLUMNS)))

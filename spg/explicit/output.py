@@ -86,8 +86,32 @@ class SeriesWriter:
             fh.write("\n".join(lines))
 
     def close(self, history) -> None:
-        """Write the history CSV."""
+        """Write the history CSV and, when matplotlib is installed, ``energy.png`` (the energies
+        and the balance error over time)."""
         history.to_csv(os.path.join(self.directory, "history.csv"), index=False)
+        try:
+            import matplotlib
+        except ImportError:  # optional: the CSV has the same numbers
+            return
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6.0, 4.0))
+        t = history["time"].to_numpy(float)
+        for key in ("kinetic", "internal", "plastic_work", "stabilization", "external_work", "contact_work"):
+            if key in history and np.any(history[key].to_numpy(float) != 0.0):
+                ax.plot(t, history[key], lw=1.0, label=key)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("energy (J)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+        ax2 = ax.twinx()
+        ax2.plot(t, 100.0 * history["energy_error"].to_numpy(float), "k:", lw=0.9)
+        ax2.set_ylabel("energy balance error (%, dotted)")
+        ax.set_title(self.name, fontsize=9)
+        fig.tight_layout()
+        fig.savefig(os.path.join(self.directory, "energy.png"), dpi=110)
+        plt.close(fig)
 
 
 __all__ = ["FIELDS", "SeriesWriter"]

@@ -3,8 +3,8 @@
 
 Both read the scene through the same validation pass (:meth:`spg.Scene.validate` and
 :meth:`spg.Scene.check`), so they give the same verdict; both print the cost estimate
-(:func:`spg.scene.checks.estimate`). ``spg run`` prints progress lines (every 2 s on a terminal,
-every ``control.progress_every`` s, default 10, in a pipe, a log or CI; ``--quiet`` turns them off)
+(:func:`spg.scene.checks.estimate`). ``spg run`` shows progress (a bar on a terminal, a line every
+``control.progress_every`` s, default 10, in a pipe, a log or CI; ``--quiet`` turns it off)
 and ends with a summary of what it did and what it wrote. Exit codes: 0 done, 2 refused or stopped
 with an spg error, 130 interrupted.
 """
@@ -60,7 +60,8 @@ def _written(job, out) -> str:
         return "nothing written (no output.dir and no --out)"
     parts = []
     if job.writer is not None:
-        parts.append(f"{len(job.writer.frames)} frames + {job.name}.pvd + history.csv")
+        parts.append(f"{len(job.writer.frames)} frames + {job.name}.pvd + history.csv"
+                     + (" + energy.png" if os.path.exists(os.path.join(out, "energy.png")) else ""))
     if job.checkpoint_every:
         parts.append("checkpoint.pkl")
     return f"wrote {', '.join(parts)} to {out}" if parts else f"nothing written to {out}"

@@ -331,6 +331,11 @@ def test_cli_run_in_a_pipe_prints_progress_and_a_summary(tmp_path, capsys):
     assert "nothing written (no output.dir and no --out)" in cap.out
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 0
     assert "wrote" in capsys.readouterr().out and (tmp_path / "o" / "history.csv").exists()
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return
+    assert (tmp_path / "o" / "energy.png").stat().st_size > 0
 
 
 def test_spg_check_prints_the_estimate(tmp_path, capsys):
