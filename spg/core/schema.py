@@ -30,8 +30,11 @@ TYPES = ("real", "int", "bool", "str", "vector", "strings", "table", "any")
 
 
 def fail(key: str, value, allowed: str, cls=InputError):
-    """Raise ``cls`` saying ``key = value is not allowed: allowed``."""
-    raise cls(f"{key} = {value!r} is not allowed: {allowed}")
+    """Raise ``cls`` saying ``key = value is not allowed: allowed`` (a very long value shortened)."""
+    shown = repr(value)
+    if len(shown) > 80:
+        shown = f"{shown[:30]}...{shown[-10:]} ({len(shown)} characters)"
+    raise cls(f"{key} = {shown} is not allowed: {allowed}")
 
 
 def real(key: str, value, lo=None, lo_open: bool = False, hi=None, hi_open: bool = False) -> float:
