@@ -30,15 +30,21 @@ TYPES = ("real", "int", "bool", "str", "vector", "strings", "table", "any")
 
 
 def fail(key: str, value, allowed: str, cls=InputError):
-    """Raise ``cls`` saying ``key = value is not allowed: allowed``."""
-    raise cls(f"{key} = {value!r} is not allowed: {allowed}")
+    """Raise ``cls`` saying ``key = value is not allowed: allowed`` (a very long value shortened)."""
+    shown = repr(value)
+    if len(shown) > 80:
+        shown = f"{shown[:30]}...{shown[-10:]} ({len(shown)} characters)"
+    raise cls(f"{key} = {shown} is not allowed: {allowed}")
 
 
 def real(key: str, value, lo=None, lo_open: bool = False, hi=None, hi_open: bool = False) -> float:
     """A finite real number inside the optional bounds (bool refused)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         fail(key, value, "expected a real number", InputTypeError)
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        fail(key, value, "expected a number representable as a double (|x| < 1.8e308)")
     if not np.isfinite(v):
         fail(key, value, "expected a finite number")
     if lo is not None and (v < lo or (lo_open and v == lo)):

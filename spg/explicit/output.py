@@ -5,6 +5,11 @@ vertex cells at their current positions, with point data: displacement, velocity
 (Cauchy), J, and effective plastic strain / temperature when the run has them) and a ParaView
 collection ``<name>.pvd`` listing the frames with their times, plus the history as
 ``history.csv`` (the columns of :data:`spg.explicit.job.HISTORY_COLUMNS`).
+
+Layout of the point data: vectors have 3 components (x, y, z; z = 0 in 2D); the stress is the
+full 3x3 Cauchy tensor as 9 components in row-major order (xx, xy, xz, yx, yy, yz, zx, zy, zz),
+which ParaView shows as a tensor; in 2D (plane strain) zz is the out-of-plane stress and the
+xz, yz components are zero. Scalars (J, plastic_strain, temperature) have one component.
 """
 from __future__ import annotations
 
@@ -59,6 +64,10 @@ class SeriesWriter:
             if a.ndim == 2 and a.shape[1] == dim and dim == 2:
                 a = np.column_stack([a, np.zeros(N)])
             elif a.ndim == 3:
+                if a.shape[1:] == (2, 2):  # an in-plane tensor: embedded in 3x3
+                    full = np.zeros((N, 3, 3))
+                    full[:, :2, :2] = a
+                    a = full
                 a = a.reshape(N, -1)
             point_data[k] = a
         mesh = meshio.Mesh(pts, [("vertex", np.arange(N).reshape(-1, 1))], point_data=point_data)
@@ -77,8 +86,32 @@ class SeriesWriter:
             fh.write("\n".join(lines))
 
     def close(self, history) -> None:
-        """Write the history CSV."""
+        """Write the history CSV and, when matplotlib is installed, ``energy.png`` (the energies
+        and the balance error over time)."""
         history.to_csv(os.path.join(self.directory, "history.csv"), index=False)
+        try:
+            import matplotlib
+        except ImportError:  # optional: the CSV has the same numbers
+            return
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6.0, 4.0))
+        t = history["time"].to_numpy(float)
+        for key in ("kinetic", "internal", "plastic_work", "stabilization", "external_work", "contact_work"):
+            if key in history and np.any(history[key].to_numpy(float) != 0.0):
+                ax.plot(t, history[key], lw=1.0, label=key)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("energy (J)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+        ax2 = ax.twinx()
+        ax2.plot(t, 100.0 * history["energy_error"].to_numpy(float), "k:", lw=0.9)
+        ax2.set_ylabel("energy balance error (%, dotted)")
+        ax.set_title(self.name, fontsize=9)
+        fig.tight_layout()
+        fig.savefig(os.path.join(self.directory, "energy.png"), dpi=110)
+        plt.close(fig)
 
 
 __all__ = ["FIELDS", "SeriesWriter"]
