@@ -215,9 +215,11 @@ def _duration(s: float) -> str:
     return f"{s / 3600:.1f} h"
 
 
-def check_cost(scene, est: dict | None) -> None:
-    """Refuse before allocating: memory above what is available, or more steps than
-    ``control.max_steps``; the messages name the keys that drive the number."""
+def check_cost(scene, est: dict | None, steps: int | bool = True) -> None:
+    """Refuse before allocating: memory above what is available, or (``steps`` True) more steps
+    than ``control.max_steps``; ``steps`` an int: the run stops after that many steps, so the
+    smaller of it and the estimate is checked; False: no step check. The messages name the keys
+    that drive the number."""
     if est is None:
         return
     avail = available_memory()
@@ -226,7 +228,10 @@ def check_cost(scene, est: dict | None) -> None:
                          f"particles, which need about {est['memory_bytes'] / 2**30:.3g} GiB; the machine has "
                          f"{avail / 2**30:.3g} GiB available now: choose a larger spacing (the memory goes as "
                          f"spacing^-{scene.dim})")
-    if est["steps"] > scene.max_steps:
+    if steps is False:
+        return
+    planned = est["steps"] if steps is True else min(est["steps"], float(steps))
+    if planned > scene.max_steps:
         raise InputError(f"the run needs about {est['steps']:.3g} steps (scene.end_time = {scene.end_time!r} s over a "
                          f"stable step of about {est['dt']:.3g} s, set by geometry.spacing = "
                          f"{scene.geometry.get('spacing', 'the mesh')!r} (smallest cell {est['h_min']:.3g} m), "

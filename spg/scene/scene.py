@@ -197,14 +197,16 @@ class Scene:
         self._read_control(table(d, "control"))
         check_scene(self)
 
-    def check(self, out_dir: str | None = None) -> dict | None:
+    def check(self, out_dir: str | None = None, steps: int | bool = True) -> dict | None:
         """The checks that need the output directory and the cost (``spg check`` and the start of
         ``spg run``, before anything is allocated): checkpoint settings need a directory, the
-        estimate (:func:`spg.scene.checks.estimate`) must fit in the available memory and under
-        ``control.max_steps``. Returns the estimate."""
+        estimate (:func:`spg.scene.checks.estimate`) must fit in the available memory and, with
+        ``steps`` True, its step count under ``control.max_steps`` (an int: the run stops after
+        that many steps, which is what is checked; False: no step check, as for
+        :meth:`build`, whose job may be run for a few steps only). Returns the estimate."""
         check_scene(self, out_dir, check_output=True)
         est = estimate(self)
-        check_cost(self, est)
+        check_cost(self, est, steps)
         return est
 
     @property
@@ -342,9 +344,10 @@ class Scene:
 
     def build(self, out_dir: str | None = None, estimate: dict | None = None) -> Job:
         """Particles, body, conditions, effects and the :class:`spg.explicit.job.Job` (no steps
-        yet), after :meth:`check` (skipped when its ``estimate`` is passed in)."""
+        yet), after :meth:`check` without the step count (skipped when its ``estimate`` is passed
+        in: :meth:`run` and ``spg run`` check the step count first)."""
         if estimate is None:
-            self.check(out_dir)
+            self.check(out_dir, steps=False)
         out_dir = out_dir if out_dir is not None else self.out_dir
         if out_dir:
             _prepare_dir(out_dir, "output.dir" if out_dir == self.out_dir else "--out")
@@ -371,8 +374,10 @@ class Scene:
                    threads=self.threads or None, fingerprint=self.fingerprint, progress_every=self.progress_every)
 
     def run(self, progress=None, resume: bool = False, out: str | None = None, max_steps: int | None = None):
-        """Build and run; returns :class:`spg.explicit.job.RunResult`."""
-        job = self.build(out)
+        """Check (the step count against ``control.max_steps``, or ``max_steps`` when given),
+        build and run; returns :class:`spg.explicit.job.RunResult`."""
+        est = self.check(out, steps=True if max_steps is None else int(max_steps))
+        job = self.build(out, estimate=est)
         return job.run(progress=progress, resume=resume, max_steps=max_steps)
 
 
