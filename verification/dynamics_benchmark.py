@@ -431,14 +431,7 @@ def run(quick: bool = False, threads: int = 1, progress=print, all_variants: boo
                      f"{r['build_s']:.1f} s, run {r['run_s']:.1f} s")
             extra["taylor_step"] = pd.DataFrame(rows_t)
             write_report(pd.DataFrame(), pd.DataFrame(), threads, extra)
-    rows_b = []
-    for n in BUILD_SIZES[mode]:
-        r = build_times(n, nt[-1])
-        rows_b.append(r)
-        progress(f"build N={r['particles']}: statics to points {r['statics_points_s']:.1f} s, body "
-                 f"{r['body_build_s']:.1f} s (ratio {r['ratio']:.2f})")
-        extra["build"] = pd.DataFrame(rows_b)
-        write_report(pd.DataFrame(), pd.DataFrame(), threads, extra)
+    _build_section(mode, nt, progress, extra, lambda: write_report(pd.DataFrame(), pd.DataFrame(), threads, extra))
     rows = []
     cases = [(d, i, r, m, cfg["n"], cfg["steps"], None) for d, i, r, m in variants] + \
         [(*TET_VARIANT, cfg["n"], cfg["steps"], "tet")] + [(*c, None) for c in cfg["large"]]
@@ -457,6 +450,19 @@ def run(quick: bool = False, threads: int = 1, progress=print, all_variants: boo
     return table, ratio
 
 
+def _build_section(mode, nt, progress, extra, save=None):
+    """The body-build rows into ``extra["build"]`` (``save()`` after each, so partial results survive)."""
+    rows = []
+    for n in BUILD_SIZES[mode]:
+        r = build_times(n, nt[-1])
+        rows.append(r)
+        progress(f"build N={r['particles']}: statics to points {r['statics_points_s']:.1f} s, body "
+                 f"{r['body_build_s']:.1f} s (ratio {r['ratio']:.2f})")
+        extra["build"] = pd.DataFrame(rows)
+        if save is not None:
+            save()
+
+
 def _rerun(quick, threads, progress, all_variants, only):
     from .bandwidth import stream_bandwidth
 
@@ -469,13 +475,7 @@ def _rerun(quick, threads, progress, all_variants, only):
     ratio = pd.read_csv(out / "force_cost_ratio.csv") if (out / "force_cost_ratio.csv").exists() else pd.DataFrame()
     nt = _thread_counts()
     if "build" in only:
-        rows_b = []
-        for n in BUILD_SIZES[mode]:
-            r = build_times(n, nt[-1])
-            rows_b.append(r)
-            progress(f"build N={r['particles']}: statics to points {r['statics_points_s']:.1f} s, body "
-                     f"{r['body_build_s']:.1f} s (ratio {r['ratio']:.2f})")
-        extra["build"] = pd.DataFrame(rows_b)
+        _build_section(mode, nt, progress, extra)
     if "bandwidth" in only:
         extra["bandwidth"] = pd.DataFrame([dict(threads=th, GB_per_s=stream_bandwidth(th) / 1e9) for th in nt])
     unknown = set(only) - {"build", "bandwidth"}

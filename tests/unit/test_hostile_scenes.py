@@ -7,7 +7,6 @@ name their cause, and ``spg check`` misses. No case allocates a body unless it i
 from __future__ import annotations
 
 import copy
-import os
 import pickle
 
 import meshio
@@ -15,6 +14,7 @@ import numpy as np
 import pytest
 
 import spg
+from tests.unit.scene_changes import with_changes
 from spg.scene.cli import main
 
 BASE = {
@@ -26,22 +26,9 @@ BASE = {
 }
 
 
-def scene(**changes) -> dict:
-    """BASE with ``table__key = value`` changes (None deletes); ``table=value`` replaces a table."""
-    d = copy.deepcopy(BASE)
-    for k, v in changes.items():
-        if "__" in k:
-            t, key = k.split("__", 1)
-            d.setdefault(t, {})
-            if v is None:
-                d[t].pop(key, None)
-            else:
-                d[t][key] = v
-        elif v is None:
-            d.pop(k, None)
-        else:
-            d[k] = v
-    return d
+def scene(**changes):
+    """BASE with changes (:func:`tests.unit.scene_changes.with_changes`)."""
+    return with_changes(BASE, **changes)
 
 
 def free(**changes) -> dict:

@@ -1,6 +1,5 @@
 """Scenes: validation messages (each refused input names the key, the value and what is
 allowed), the shipped scene files, the shape builders and the console entry."""
-import copy
 import glob
 import os
 
@@ -9,6 +8,7 @@ import numpy as np
 import pytest
 
 import spg
+from tests.unit.scene_changes import with_changes
 from spg.scene.cli import main
 from spg.scene import build_cloud, disk
 
@@ -23,22 +23,8 @@ BASE = {
 
 
 def scene(**changes):
-    """BASE with ``table__key = value`` changes (value None deletes the key)."""
-    d = copy.deepcopy(BASE)
-    for k, v in changes.items():
-        if "__" in k:
-            t, key = k.split("__", 1)
-            d.setdefault(t, {})
-            if v is None:
-                d[t].pop(key, None)
-            else:
-                d[t][key] = v
-        else:
-            if v is None:
-                d.pop(k, None)
-            else:
-                d[k] = v
-    return d
+    """BASE with changes (:func:`tests.unit.scene_changes.with_changes`)."""
+    return with_changes(BASE, **changes)
 
 
 WALL = [{"type": "rigid_wall", "point": [0.0, 0.0], "normal": [1.0, 0.0]}]
