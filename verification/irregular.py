@@ -43,7 +43,7 @@ LEVELS = {
     "slab-tet": (1.5, 1.0, 0.75, 0.6),
 }
 LEVELS_QUICK = {"delaunay": (8, 16, 32, 64), "jitter0.3": (8, 16, 32, 64), "cylinder": (2, 4, 8, 16),
-                "slab-tet": (3.0, 1.5, 1.0, 0.75)}
+                "slab-tet": (3.0, 2.0, 1.5)}  # 1.0 and 0.75 cost 4 of the quick run's 11 minutes
 #: background rule of the 3D slab errors (uniform cells of h_min / refine, order^3 Gauss points each)
 SLAB_QUAD = {"h_min": 1.0, "refine": 2, "order": 3}
 CASES = ("delaunay-s0", "delaunay-s1", "delaunay-s2", "jitter0.3", "cylinder-nu0.3", "cylinder-nu0.4999",
