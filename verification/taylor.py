@@ -366,12 +366,6 @@ def _plane_field(X, x, eps) -> dict:
             "eps": ep.tolist()}
 
 
-def _threads() -> int:
-    import numba
-
-    return int(numba.get_num_threads())
-
-
 #: cases at or below this spacing (mm) keep a checkpoint beside their cache entry
 CHECKPOINT_SPACING_MM = 0.3
 
@@ -435,6 +429,11 @@ def table(levels: dict, progress=print, use_cache: bool = True, compute: bool = 
     return compare(df, recs), recs
 
 
+def _column(q: str) -> str:
+    """The spg table's column of a compared quantity (lengths in mm, T_max in K, strain bare)."""
+    return q if q in ("T_max", "peak_eps") else f"{q}_mm"
+
+
 def profile_offset(rec: dict, material: str) -> tuple[float, float]:
     """Mean and largest radial offset (mm, spg minus FE; positive: spg outside) of the outer
     profile of a case from the finest FE profile, over the heights of :data:`PROFILE_BAND`."""
@@ -469,7 +468,7 @@ def compare(df: pd.DataFrame, recs: list[dict]) -> pd.DataFrame:
         fe = fe_table(material)
         axi = fe[fe["model"] == "axisymmetric"].set_index("mesh")
         for q, fcol in QUANTITIES[material]:
-            scol = {"T_max": "T_max"}.get(q, q if q == "peak_eps" else f"{q}_mm")
+            scol = _column(q)
             v = np.where(done & rows, out[scol].to_numpy(float), np.nan)
             if q in EXTRAPOLATED and np.isfinite(ext[q][0]):
                 out.loc[rows, f"{q}_vs_fe_extrap_%"] = (100.0 * (v / ext[q][0] - 1.0))[rows]
@@ -495,7 +494,7 @@ def observed_orders(df: pd.DataFrame) -> pd.DataFrame:
         g3 = g.iloc[:3]
         ext = fe_extrapolated(material)
         for q, _ in QUANTITIES[material]:
-            scol = {"T_max": "T_max"}.get(q, q if q == "peak_eps" else f"{q}_mm")
+            scol = _column(q)
             f = g3[scol].to_numpy(float)
             f0, p = richardson(g3["spacing_mm"].to_numpy(float), f)
             d = np.diff(f[::-1])
@@ -571,7 +570,7 @@ def _plots(recs: list[dict], df: pd.DataFrame, material: str) -> list[str]:
     hfe = R0 * 1e3 / axi["mesh"].str.split("x").str[0].astype(float)
     fin = fe_finest(material)
     for ax, (q, fcol) in zip(axes, qs):
-        scol = {"T_max": "T_max"}.get(q, q if q == "peak_eps" else f"{q}_mm")
+        scol = _column(q)
         ref = ext[q][0] if q in EXTRAPOLATED and np.isfinite(ext[q][0]) else fin[q]
         what = "FE extrapolated" if ref != fin[q] else f"FE {FE_FINEST}"
         for scheme, g in c.groupby("scheme", sort=False):

@@ -355,7 +355,7 @@ class Job:
             if max_steps is not None and steps_here >= max_steps:
                 break
             # the last step is shortened so that the run ends on end_time
-            dt = min(self.dt, self.end_time - integ.time) if integ.time + self.dt > self.end_time else self.dt
+            dt = min(self.dt, self.end_time - integ.time)
             try:
                 rec_old, rec_new, d_old, work = integ.advance(dt)
             except InputError as exc:
