@@ -41,6 +41,7 @@ from .explicit.body import Body
 from .explicit.integrator import CentralDifference, EnergyMonitor, ResetTrigger, stable_step
 from .explicit.conditions import Prescribed, RigidWall
 from .explicit.effects import EFFECTS
+from .explicit.failure import Failure
 from .explicit.job import Job, RunError, RunResult
 from .scene.scene import Scene
 
@@ -52,5 +53,5 @@ __all__ = [
     "find_neighbors", "support_sizes", "SPGError", "InputError", "InvertedCellError", "InputTypeError", "MeshError",
     "SingularSystemError", "SolverError",
     "Body", "CentralDifference", "EnergyMonitor", "ResetTrigger", "stable_step", "Prescribed", "RigidWall",
-    "Job", "RunError", "RunResult", "Scene",
+    "Failure", "Job", "RunError", "RunResult", "Scene",
 ]

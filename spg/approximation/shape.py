@@ -29,6 +29,32 @@ _STATUS_TEXT = {
 }
 
 
+#: what :func:`evaluate` does at a point with too few or degenerate neighbours
+DEGENERATE = ("error", "nearest")
+
+
+def _nearest_rows(nb: Neighbors, status: np.ndarray, vals: np.ndarray, grads: np.ndarray) -> None:
+    """Rows of singular points (status SINGULAR_MOMENT) with at least one neighbour: the constant
+    approximation of the nearest neighbour (value 1 there, 0 elsewhere, zero gradients); their
+    status becomes 0. In place; vectorised over the failed rows."""
+    rows = np.flatnonzero((status == _nb_shape.SINGULAR_MOMENT) & (np.diff(nb.indptr) > 0))
+    if not rows.size:
+        return
+    a, b = nb.indptr[rows], nb.indptr[rows + 1]
+    cnt = b - a
+    ent = np.repeat(a, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    r2 = np.einsum("ij,ij->i", nb.dx[ent], nb.dx[ent])
+    owner = np.repeat(np.arange(rows.size), cnt)
+    # the first entry of the smallest distance in each row
+    order = np.lexsort((ent, r2, owner))
+    first = order[np.concatenate([[0], np.flatnonzero(np.diff(owner[order])) + 1])]
+    vals[ent] = 0.0
+    vals[ent[first]] = 1.0
+    if grads.shape[0]:
+        grads[ent] = 0.0
+    status[rows] = 0
+
+
 @dataclass(frozen=True, eq=False)
 class ShapeFunctions:
     """Shape-function values and gradients at P points, CSR layout.
@@ -78,7 +104,7 @@ class ShapeFunctions:
 
 def evaluate(points, centers, support, approximation: str = "gmf", shape: str = "box", period=None,
              normals=None, gradients: bool = True, neighbors: Neighbors | None = None,
-             tolerate=None) -> ShapeFunctions:
+             tolerate=None, degenerate: str = "error") -> ShapeFunctions:
     """Evaluate RK or GMF shape functions of the particles at ``points``.
 
     Parameters
@@ -97,6 +123,12 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
     neighbors : a precomputed neighbour CSR for ``points``.
     tolerate : (P,) bool, optional: points where a failure is not an error; the result then
         carries ``status`` and the caller replaces the rows of the failed points.
+    degenerate : "error" (default) or "nearest": with "nearest", a point whose neighbours are too
+        few or degenerate for a linear approximation (a singular moment matrix, or no
+        neighbour other than one) takes the constant approximation of its nearest neighbour:
+        value 1 there, 0 at the others, zero gradients (:data:`DEGENERATE`). A failure effect
+        (:mod:`spg.explicit.failure`) asks for it: a point cut off by broken bonds carries no
+        strain and no force instead of stopping the run.
 
     Raises
     ------
@@ -122,6 +154,10 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
     vals, grads, status = _nb_shape.shape_functions(
         nb.indptr, nb.indices, nb.dx, support, SUPPORT_SHAPES[shape],
         APPROXIMATIONS[approximation], normals, bool(gradients))
+    if degenerate not in DEGENERATE:
+        raise ValueError(f"degenerate must be one of {DEGENERATE}, got {degenerate!r}")
+    if degenerate == "nearest":
+        _nearest_rows(nb, status, vals, grads)
     bad = np.flatnonzero(status)
     if tolerate is not None:
         tolerate = np.asarray(tolerate, dtype=bool)

@@ -322,7 +322,8 @@ class Body:
         on_plane = None
         nrm = boundary_normals(cloud, cloud.X[b]) if b.size else None
         if nrm is not None and self.options.approximation == "gmf":
-            sfb = self.disc.evaluate(cloud.X[b], gradients=False, normals=nrm, tolerate=np.ones(b.size, bool))
+            sfb = self.disc.evaluate(cloud.X[b], gradients=False, normals=nrm, tolerate=np.ones(b.size, bool),
+                                     owners=b)
             good = (sfb.status == 0) & np.any(nrm != 0.0, axis=1)
             if good.any():
                 on_plane = (b[good], sfb.matrix().tocsr()[np.flatnonzero(good)])
@@ -333,14 +334,14 @@ class Body:
         # inner particles must evaluate; boundary ones that fail are tried again, all at once,
         # with larger nudges towards their nodal-domain centroid, and finally take their own
         # coefficient (one batched evaluation per nudge, not a Python loop over particles)
-        sf = self.disc.evaluate(X, gradients=False, tolerate=boundary)
+        sf = self.disc.evaluate(X, gradients=False, tolerate=boundary, owners=np.arange(cloud.n))
         M = sf.matrix().tocsr()
         failed = np.flatnonzero(sf.status != 0) if sf.status is not None else np.empty(0, np.int64)
         for nudge in (1e-4, 1e-2, 1e-1):
             if not failed.size:
                 break
             xi = cloud.X[failed] + nudge * (cloud.centroid[failed] - cloud.X[failed])
-            sfn = self.disc.evaluate(xi, gradients=False, tolerate=np.ones(failed.size, bool))
+            sfn = self.disc.evaluate(xi, gradients=False, tolerate=np.ones(failed.size, bool), owners=failed)
             ok = sfn.status == 0
             if ok.any():
                 M = _replace_rows(M, failed[ok], sfn.matrix().tocsr()[np.flatnonzero(ok)])

@@ -108,6 +108,11 @@ class Effect:
         range are refused with an :class:`spg.InputError` naming ``where.key``."""
         return schema.read(table, cls.SCENE_KEYS, where, dim)
 
+    def check_scene(self, scene) -> None:
+        """Cross-table checks of a scene that names the effect, before any work (called by
+        :class:`spg.Scene` after all tables are read: ``scene.effects``, ``scene.options``,
+        ``scene.material``, ...); raise :class:`spg.InputError` naming the key. No-op here."""
+
     # -- hooks --------------------------------------------------------------------------------
     def build(self, job) -> None:
         """Once per run, after the body (``job.body``) and the integrator's state
@@ -150,12 +155,14 @@ class Effect:
         (:class:`spg.IntegrationPoints`), ``old_cloud`` / ``new_cloud`` (the particles before and
         after; the particle order is kept)."""
 
-    def approximation(self, disc, points, neighbors):
+    def approximation(self, disc, points, neighbors, owners=None):
         """Pair filter of the approximation: return ``neighbors``
         (:class:`spg.approximation.neighbors.Neighbors` of the evaluation points ``points`` (P, d)
         among the particles ``disc.cloud.X``) with pairs dropped (a dropped pair's kernel weight
         is zero: the shape function of that particle vanishes at that point and the others
-        still form a partition of unity). Called by
+        still form a partition of unity). ``owners`` (P,) int or None: the particle each point
+        belongs to where the caller knows it (an override may leave the keyword out and is then
+        called without it). Called by
         :meth:`spg.integration.discretization.Discretization.neighbors` after the visibility
         filter, so every shape-function evaluation of the body sees it, also the rebuild of a
         reference reset. An effect that changes its pair set during a run calls

@@ -93,6 +93,10 @@ def stable_step(body, d, vector=None, iterations: int = 200, min_iterations: int
         y = Ku / sq
         lam = float(np.sum(z * y))
         ny = float(np.linalg.norm(y))
+        if ny == 0.0 and it == 1 and _no_stiffness(body, d):
+            # no stiffness at all (every particle a free mass point after bond failure): any
+            # step is stable; the caller keeps the step it has
+            return StableStep(dt=np.inf, omega=0.0, vector=z, iterations=it)
         if not np.isfinite(ny) or ny == 0.0:
             raise SolverError(f"stable-step power iteration failed (|K v| = {ny})")
         z = y / ny
@@ -103,6 +107,12 @@ def stable_step(body, d, vector=None, iterations: int = 200, min_iterations: int
         raise SolverError(f"stable-step estimate found no positive eigenvalue of M^-1 K (got {lam})")
     omega = float(np.sqrt(lam))
     return StableStep(dt=safety * 2.0 / omega, omega=omega, vector=z, iterations=it)
+
+
+def _no_stiffness(body, d) -> bool:
+    """Whether the body's elastic force vanishes for every displacement (all trial gradients
+    zero: every particle a free mass point)."""
+    return not np.any(body.points.trial)
 
 
 class CentralDifference:
@@ -275,6 +285,11 @@ class EnergyMonitor:
         self.stabilization = 0.0
         self.external_work = 0.0
         self.contact_work = 0.0
+        #: change of the scheme's kinetic energy K^n = 1/2 u^{n-1/2} M (u^{n-1/2} + h a^n) when a
+        #: reference reset replaces the acceleration a^n of the same state by that of the new
+        #: reference (the force of another quadrature, or of shape functions without broken
+        #: bonds): booked, so that the balance stays exact through resets
+        self.reset_work = 0.0
 
     @property
     def internal(self) -> float:
@@ -292,19 +307,19 @@ class EnergyMonitor:
 
     def error(self) -> float:
         bal = (self.kinetic + self.internal + self.stabilization + self.plastic_work - self.external_work
-               - self.contact_work - self.initial_total)
+               - self.contact_work - self.reset_work - self.initial_total)
         scale = max(self.initial_total, abs(self.external_work), self.peak_kinetic)
         return abs(bal) / scale if scale > 0 else 0.0
 
     def row(self):
         return dict(kinetic=self.kinetic, internal=self.internal, plastic_work=self.plastic_work,
                     stabilization=self.stabilization, external_work=self.external_work,
-                    contact_work=self.contact_work, energy_error=self.error())
+                    contact_work=self.contact_work, reset_work=self.reset_work, energy_error=self.error())
 
     def to_dict(self):
         return dict(kinetic=self.kinetic, initial_total=self.initial_total, peak_kinetic=self.peak_kinetic,
                     cons_work=self.cons_work, plastic_work=self.plastic_work, stabilization=self.stabilization,
-                    external_work=self.external_work, contact_work=self.contact_work)
+                    external_work=self.external_work, contact_work=self.contact_work, reset_work=self.reset_work)
 
     def load(self, d):
         for k, v in d.items():

@@ -38,7 +38,7 @@ from .integrator import SAFETY, CentralDifference, EnergyMonitor, ResetTrigger, 
 from ..core.errors import InputError, SolverError
 
 HISTORY_COLUMNS = ("time", "dt", "kinetic", "internal", "plastic_work", "stabilization", "external_work",
-                   "contact_work", "energy_error")
+                   "contact_work", "reset_work", "energy_error")
 CHECKPOINT_NAME = "checkpoint.pkl"
 #: Format of the checkpoint dict (key "version"); checkpoints of another format are refused.
 #: 2: the package layout of spg.core / spg.explicit / ... with effects' state.
@@ -140,8 +140,16 @@ class Job:
         if writer is not None and getattr(writer, "default_fields", False):
             writer.add_fields([f for e in self.effects for f in getattr(e, "FIELDS", ())])
         self._started = False
+        self._reset_request = None
 
     # -- effects -------------------------------------------------------------------------------
+    def request_reset(self, reason: str) -> None:
+        """Ask for a reference reset after the current step (an effect's ``step`` hook: e.g. the
+        failure effect, whose broken bonds enter the shape functions at a reset). Done after the
+        step's hooks, whatever the reset trigger says; if the reset fails the run goes on in the
+        old reference (``resets`` does not grow, which the effect can see)."""
+        self._reset_request = str(reason)
+
     def _hooks(self, name: str) -> list:
         return [f for f in (hook(e, name) for e in self.effects) if f is not None]
 
@@ -159,6 +167,9 @@ class Job:
             build(self)
         self.integ.start()
         self.stable = stable_step(body, self.integ.d, safety=self.safety)
+        if not np.isfinite(self.stable.dt):
+            raise InputError(f"{self.name}: the body has no stiffness (no shape-function gradient), so there is no "
+                             f"stable step to start from")
         self.dt = self.stable.dt
         self.monitor = EnergyMonitor(body.mass, self.integ.kinetic(self.dt))
         self.dt_estimates = [(0.0, self.stable.dt, self.stable.iterations)]
@@ -371,6 +382,9 @@ class Job:
             reason = self.reset_trigger.due(integ.step, self.steps_since_reset, rec_new["F"], body.dim)
             if reason is not None and integ.step < self.reset_blocked_until:
                 reason = None
+            requested, self._reset_request = self._reset_request, None
+            if requested is not None:  # an effect's request is not blocked by failed trigger resets
+                reason = requested
             reset_done = False
             if reason is not None:
                 try:
@@ -385,16 +399,19 @@ class Job:
                                       f"failed, continuing in the old reference: {str(exc)[:300]}",
                                       RuntimeWarning, stacklevel=3)
             if reset_done:
+                k_before = integ.kinetic()
                 integ.after_reset()
+                self.monitor.reset_work += integ.kinetic() - k_before
+                self.monitor.kinetic = integ.kinetic()
                 self.resets += 1
                 self.steps_since_reset = 0
                 self.stable = stable_step(body, integ.d, vector=self.stable.vector, safety=self.safety)
-                self.dt = self.stable.dt
+                self.dt = self.stable.dt if np.isfinite(self.stable.dt) else self.dt
                 self.dt_estimates.append((integ.time, self.dt, self.stable.iterations))
             elif self.dt_every and integ.step % self.dt_every == 0:
                 self.stable = stable_step(body, integ.d, vector=self.stable.vector, iterations=10,
                                           min_iterations=3, safety=self.safety)
-                self.dt = self.stable.dt
+                self.dt = self.stable.dt if np.isfinite(self.stable.dt) else self.dt
                 self.dt_estimates.append((integ.time, self.dt, self.stable.iterations))
             if integ.time >= self.next_output - eps_t or integ.time >= self.end_time - eps_t:
                 self._record()

@@ -73,24 +73,38 @@ class Discretization:
         #: counts of the build: "face_points", "facet_fallback_points", "nitsche_points"
         self.counts: dict[str, int] = {}
 
+    @property
+    def degenerate(self) -> str:
+        """"nearest" when the owner of a pair filter asks for it (its ``degenerate_points`` is
+        "nearest"): points that its dropped pairs leave with too few neighbours take the constant
+        approximation of their nearest particle (:func:`spg.approximation.shape.evaluate`);
+        "error" otherwise."""
+        return "nearest" if any(getattr(getattr(f, "__self__", None), "degenerate_points", "error") == "nearest"
+                                for f in self.pair_filters) else "error"
+
     def rebuild(self, cloud: ParticleCloud) -> "Discretization":
         """The same options and pair filters on a new reference configuration (a kernel reset)."""
         return Discretization(cloud, self.options, self.pair_filters)
 
     # -- shape functions at arbitrary points ---------------------------------------------------
-    def evaluate(self, points, gradients: bool = True, normals=None, neighbors=None, tolerate=None) -> ShapeFunctions:
+    def evaluate(self, points, gradients: bool = True, normals=None, neighbors=None, tolerate=None,
+                 owners=None) -> ShapeFunctions:
         """Shape functions of this discretization at points (P, d) (``tolerate``: see
-        :func:`spg.approximation.shape.evaluate`)."""
+        :func:`spg.approximation.shape.evaluate`; ``owners``: see :meth:`neighbors`)."""
         o = self.options
         if neighbors is None and (o.visibility or self.pair_filters):
-            neighbors = self.neighbors(points)
+            neighbors = self.neighbors(points, owners)
         return evaluate(points, self.cloud.X, self.support, o.approximation, o.support, self.cloud.period,
-                        normals=normals, gradients=gradients, neighbors=neighbors, tolerate=tolerate)
+                        normals=normals, gradients=gradients, neighbors=neighbors, tolerate=tolerate,
+                        degenerate=self.degenerate)
 
-    def neighbors(self, points):
+    def neighbors(self, points, owners=None):
         """Neighbour lists of points (P, d): the particles whose support covers each point (and,
         with ``Options.visibility``, that see it without crossing the outside of the body),
-        less the pairs the :attr:`pair_filters` drop."""
+        less the pairs the :attr:`pair_filters` drop. ``owners`` (P,) int, optional: the particle
+        each point belongs to, where the caller knows it (the parent of an integration point of
+        a point rule, the particle itself for the particle values); passed on to the filters
+        that take an ``owners`` keyword."""
         o = self.options
         points = np.ascontiguousarray(points, dtype=float)
         nb = find_neighbors(points, self.cloud.X, self.support, o.support, self.cloud.period)
@@ -99,11 +113,11 @@ class Discretization:
 
             nb = visible(nb, points, self.cloud.X, self.cloud)
         for f in self.pair_filters:
-            nb = f(self, points, nb)
+            nb = f(self, points, nb, owners=owners) if _takes_owners(f) else f(self, points, nb)
         return nb
 
     def timed_evaluate(self, points, gradients=True, normals=None, stage="shape_functions",
-                        tolerate=None) -> ShapeFunctions:
+                        tolerate=None, owners=None) -> ShapeFunctions:
         """Shape functions at many points, evaluated in chunks of :data:`EVAL_CHUNK` points so that
         the neighbour offsets (``dx``, d floats per entry) of only one chunk are held at a time;
         the result is one CSR table, the same as a single evaluation."""
@@ -113,7 +127,7 @@ class Discretization:
         for a in range(0, max(P, 1), EVAL_CHUNK):
             b = min(P, a + EVAL_CHUNK)
             t0 = time.perf_counter()
-            nb = self.neighbors(points[a:b])
+            nb = self.neighbors(points[a:b], None if owners is None else owners[a:b])
             t1 = time.perf_counter()
             parts.append(self.evaluate(points[a:b], gradients=gradients,
                                        normals=None if normals is None else normals[a:b], neighbors=nb,
@@ -186,11 +200,11 @@ class Discretization:
         N, d = self.cloud.n, self.cloud.dim
         s = rule.stress_per_particle
         x = rule.all_points()
-        sf = self.timed_evaluate(x)
+        parent = np.concatenate([np.arange(N), np.repeat(np.arange(N), s)])
+        sf = self.timed_evaluate(x, owners=parent)
         weight = np.concatenate([rule.nodal_weights, rule.stress_weights.reshape(-1)])
         cons_ptr = np.arange(N + 1, dtype=np.int64)
         stab_ptr = s * np.arange(N + 1, dtype=np.int64)
-        parent = np.concatenate([np.arange(N), np.repeat(np.arange(N), s)])
         anchor = parent.copy()
         test = None
         if self.options.vci:
@@ -204,6 +218,16 @@ class Discretization:
         """Per-group union of its points' neighbour lists ``(indptr (G+1,), indices)``."""
         p = self.points
         return group_stencils(p.indptr, p.indices, p.n_consistency, p.cons_ptr, p.stab_ptr)
+
+
+def _takes_owners(f) -> bool:
+    """Whether the pair filter ``f`` accepts the ``owners`` keyword."""
+    import inspect
+
+    try:
+        return "owners" in inspect.signature(f).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def vci_correction(disc: Discretization, sf: ShapeFunctions) -> np.ndarray:

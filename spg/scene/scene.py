@@ -312,6 +312,8 @@ class Scene:
         """The effects' tables (body force, any registered effect), read by their owners; the
         hook effects are built anew by every :meth:`build` from the checked parameters."""
         objs = read_effects(d, sorted(self.effects - {"elasticity"}), self.dim)
+        for e in objs:
+            e.check_scene(self)
         self.effect_specs = [(type(e), dict(e.params)) for e in hook_effects(objs)]
         bf = next((p for c, p in self.effect_specs if issubclass(c, BodyForce)), None)
         self.acceleration = None if not bf else bf["acceleration"]

@@ -121,7 +121,7 @@ def test_bad_scene_fails_before_any_work(monkeypatch):
 def test_good_base_scene_runs():
     res = spg.Scene.from_dict(scene()).run(progress=False)
     assert list(res.history.columns) == ["time", "dt", "kinetic", "internal", "plastic_work", "stabilization",
-                                         "external_work", "contact_work", "energy_error"]
+                                         "external_work", "contact_work", "reset_work", "energy_error"]
     f = res.final
     n = f.X.shape[0]
     assert f.x.shape == f.u.shape == f.v.shape == (n, 2) and f.mass.shape == (n,)

@@ -1,0 +1,237 @@
+"""Bond-based failure (the effect ``failure``, spg.explicit.failure): bad input refused before any
+work, a bar pulled apart separates with mass, momentum and the energy book conserved to
+round-off, and a crack closed again by a reversed load does not heal through resets.
+
+The pulled bar: a 2D plane-strain elastic steel bar (100 x 20 mm, 41 x 9 particles) whose halves
+start at -20 / +20 m/s. The step in the initial velocity loads the middle section at once with
+the stress ``rho c v`` of an impact at 20 m/s (c = sqrt(E (1 - nu) / ((1 + nu)(1 - 2 nu) rho)),
+the plane-strain P-wave speed, 6.8 km/s): a strain of about ``v / c = 3e-3`` there. With a
+critical bond stretch of 1e-3 only the bonds of the middle section reach it at first; a bond
+of the far ends never does (the unloading waves do not stretch them beyond it, checked below).
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import spg
+from spg.explicit.body import Body
+from spg.explicit.conditions import Prescribed
+from spg.explicit.failure import Failure, crosses_crack
+from spg.explicit.integrator import ResetTrigger
+from spg.explicit.job import Job
+from tests.unit.scene_changes import with_changes
+
+L, H = 0.1, 0.02
+GRID = (40, 8)
+RHO, E, NU = 7800.0, 2e11, 0.3
+V = 20.0
+
+BASE = {
+    "scene": {"name": "f", "dim": 2, "end_time": 2e-6, "effects": ["plasticity", "failure"]},
+    "geometry": {"shape": "box", "lower": [0.0, 0.0], "upper": [0.1, 0.02], "spacing": 0.01},
+    "discretization": {"integration": "spg", "approximation": "rk"},
+    "material": {"model": "j2", "density": RHO, "E": E, "nu": NU, "yield_stress": 4e8, "hardening": 1e8},
+    "initial": {"velocity": [1.0, 0.0]},
+    "failure": {"criterion": ["plastic_strain"], "plastic_strain": 0.3},
+}
+
+
+def scene(**changes):
+    return with_changes(BASE, **changes)
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"failure": {"criterion": ["principal_stress"]}}, r"failure.principal_stress \(its critical value\) is missing"),
+    ({"failure": {"criterion": ["bond_stretch"], "bond_stretch": -0.1}}, "failure.bond_stretch"),
+    ({"failure": {"criterion": ["plastic_strain"], "plastic_strain": -1.0}}, "failure.plastic_strain"),
+    ({"failure": {"criterion": ["principal_stress"], "principal_stress": 0.0}}, "failure.principal_stress"),
+    ({"failure": {"criterion": ["shear_strain"], "shear_strain": float("nan")}}, "failure.shear_strain"),
+    ({"failure": {"criterion": ["plastic_strain", "plastic_strain"], "plastic_strain": 0.3}}, "twice"),
+    ({"failure": {"criterion": ["toughness"], "plastic_strain": 0.3}}, "failure.criterion"),
+    ({"failure": {"criterion": ["plastic_strain"], "plastic_strain": 0.3, "bond_stretch": 0.1}},
+     "failure.bond_stretch is given but failure.criterion"),
+    ({"failure": {"plastic_strain": 0.3, "check_every": 0}}, "failure.check_every"),
+    ({"failure": {"plastic_strain": 0.3, "typo": 1}}, "typo"),
+    ({"scene__effects": ["failure"], "material": {"model": "elastic", "density": RHO, "E": E, "nu": NU}},
+     "needs 'plasticity' in scene.effects"),
+    ({"discretization": {"integration": "spg", "approximation": "gmf"}}, "discretization.approximation = 'gmf'"),
+    ({"discretization": {"integration": "scni", "approximation": "rk"}}, "discretization.integration = 'scni'"),
+    ({"discretization": {"approximation": "rk"}}, "discretization.integration = 'scni'"),  # the default
+    ({"scene__effects": ["plasticity"]}, r"\[failure\] is given but scene.effects does not name 'failure'"),
+])
+def test_bad_failure_input_is_refused_before_any_work(changes, match):
+    with pytest.raises(spg.InputError, match=match):
+        spg.Scene.from_dict(scene(**changes))
+
+
+def test_a_stress_criterion_needs_no_plasticity():
+    s = spg.Scene.from_dict(scene(**{"scene__effects": ["failure"],
+                                     "material": {"model": "elastic", "density": RHO, "E": E, "nu": NU},
+                                     "failure": {"criterion": ["principal_stress", "bond_stretch"],
+                                                 "principal_stress": 1e9, "bond_stretch": 0.01}}))
+    assert "failure" in s.effects
+    assert "damage" in s.fields or "damage" in spg.scene.scene.output_fields(s.effects)
+
+
+def test_crack_discs_cut_segments_that_cross_them_only():
+    # one broken bond from (0, 0) to (1, 0): its disc is the plane x = 0.5 within radius 0.75
+    a, b = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]])
+    Xi = np.array([[0.0, 0.5], [0.0, 0.9], [0.6, 0.0], [0.0, 0.0]])
+    Xj = np.array([[1.0, 0.5], [1.0, 0.9], [1.0, 0.0], [0.4, 0.7]])
+    assert crosses_crack(Xi, Xj, a, b).tolist() == [True, False, False, False]
+
+
+def _bar(criterion=None, reset=None):
+    cloud = spg.ParticleCloud.grid([0.0, 0.0], [L, H], GRID, cell="quad")
+    eff = Failure(criterion or {"criterion": ["bond_stretch"], "bond_stretch": 1e-3}, 2)
+    mat = spg.LinearElastic(E, NU, plane="strain")
+    body = Body(cloud, mat, RHO, spg.Options(integration="spg", approximation="rk"), hooks=[eff])
+    return cloud, body, eff
+
+
+def _half(cloud):
+    return cloud.X[:, 0] > L / 2
+
+
+def _cross_pairs(body, right):
+    """(owner, neighbour) pairs of the body's integration points that join the two halves."""
+    p = body.points
+    rows = np.repeat(np.arange(p.n_points), np.diff(p.indptr))
+    own = p.parent[rows]
+    return int(np.sum(right[own] != right[p.indices]))
+
+
+def test_a_bar_pulled_apart_separates_and_conserves_mass_and_momentum():
+    cloud, body, eff = _bar()
+    right = _half(cloud)
+    v = np.zeros((cloud.n, 2))
+    v[:, 0] = np.where(right, V, -V)
+    mass0 = body.mass.copy()
+    p0 = mass0 @ v
+    assert _cross_pairs(body, right) > 0
+    hist = []
+    job = Job(body, v, end_time=4e-5, effects=[eff], reset=ResetTrigger(interval=100),
+              callback=lambda j: hist.append((j.integ.time, j.body.mass @ j.integ.v, j.monitor.error())))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no energy warning, no failed reset
+        job.run(progress=False)
+    P = np.array([h[1] for h in hist])
+    err = np.array([h[2] for h in hist])
+    # mass: the lumped masses are not touched; momentum sum m_J v_J: to round-off of its scale
+    assert np.array_equal(body.mass, mass0)
+    scale = float(mass0 @ np.abs(v[:, 0]))
+    assert np.max(np.abs(P - p0)) <= 1e-12 * scale
+    # the energy book balances through every failure reset (reset_work booked)
+    assert err.max() < 1e-10
+    assert eff.counts["broken"] > 0 and eff.counts["failure_resets"] > 0 and eff.counts["failed_resets"] == 0
+    # no pair of the approximation joins the halves: the bar is cut in two
+    assert _cross_pairs(body, right) == 0
+    # the halves fly apart: the gap between them grows to about 2 V t minus the elastic rebound
+    x = body.positions(job.integ.d)
+    assert np.all(np.isfinite(x))
+    gap = x[right, 0].min() - x[~right, 0].max()
+    h = L / GRID[0]
+    assert gap > h + 0.5 * 2 * V * 4e-5
+    # the far ends keep their bonds: failure is where the bar was overstretched, not everywhere
+    f = job.fields()
+    ends = (cloud.X[:, 0] < 0.2 * L) | (cloud.X[:, 0] > 0.8 * L)
+    assert f["damage"][ends].max() == 0.0
+    assert np.all(np.isfinite(f["stress"]))
+
+
+def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets():
+    # The bar of the test above is cut in two; at t1 every velocity is reversed (an impulse
+    # that sends the motion back the way it came), so the halves return to about their first
+    # spacing at 2 t1 (the crack is closed: the particles of the two faces are back within each
+    # other's supports), and at 2 t1 reversed again, with a reference reset every 20 steps. The
+    # pairs the resets propose across the closed crack are refused, no broken pair re-forms, and
+    # no integration point of one half sees a particle of the other once the bar has separated.
+    cloud, body, eff = _bar()
+    right = _half(cloud)
+    h = L / GRID[0]
+    v = np.zeros((cloud.n, 2))
+    v[:, 0] = np.where(right, V, -V)
+    t1 = 1.0e-5
+    broken_seen, cross, gaps, flips = [], [], [], []
+
+    def reverse(job):
+        t = job.integ.time
+        if len(flips) < 2 and t >= (len(flips) + 1) * t1:
+            k0 = job.integ.kinetic()
+            job.integ.u = -job.integ.u
+            job.integ.v = -job.integ.v
+            job.monitor.external_work += job.integ.kinetic() - k0  # the impulse's work, booked
+            flips.append(t)
+        broken_seen.append(eff.broken.copy())
+        cross.append(_cross_pairs(job.body, right))
+        x = job.body.positions(job.integ.d)
+        gaps.append((t, x[right, 0].min() - x[~right, 0].max()))
+
+    job = Job(body, v, end_time=3e-5, effects=[eff], reset=ResetTrigger(interval=20), callback=reverse)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no energy warning, no failed reset
+        job.run(progress=False)
+    assert job.monitor.error() < 1e-10
+    assert job.resets >= 10 and len(flips) == 2
+    t, g = np.array(gaps).T
+    # the crack opened and was closed again: near 2 t1 the halves are back at their first spacing
+    opened = g[t <= t1].max() - h
+    assert opened > 0.5 * 2 * V * t1
+    assert g[np.argmin(np.abs(t - flips[1]))] - h < 0.2 * opened
+    # pairs across the crack were proposed by the resets and refused
+    assert eff.counts["refused"] > 0
+    # broken pairs are kept and never re-form (each set contains the one before)
+    for a, b in zip(broken_seen, broken_seen[1:]):
+        assert np.all(np.isin(a, b))
+    # after the first separation no point of one half sees a particle of the other
+    first = next(k for k, c in enumerate(cross) if c == 0)
+    assert max(cross[first:]) == 0
+    # and the halves part again after the second reversal
+    assert g[-1] > g[np.argmin(np.abs(t - flips[1]))] + 0.5 * 2 * V * (t[-1] - flips[1])
+    assert np.all(np.isfinite(body.positions(job.integ.d)))
+
+
+def test_free_mass_points_fly_on_without_nan():
+    # every bond breaks at once (a uniform stretch above the critical value): each particle
+    # becomes a free mass point (value 1 at its own points, zero gradient), carries no stress
+    # and keeps its velocity
+    cloud = spg.ParticleCloud.grid([0.0, 0.0], [L, H], (10, 2), cell="quad")
+    eff = Failure({"criterion": ["bond_stretch"], "bond_stretch": 1e-4}, 2)
+    body = Body(cloud, spg.LinearElastic(E, NU, plane="strain"), RHO,
+                spg.Options(integration="spg", approximation="rk"), hooks=[eff])
+    v = np.zeros((cloud.n, 2))
+    v[:, 0] = 2e3 * (cloud.X[:, 0] - L / 2)  # a uniform stretching rate of 2e3 / s
+    seen = []
+    job = Job(body, v, end_time=1e-5, effects=[eff],
+              callback=lambda j: seen.append((j.resets, bool(eff.free.all()), j.integ.v.copy())))
+    job.run(progress=False)
+    assert eff.free.all()
+    freed_at = next(r for r, f, _ in seen if f)  # resets before the reset that frees them
+    after = [v for r, f, v in seen if r > freed_at]  # every step after that reset
+    assert len(after) >= 2
+    seen = {"v": after[0]}
+    f, _ = body.internal_force(job.integ.d)
+    assert np.all(f == 0.0)
+    assert np.abs(job.integ.a).max() == 0.0
+    np.testing.assert_array_equal(job.integ.v, seen["v"])  # no force: the velocities stay
+    assert np.all(np.isfinite(body.positions(job.integ.d)))
+
+
+def test_failure_state_survives_a_checkpoint(tmp_path):
+    cloud, body, eff = _bar()
+    right = _half(cloud)
+    v = np.zeros((cloud.n, 2))
+    v[:, 0] = np.where(right, V, -V)
+    job = Job(body, v, end_time=6e-6, effects=[eff], checkpoint_every=5, checkpoint_dir=str(tmp_path))
+    job.run(progress=False, max_steps=7)
+    cloud2, body2, eff2 = _bar()
+    job2 = Job(body2, v, end_time=6e-6, effects=[eff2], checkpoint_every=5, checkpoint_dir=str(tmp_path))
+    r2 = job2.run(progress=False, resume=True)
+    cloud3, body3, eff3 = _bar()
+    r3 = Job(body3, v, end_time=6e-6, effects=[eff3]).run(progress=False)
+    assert eff2.counts["broken"] > 0
+    np.testing.assert_array_equal(eff2.broken, eff3.broken)
+    np.testing.assert_array_equal(r2.final.u, r3.final.u)
