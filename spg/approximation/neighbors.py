@@ -92,11 +92,15 @@ class Neighbors:
     indptr : (P+1,) int64
     indices : (nnz,) int64   particle indices, sorted within each row
     dx : (nnz, d) float64    x_p - X_J (minimum image for periodic clouds)
+    cut : (P,) bool or None  points that a pair filter has cut off from some of their particles
+        (a failure effect's broken bonds); :func:`spg.approximation.shape.evaluate` with
+        ``degenerate="nearest"`` evaluates them with the linear RK approximation
     """
 
     indptr: np.ndarray
     indices: np.ndarray
     dx: np.ndarray
+    cut: np.ndarray | None = None
 
     @property
     def counts(self) -> np.ndarray:

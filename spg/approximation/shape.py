@@ -33,6 +33,37 @@ _STATUS_TEXT = {
 DEGENERATE = ("error", "nearest")
 
 
+def _row_entries(indptr: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Entry indices of the CSR rows ``rows`` (concatenated) and the row counts."""
+    a, b = indptr[rows], indptr[rows + 1]
+    cnt = b - a
+    ent = np.repeat(a, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    return ent, cnt
+
+
+def _rk_rows(nb: Neighbors, status, vals, grads, support, shape_code, normals, want_grad) -> None:
+    """GMF rows that failed (no Newton solution, a hull point asked for gradients, singular) and
+    the rows a pair filter cut (``nb.cut``: next to a crack, close to the hull of their remaining
+    neighbours, where the convex approximation's gradients grow without bound): evaluated again
+    with the linear RK approximation on the same neighbours (each point's functions stay a
+    partition of unity with linear reproduction); their status becomes RK's. In place."""
+    bad = status != 0
+    if nb.cut is not None:
+        bad |= nb.cut
+    rows = np.flatnonzero(bad)
+    if not rows.size:
+        return
+    ent, cnt = _row_entries(nb.indptr, rows)
+    indptr = np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+    v2, g2, st2 = _nb_shape.shape_functions(indptr, nb.indices[ent], np.ascontiguousarray(nb.dx[ent]), support,
+                                            shape_code, _nb_shape.RK, np.zeros((rows.size, nb.dx.shape[1])),
+                                            want_grad)
+    vals[ent] = v2
+    if want_grad:
+        grads[ent] = g2
+    status[rows] = st2
+
+
 def _nearest_rows(nb: Neighbors, status: np.ndarray, vals: np.ndarray, grads: np.ndarray) -> None:
     """Rows of singular points (status SINGULAR_MOMENT) with at least one neighbour: the constant
     approximation of the nearest neighbour (value 1 there, 0 elsewhere, zero gradients); their
@@ -40,9 +71,7 @@ def _nearest_rows(nb: Neighbors, status: np.ndarray, vals: np.ndarray, grads: np
     rows = np.flatnonzero((status == _nb_shape.SINGULAR_MOMENT) & (np.diff(nb.indptr) > 0))
     if not rows.size:
         return
-    a, b = nb.indptr[rows], nb.indptr[rows + 1]
-    cnt = b - a
-    ent = np.repeat(a, cnt) + (np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    ent, cnt = _row_entries(nb.indptr, rows)
     r2 = np.einsum("ij,ij->i", nb.dx[ent], nb.dx[ent])
     owner = np.repeat(np.arange(rows.size), cnt)
     # the first entry of the smallest distance in each row
@@ -123,10 +152,13 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
     neighbors : a precomputed neighbour CSR for ``points``.
     tolerate : (P,) bool, optional: points where a failure is not an error; the result then
         carries ``status`` and the caller replaces the rows of the failed points.
-    degenerate : "error" (default) or "nearest": with "nearest", a point whose neighbours are too
-        few or degenerate for a linear approximation (a singular moment matrix, or no
-        neighbour other than one) takes the constant approximation of its nearest neighbour:
-        value 1 there, 0 at the others, zero gradients (:data:`DEGENERATE`). A failure effect
+    degenerate : "error" (default) or "nearest": with "nearest", a GMF point without a solution
+        (outside or on the hull of its neighbours) or cut by a pair filter (``neighbors.cut``) is
+        evaluated with the linear RK approximation
+        on the same neighbours, and a point whose neighbours are too few or degenerate for a
+        linear approximation (a singular moment matrix, or no neighbour other than one) takes
+        the constant approximation of its nearest neighbour: value 1 there, 0 at the others,
+        zero gradients (:data:`DEGENERATE`). A failure effect
         (:mod:`spg.explicit.failure`) asks for it: a point cut off by broken bonds carries no
         strain and no force instead of stopping the run.
 
@@ -157,6 +189,8 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
     if degenerate not in DEGENERATE:
         raise ValueError(f"degenerate must be one of {DEGENERATE}, got {degenerate!r}")
     if degenerate == "nearest":
+        if approximation == "gmf":
+            _rk_rows(nb, status, vals, grads, support, SUPPORT_SHAPES[shape], normals, bool(gradients))
         _nearest_rows(nb, status, vals, grads)
     bad = np.flatnonzero(status)
     if tolerate is not None:

@@ -49,13 +49,15 @@ gradient), so it carries no stress and flies on with its velocity. A point that 
 leave with too few or degenerate neighbours takes the constant approximation of its nearest
 particle (:attr:`degenerate_points`): no strain, no force, no NaN.
 
-**Where it applies.** The reproducing kernel approximation (``approximation = "rk"``) with a
-point rule (``integration = "spg"`` or ``"dni"``). The convex GMF approximation has no
-solution at points outside the convex hull of their neighbours, which every point on the
-crack side of a particle is once its bonds across the crack break (measured: a 21 x 6 grid
-cut in two, 36 of 630 point-rule points fail); SCNI integrates over sub-cell faces that two
-particles share and evaluates once for both, so a broken bond cannot cut them. Both are refused
-before any work (:meth:`Failure.check_scene`).
+**Where it applies.** A point rule (``integration = "spg"`` or ``"dni"``), with either
+approximation. With GMF the points that a broken bond cuts (and any GMF point without a
+solution) are evaluated with the linear RK approximation on their remaining neighbours
+(:func:`spg.approximation.shape.evaluate`, ``degenerate="nearest"``): next to a crack they lie
+on or close to the hull of those neighbours, where the convex approximation has no solution or
+unbounded gradients (measured: a 21 x 6 grid cut in two, 36 of 630 points without a GMF
+solution; with GMF alone the pulled bar of the tests inverted at step 7). SCNI integrates over
+sub-cell faces that two particles share and evaluates once for both, so a broken bond cannot
+cut them: refused before any work (:meth:`Failure.check_scene`).
 
 Output fields: ``damage`` (fraction of the particle's first bonds that are broken) and
 ``free`` (1 for a free mass point).
@@ -83,7 +85,7 @@ CRACK_RADIUS = 0.75
 #: neighbours below which the point keeps only its owner (:func:`_ill_conditioned`)
 MOMENT_RATIO = 1e-3
 #: the approximations and integration schemes the effect works with (see the module docstring)
-APPROXIMATIONS = ("rk",)
+APPROXIMATIONS = ("rk", "gmf")
 SCHEMES = ("spg", "dni")
 
 
@@ -338,7 +340,11 @@ class Failure(Effect):
         drop |= _ill_conditioned(neighbors, rows, drop, owner, disc.support)
         keep = ~drop
         indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=P))]).astype(np.int64)
-        return Neighbors(indptr, neighbors.indices[keep], neighbors.dx[keep])
+        cut = np.zeros(P, dtype=bool)
+        cut[rows[drop]] = True
+        if neighbors.cut is not None:
+            cut |= neighbors.cut
+        return Neighbors(indptr, neighbors.indices[keep], neighbors.dx[keep], cut)
 
     # -- bonds ---------------------------------------------------------------------------------
     def bonds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -19,7 +19,7 @@ import pytest
 import spg
 from spg.explicit.body import Body
 from spg.explicit.conditions import Prescribed
-from spg.explicit.failure import Failure, crosses_crack
+from spg.explicit.failure import MOMENT_RATIO, Failure, crosses_crack
 from spg.explicit.integrator import ResetTrigger
 from spg.explicit.job import Job
 from tests.unit.scene_changes import with_changes
@@ -57,9 +57,9 @@ def scene(**changes):
     ({"failure": {"plastic_strain": 0.3, "typo": 1}}, "typo"),
     ({"scene__effects": ["failure"], "material": {"model": "elastic", "density": RHO, "E": E, "nu": NU}},
      "needs 'plasticity' in scene.effects"),
-    ({"discretization": {"integration": "spg", "approximation": "gmf"}}, "discretization.approximation = 'gmf'"),
     ({"discretization": {"integration": "scni", "approximation": "rk"}}, "discretization.integration = 'scni'"),
     ({"discretization": {"approximation": "rk"}}, "discretization.integration = 'scni'"),  # the default
+    ({"discretization": {"integration": "gauss", "approximation": "gmf"}}, "discretization.integration = 'gauss'"),
     ({"scene__effects": ["plasticity"]}, r"\[failure\] is given but scene.effects does not name 'failure'"),
 ])
 def test_bad_failure_input_is_refused_before_any_work(changes, match):
@@ -84,11 +84,11 @@ def test_crack_discs_cut_segments_that_cross_them_only():
     assert crosses_crack(Xi, Xj, a, b).tolist() == [True, False, False, False]
 
 
-def _bar(criterion=None, reset=None):
+def _bar(criterion=None, approximation="rk"):
     cloud = spg.ParticleCloud.grid([0.0, 0.0], [L, H], GRID, cell="quad")
     eff = Failure(criterion or {"criterion": ["bond_stretch"], "bond_stretch": 1e-3}, 2)
     mat = spg.LinearElastic(E, NU, plane="strain")
-    body = Body(cloud, mat, RHO, spg.Options(integration="spg", approximation="rk"), hooks=[eff])
+    body = Body(cloud, mat, RHO, spg.Options(integration="spg", approximation=approximation), hooks=[eff])
     return cloud, body, eff
 
 
@@ -104,8 +104,9 @@ def _cross_pairs(body, right):
     return int(np.sum(right[own] != right[p.indices]))
 
 
-def test_a_bar_pulled_apart_separates_and_conserves_mass_and_momentum():
-    cloud, body, eff = _bar()
+@pytest.mark.parametrize("approximation", ["rk", "gmf"])
+def test_a_bar_pulled_apart_separates_and_conserves_mass_and_momentum(approximation):
+    cloud, body, eff = _bar(approximation=approximation)
     right = _half(cloud)
     v = np.zeros((cloud.n, 2))
     v[:, 0] = np.where(right, V, -V)
@@ -120,10 +121,14 @@ def test_a_bar_pulled_apart_separates_and_conserves_mass_and_momentum():
         job.run(progress=False)
     P = np.array([h[1] for h in hist])
     err = np.array([h[2] for h in hist])
-    # mass: the lumped masses are not touched; momentum sum m_J v_J: to round-off of its scale
+    # mass: the lumped masses are not touched; momentum sum m_J v_J: to round-off of its scale.
+    # The internal forces of a point sum to zero to round-off times the condition of its moment
+    # matrix, which a cut point may have up to 1 / MOMENT_RATIO (= 1e3) worse than an intact one:
+    # the bound is steps * eps / MOMENT_RATIO of the scale (measured: 1.7e-13 RK, 1.2e-12 GMF,
+    # against 1e-16 without failure)
     assert np.array_equal(body.mass, mass0)
     scale = float(mass0 @ np.abs(v[:, 0]))
-    assert np.max(np.abs(P - p0)) <= 1e-12 * scale
+    assert np.max(np.abs(P - p0)) <= len(hist) * np.finfo(float).eps / MOMENT_RATIO * scale
     # the energy book balances through every failure reset (reset_work booked)
     assert err.max() < 1e-10
     assert eff.counts["broken"] > 0 and eff.counts["failure_resets"] > 0 and eff.counts["failed_resets"] == 0
@@ -142,14 +147,15 @@ def test_a_bar_pulled_apart_separates_and_conserves_mass_and_momentum():
     assert np.all(np.isfinite(f["stress"]))
 
 
-def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets():
+@pytest.mark.parametrize("approximation", ["rk", "gmf"])
+def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets(approximation):
     # The bar of the test above is cut in two; at t1 every velocity is reversed (an impulse
     # that sends the motion back the way it came), so the halves return to about their first
     # spacing at 2 t1 (the crack is closed: the particles of the two faces are back within each
     # other's supports), and at 2 t1 reversed again, with a reference reset every 20 steps. The
     # pairs the resets propose across the closed crack are refused, no broken pair re-forms, and
     # no integration point of one half sees a particle of the other once the bar has separated.
-    cloud, body, eff = _bar()
+    cloud, body, eff = _bar(approximation=approximation)
     right = _half(cloud)
     h = L / GRID[0]
     v = np.zeros((cloud.n, 2))
