@@ -14,7 +14,11 @@ import scipy.sparse as sp
 
 from .kernels import shape as _nb_shape
 from ..core.errors import ShapeFunctionError
+from .kernels.window import BOX_FRAME, SPHERE_FRAME
 from .neighbors import SUPPORT_SHAPES, Neighbors, find_neighbors
+
+#: kernel codes of the supports in per-particle frames (:mod:`spg.approximation.frames`)
+FRAME_CODES = {"box_frame": BOX_FRAME, "sphere_frame": SPHERE_FRAME}
 
 APPROXIMATIONS = {"rk": _nb_shape.RK, "gmf": _nb_shape.GMF}
 
@@ -175,22 +179,26 @@ def evaluate(points, centers, support, approximation: str = "gmf", shape: str = 
     if not np.all(np.isfinite(points)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(points), axis=1))[0])
         raise ValueError(f"evaluation point {bad} has non-finite coordinates {points[bad]}")
-    if shape not in SUPPORT_SHAPES:
+    if shape in FRAME_CODES:  # supports in per-particle frames (spg.approximation.frames)
+        if neighbors is None:
+            raise ValueError("frame supports need the neighbours (spg.approximation.frames.inside)")
+    elif shape not in SUPPORT_SHAPES:
         raise ValueError(f"support shape must be one of {sorted(SUPPORT_SHAPES)}, got {shape!r}")
     nb = neighbors if neighbors is not None else find_neighbors(points, centers, support, shape, period)
+    code = FRAME_CODES[shape] if shape in FRAME_CODES else SUPPORT_SHAPES[shape]
     if normals is None:
         normals = np.zeros_like(points)
     normals = np.ascontiguousarray(normals, dtype=float)
     if normals.shape != points.shape:
         raise ValueError(f"normals must have the shape of points {points.shape}, got {normals.shape}")
     vals, grads, status = _nb_shape.shape_functions(
-        nb.indptr, nb.indices, nb.dx, support, SUPPORT_SHAPES[shape],
+        nb.indptr, nb.indices, nb.dx, support, code,
         APPROXIMATIONS[approximation], normals, bool(gradients))
     if degenerate not in DEGENERATE:
         raise ValueError(f"degenerate must be one of {DEGENERATE}, got {degenerate!r}")
     if degenerate == "nearest":
         if approximation == "gmf":
-            _rk_rows(nb, status, vals, grads, support, SUPPORT_SHAPES[shape], normals, bool(gradients))
+            _rk_rows(nb, status, vals, grads, support, code, normals, bool(gradients))
         _nearest_rows(nb, status, vals, grads)
     bad = np.flatnonzero(status)
     if tolerate is not None:

@@ -22,6 +22,7 @@ STRESS_POINTS = ("corner", "axis")
 STABILIZATIONS = ("deviatoric", "full")
 NODAL_POINTS = ("particle", "centroid")
 ESSENTIALS = ("auto", "strong")
+KERNELS = ("axes", "adaptive")
 
 REASONS = {
     "approximation": "convex GMF functions have the weak Kronecker property on hull faces, so essential "
@@ -56,6 +57,10 @@ REASONS = {
                  "convex faces, unchanged there) and is imposed by Nitsche's method elsewhere (concave faces, "
                  "RK), with the penalty from a local eigenvalue bound, so no parameter is tuned; 'strong' "
                  "imposes on coefficients only (wrong on concave faces: reports/patch)",
+    "kernel": "axes: supports aligned with the coordinate axes and sized from the nodal spacing of every "
+              "reference, as the statics and the Taylor study were verified with; 'adaptive' (supports that "
+              "follow the deformation through resets, rotation invariant: spg.approximation.frames) is an "
+              "option until a study shows where it pays",
     "gauss_order": "accurate-quadrature Galerkin reference: Gauss points per source-mesh cell "
                    "(Gauss points per direction on every median-dual sub-cell; 2 gives 12 per triangle)",
 }
@@ -95,6 +100,9 @@ class Options:
         (:mod:`spg.approximation.visibility`), so that kernels do not reach across gaps and slits.
     essential : "auto" (coefficients where the approximation interpolates, Nitsche's method
         where it does not: :mod:`spg.statics.nitsche`) or "strong" (coefficients only; GMF only).
+    kernel : "axes" (default: axis-aligned supports sized from the nodal spacing of each
+        reference) or "adaptive" (explicit dynamics: supports in per-particle frames that follow
+        the deformation through reference resets, :mod:`spg.approximation.frames`).
     """
 
     approximation: str = "gmf"
@@ -109,6 +117,7 @@ class Options:
     gauss_order: int = 2
     visibility: bool = False
     essential: str = "auto"
+    kernel: str = "axes"
 
     def __post_init__(self):
         _choice("approximation", self.approximation, APPROXIMATIONS)
@@ -118,6 +127,7 @@ class Options:
         _choice("stabilization", self.stabilization, STABILIZATIONS)
         _choice("nodal_points", self.nodal_points, NODAL_POINTS)
         _choice("essential", self.essential, ESSENTIALS)
+        _choice("kernel", self.kernel, KERNELS)
         object.__setattr__(self, "beta", _real("beta", self.beta, 0.0))
         if not isinstance(self.vci, (bool, np.bool_)):
             raise InputTypeError(f"vci must be True or False, got {self.vci!r}")

@@ -129,6 +129,15 @@ class Body:
         self._elastic_twin = material.elastic(self.dim)
         self.hooks = tuple(hooks)
         self.last_point_map = None
+        #: (N, dim, dim) support frames of the adaptive kernel (``Options.kernel = "adaptive"``,
+        #: :mod:`spg.approximation.frames`), mapped with the deformation at every reset; else None
+        self.frames = None
+        if self.options.kernel == "adaptive":
+            from ..approximation.frames import initial_frames
+            from ..approximation.neighbors import dilation_vector, support_sizes
+
+            self.frames = initial_frames(support_sizes(cloud.spacing, dilation_vector(self.options.dilation,
+                                                                                      cloud.dim)))
         self.set_reference(cloud)
         self.stabilization = make_stabilization(stabilization_stress, stabilization_modulus, lam, mu, self.dim,
                                                 self.options.stabilization, self.points.n_points - self.n_cons)
@@ -191,7 +200,7 @@ class Body:
         :meth:`__init__`, :meth:`reset` and :meth:`rebuild_approximation`, own them)."""
         t0 = time.perf_counter()
         self.cloud = cloud
-        self.disc = Discretization(cloud, self.options, self._pair_filters())
+        self.disc = Discretization(cloud, self.options, self._pair_filters(), getattr(self, "frames", None))
         p = self.disc.points
         self.points = p
         self.n_cons = p.n_consistency
@@ -570,6 +579,13 @@ class Body:
         old_cloud = self.cloud
         try:
             cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
+            if self.frames is not None:  # the adaptive kernel: frames turn with the material
+                from ..approximation.frames import corotated_frames
+                from ..approximation.neighbors import dilation_vector
+
+                Fp = self.particle_average(np.ascontiguousarray(Fa[: self.n_cons]))
+                self.frames = corotated_frames(cloud, Fp[:, : self.dim, : self.dim],
+                                               dilation_vector(self.options.dilation, self.dim))
             self.set_reference(cloud)
             new = self.points
             if (new.n_points != old.n_points or not np.array_equal(new.stab_ptr, old.stab_ptr)

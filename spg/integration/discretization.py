@@ -57,7 +57,7 @@ class Discretization:
 
     pair_filters: tuple = ()  # (class default: discretizations pickled before the filters)
 
-    def __init__(self, cloud: ParticleCloud, options: Options | None = None, pair_filters=()):
+    def __init__(self, cloud: ParticleCloud, options: Options | None = None, pair_filters=(), frames=None):
         if not isinstance(cloud, ParticleCloud):
             raise InputTypeError(f"cloud must be a spg.ParticleCloud, got {type(cloud).__name__}")
         options = Options() if options is None else options
@@ -67,6 +67,19 @@ class Discretization:
         self.options = options
         self.dilation = dilation_vector(options.dilation, cloud.dim)
         self.support = support_sizes(cloud.spacing, self.dilation)
+        #: (N, d, d) support frames ``A_J`` (:mod:`spg.approximation.frames`, the adaptive kernel) or
+        #: None (axis-aligned supports ``support``); with frames, ``support`` is their bounding box
+        self.frames = None
+        if frames is not None:
+            from ..approximation.frames import bounding, kernel_support
+
+            A = np.ascontiguousarray(frames, dtype=float)
+            if A.shape != (cloud.n, cloud.dim, cloud.dim) or not np.all(np.isfinite(A)):
+                raise InputTypeError(f"frames must be finite ({cloud.n}, {cloud.dim}, {cloud.dim}), got {A.shape}")
+            self.frames = A
+            self.support = bounding(A)
+            self._frame_support = kernel_support(A)
+            self._frame_inv = self._frame_support[:, cloud.dim:].reshape(A.shape)
         self.pair_filters = tuple(pair_filters)
         #: wall times (s) of the stages; counts (points, fallbacks) are in :attr:`counts`
         self.timings: dict[str, float] = {}
@@ -84,7 +97,7 @@ class Discretization:
 
     def rebuild(self, cloud: ParticleCloud) -> "Discretization":
         """The same options and pair filters on a new reference configuration (a kernel reset)."""
-        return Discretization(cloud, self.options, self.pair_filters)
+        return Discretization(cloud, self.options, self.pair_filters, self.frames)
 
     # -- shape functions at arbitrary points ---------------------------------------------------
     def evaluate(self, points, gradients: bool = True, normals=None, neighbors=None, tolerate=None,
@@ -92,8 +105,14 @@ class Discretization:
         """Shape functions of this discretization at points (P, d) (``tolerate``: see
         :func:`spg.approximation.shape.evaluate`; ``owners``: see :meth:`neighbors`)."""
         o = self.options
-        if neighbors is None and (o.visibility or self.pair_filters):
+        if neighbors is None and (o.visibility or self.pair_filters or self.frames is not None):
             neighbors = self.neighbors(points, owners)
+        if self.frames is not None:
+            from ..approximation.frames import FRAME_SHAPES
+
+            return evaluate(points, self.cloud.X, self._frame_support, o.approximation, FRAME_SHAPES[o.support],
+                            self.cloud.period, normals=normals, gradients=gradients, neighbors=neighbors,
+                            tolerate=tolerate, degenerate=self.degenerate)
         return evaluate(points, self.cloud.X, self.support, o.approximation, o.support, self.cloud.period,
                         normals=normals, gradients=gradients, neighbors=neighbors, tolerate=tolerate,
                         degenerate=self.degenerate)
@@ -107,7 +126,13 @@ class Discretization:
         that take an ``owners`` keyword."""
         o = self.options
         points = np.ascontiguousarray(points, dtype=float)
-        nb = find_neighbors(points, self.cloud.X, self.support, o.support, self.cloud.period)
+        if self.frames is None:
+            nb = find_neighbors(points, self.cloud.X, self.support, o.support, self.cloud.period)
+        else:
+            from ..approximation.frames import inside
+
+            nb = inside(find_neighbors(points, self.cloud.X, self.support, "box", self.cloud.period),
+                        self._frame_inv, o.support)
         if o.visibility and self.cloud.facets.count:
             from ..approximation.visibility import visible
 

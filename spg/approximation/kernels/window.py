@@ -18,6 +18,11 @@ from numba import njit
 
 BOX = 0
 SPHERE = 1
+#: supports in a per-particle frame (the adaptive kernel, :mod:`spg.approximation.frames`): the
+#: window of particle J is that of a unit box / sphere in ``r = A_J^-1 (x - X_J)``, and
+#: ``support[J]`` holds the bounding half-widths (d) followed by ``A_J^-1`` row by row (d * d)
+BOX_FRAME = 2
+SPHERE_FRAME = 3
 
 
 @njit(cache=True, inline="always")
@@ -91,6 +96,9 @@ def windows(dx, nbr, support, shape, w, grad, want_grad):
     ``grad`` (n, d) (not touched otherwise). The arithmetic of :func:`window`, row by row, with
     no per-row array views."""
     n, d = dx.shape
+    if shape >= BOX_FRAME:
+        _frame_windows(dx, nbr, support, shape, w, grad, want_grad)
+        return
     for j in range(n):
         J = nbr[j]
         if shape == BOX:
@@ -138,3 +146,57 @@ def windows(dx, nbr, support, shape, w, grad, want_grad):
             else:
                 for m in range(d):
                     grad[j, m] = 0.0
+
+
+@njit(cache=True)
+def _frame_windows(dx, nbr, support, shape, w, grad, want_grad):
+    """:func:`windows` for supports in per-particle frames (``shape`` BOX_FRAME or SPHERE_FRAME):
+    ``r = A_J^-1 dx``, the unit window of ``r``, and ``grad_x w = A_J^-T grad_r w``."""
+    n, d = dx.shape
+    r = np.empty(3)
+    gr = np.empty(3)
+    for j in range(n):
+        J = nbr[j]
+        for k in range(d):
+            t = 0.0
+            for m in range(d):
+                t += support[J, d + k * d + m] * dx[j, m]
+            r[k] = t
+        if shape == BOX_FRAME:
+            val = 1.0
+            outside = False
+            for k in range(d):
+                z = abs(r[k])
+                if z >= 1.0:
+                    outside = True
+                    break
+                val *= cubic(z)
+            if outside:
+                val = 0.0
+            elif want_grad:
+                for m in range(d):
+                    sgn = 1.0 if r[m] >= 0.0 else -1.0
+                    g = cubic_dz(abs(r[m])) * sgn
+                    for k in range(d):
+                        if k != m:
+                            g *= cubic(abs(r[k]))
+                    gr[m] = g
+        else:
+            q = 0.0
+            for k in range(d):
+                q += r[k] * r[k]
+            z = np.sqrt(q)
+            outside = z >= 1.0
+            val = 0.0 if outside else cubic(z)
+            if want_grad and not outside:
+                dz = cubic_dz(z) / z if z > 0.0 else 0.0
+                for m in range(d):
+                    gr[m] = dz * r[m]
+        w[j] = val
+        if want_grad:
+            for m in range(d):
+                g = 0.0
+                if not outside:
+                    for k in range(d):
+                        g += support[J, d + k * d + m] * gr[k]
+                grad[j, m] = g
