@@ -615,6 +615,10 @@ class TaylorResult:
     length: float = float("nan")       # bar length z_max - z_min at the end (m)
     z_min: float = float("nan")        # height of the lowest node above the wall (> 0: rebounded)
     T_field: np.ndarray = field(repr=False, default=None)     # (ne*nq,): gp temperature (K)
+    status: str = "completed"          # "completed" (reached t_end / nsteps) or "stopped" (see Run)
+    stop_time: float = float("nan")    # time (s) of the state that stopped the run (nan: completed)
+    stop_step: int = -1                # step index of that state (-1: completed)
+    stop_reason: str = ""              # why the run stopped ("" when completed)
 
     @property
     def D_f(self) -> float:
@@ -680,13 +684,65 @@ def _kick_drift(x, v, vb, f, mass, fixed, dt, dt_prev, first, wall):
     return wc
 
 
+@njit(cache=True)
+def _gauss_jmin(x, conn, N, dNdX, Rg, axi):
+    """The smallest ``J = det F`` over all Gauss points at the positions ``x`` (axisymmetric:
+    with the hoop stretch ``r / R``) and its element and Gauss point: ``(J, e, g)``. A
+    non-finite ``J`` is returned as found (``J > 0`` is then false)."""
+    ne, nq, nen = N.shape
+    dim = x.shape[1]
+    best, be, bg = np.inf, -1, -1
+    F = np.zeros((3, 3))
+    for e in range(ne):
+        for g in range(nq):
+            F[:, :] = 0.0
+            F[2, 2] = 1.0
+            for a in range(nen):
+                na = conn[e, a]
+                for i in range(dim):
+                    xi = x[na, i]
+                    for j in range(dim):
+                        F[i, j] += xi * dNdX[e, g, a, j]
+            if axi:
+                r = 0.0
+                for a in range(nen):
+                    r += N[e, g, a] * x[conn[e, a], 0]
+                F[2, 2] = r / Rg[e, g]
+            J = (F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
+                 - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
+                 + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]))
+            if not J > 0.0:
+                return J, e, g
+            if J < best:
+                best, be, bg = J, e, g
+    return best, be, bg
+
+
 def _radius(model, x):
     return x[:, 0] if model.axi else np.hypot(x[:, 0], x[:, 1])
 
 
+#: a run stops when its stable step falls below this fraction of its first one
+DT_STOP_FRACTION = 1e-3
+
+
 class Run:
     """State of an explicit run; :meth:`advance` may stop on a wall-clock budget and be resumed
-    (the object pickles), :meth:`result` collects the outputs."""
+    (the object pickles), :meth:`result` collects the outputs.
+
+    Stop conditions (the run ends there instead of running on; :attr:`status` becomes
+    ``"stopped"`` with :attr:`stop_time`, :attr:`stop_step` and :attr:`stop_reason`):
+
+    * ``J <= 0`` or a non-finite ``J`` at a Gauss point (an inverted element), or a non-finite
+      internal force or stored energy, in the state reached by a step (checked after every
+      step; the stop time and step are those of that state);
+    * a stable step below :data:`DT_STOP_FRACTION` of the first one (checked before a step,
+      without the shortening of the last step to ``t_end``), or one that cannot be measured
+      (the power iteration gives ``lambda_max <= 0`` or not a number).
+
+    The history ends with the last recorded state before the stop. A run that meets no stop
+    condition does exactly the arithmetic it did without the checks (they only read the state).
+    """
 
     def __init__(self, model: Model, velocity, t_end=None, nsteps=None, wall=True, fbar=True,
                  dt_every=100, record_every=10, label="", fixed_dt=None, kernel="fast"):
@@ -716,6 +772,13 @@ class Run:
         self.edges = _edges(m)
         self.dt_meas, self.h_meas = self.dt, _min_edge(self.x, self.edges)
         self.dt_prev = 0.0   # the first velocity update is a half step
+        self.dt_first = self.dt
+        self.status = "running"
+        self.stop_time, self.stop_step, self.stop_reason = float("nan"), -1, ""
+
+    def _stop(self, reason: str):
+        self.status = "stopped"
+        self.stop_time, self.stop_step, self.stop_reason = float(self.t), int(self.step), reason
 
     def _geometry(self, x):
         """``(L_f, R_f)`` of the positions ``x``."""
@@ -740,7 +803,13 @@ class Run:
         h["T_max"].append(float(self.forces.To.max()))
 
     @property
+    def stopped(self) -> bool:
+        return getattr(self, "status", "running") == "stopped"
+
+    @property
     def done(self):
+        if self.stopped:
+            return True
         if self.nsteps is not None and self.step >= self.nsteps:
             return True
         return self.t_end is not None and self.t >= self.t_end * (1 - 1e-12)
@@ -761,10 +830,18 @@ class Run:
                 # the shortest element edge since the measurement
                 h_now = _min_edge(x, self.edges)
                 if self.step > 0 and self.step % self.dt_every == 0:
-                    self.dt_meas, _, self.evec = stable_step(forces, x, m.mass, fixed,
-                                                             v0=self.evec, iterations=12, f0=f)
+                    try:
+                        self.dt_meas, _, self.evec = stable_step(forces, x, m.mass, fixed,
+                                                                 v0=self.evec, iterations=12, f0=f)
+                    except ValueError:   # math.sqrt of lambda_max <= 0
+                        self._stop("stable step not measurable (lambda_max <= 0)")
+                        break
                     self.h_meas = h_now
                 dt = self.dt_meas * min(1.0, h_now / self.h_meas)
+                if not dt >= DT_STOP_FRACTION * self.dt_first:
+                    self._stop(f"stable step {dt:.4g} s below {DT_STOP_FRACTION:g} of the first "
+                               f"({self.dt_first:.4g} s)")
+                    break
             if self.t_end is not None:
                 dt = min(dt, self.t_end - self.t)
             self.dt = dt
@@ -783,9 +860,21 @@ class Run:
             self.step += 1
             self.dt_prev = dt
             self.U = U
-        if self.done and (not self.hist["t"] or self.hist["t"][-1] < self.t):
+            jmin, e_bad, g_bad = _gauss_jmin(x, m.conn, m.N, m.dNdX, m.Rg, m.axi)
+            if not jmin > 0.0:
+                self._stop(f"J = {jmin:.4g} <= 0 (or not finite) at Gauss point {g_bad} of "
+                           f"element {e_bad}")
+                break
+            if not (math.isfinite(U) and np.isfinite(f).all()):
+                self._stop("non-finite internal force or stored energy")
+                break
+        if self.stopped:
+            pass
+        elif self.done and (not self.hist["t"] or self.hist["t"][-1] < self.t):
             v_next = v - (self.dt_prev * f / mm) * ~fixed     # tentative, for the record only
             self._record(0.5 * float(np.sum(mm * v * v_next)), self.U, forces.Wp, self._geometry(x))
+        if self.done and not self.stopped:
+            self.status = "completed"
         self.wall_time += time.perf_counter() - t_start
         return self.done
 
@@ -812,7 +901,9 @@ class Run:
             eps_field=np.column_stack([xq, forces.epo.ravel()]), x=x,
             T_max=float(forces.To.max()), T_field=forces.To.ravel().copy(),
             thermal=bool(m.material.thermal), length=float(x[:, -1].max() - x[:, -1].min()),
-            z_min=float(x[:, -1].min()))
+            z_min=float(x[:, -1].min()), status=getattr(self, "status", "completed"),
+            stop_time=getattr(self, "stop_time", float("nan")),
+            stop_step=getattr(self, "stop_step", -1), stop_reason=getattr(self, "stop_reason", ""))
 
 
 def simulate(model: Model, velocity, t_end: float | None = None, nsteps: int | None = None,
