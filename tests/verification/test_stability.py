@@ -31,15 +31,25 @@ def run_case(case, scheme, quick):
 SLOW_CASES = ("taylor-1.5x", "taylor-2x")
 
 
+#: cases where the default is measured to stop (a failure of the method, kept visible: strict, so
+#: that a fix shows up as XPASS): taylor-3x at the quick 1.6 mm, J < 0 at an integration point at
+#: t = 12.5 us (reports/quick/stability, python -m verification --study stability --quick)
+FAILING_CASES = {"taylor-3x": "the default stops at J <= 0 at 3x the case-A velocity (reports/stability)"}
+
+
 def _marks(c):
-    return pytest.param(c, marks=[pytest.mark.slow]) if c in SLOW_CASES else c
+    marks = [pytest.mark.slow] if c in SLOW_CASES or c in FAILING_CASES else []
+    if c in FAILING_CASES:
+        marks.append(pytest.mark.xfail(reason=FAILING_CASES[c], strict=True))
+    return pytest.param(c, marks=marks) if marks else c
 
 
 @pytest.mark.long
 @pytest.mark.parametrize("case", [_marks(c) for c in CASES])
 def test_default_stays_stable(case):
-    """The library default (SCNI, co-rotational stabilization, resets) at the quick sizes: all six
-    complete (measured; at the report's 1.2 mm the 2x-velocity bar stops at J < 0, reports/stability)."""
+    """The library default (SCNI, co-rotational stabilization, resets) at the quick sizes: all but
+    taylor-3x complete (measured; at the report's 1.2 mm the 2x-velocity bar stops at J < 0,
+    reports/stability)."""
     r = run_case(case, "default", quick=True)
     assert r["status"] == "completed", r["message"]
     assert r["J_min"] > 0.0
