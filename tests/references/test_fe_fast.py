@@ -92,7 +92,7 @@ def test_committed_coarse_rows_are_what_the_code_computes(case, stem):
     the check that the fast kernel and the in-place stepping change no result."""
     c = CASES[case]
     res = run_taylor(mesh_model("axi", "4x40", c), v0=c["v0"], t_end=c["t_end"], label="4x40")
-    table = pd.read_csv(DATA / f"{stem}.csv", dtype=str)
+    table = pd.read_csv(DATA / f"{stem}.csv", dtype=str, keep_default_na=False)  # "nan" as written
     row = table[(table["model"] == "axisymmetric") & (table["mesh"] == "4x40")].iloc[0]
     got = _row(res)
     for col in ("L_f_mm", "R_f_mm", "R_f_plane_mm", "R_contact_mm", "lip_mm", "peak_eps",
