@@ -23,8 +23,8 @@ import sys
 from .common import CACHE, Progress, command_line, report_root, set_command, write_index
 
 # Order matters: "cost" reads the cantilever cases; it reuses the cache when run after it.
-STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", "cost", "stability", "benchmark",
-           "taylor"]
+STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", "cost", "stability", "flows",
+           "benchmark", "taylor"]
 #: studies run without --study. The Taylor bar runs only when named: its full levels take hours
 #: (cached per case, so it can be built up over several runs); --quick --study taylor takes minutes.
 DEFAULT_STUDIES = [s for s in STUDIES if s != "taylor"]
