@@ -13,7 +13,9 @@ corrections of the mid-step velocity; the integrator books their work by ``kind`
   particles: a coefficient that would end the step behind the plane is put back on it and
   its normal velocity set to the closing value ``-g / dt`` (the kinematic "defence node"
   treatment of a rigid wall); with friction the tangential velocity change is at most
-  ``friction`` times the normal one (Coulomb).
+  ``friction`` times the normal one (Coulomb). A wall with a ``velocity`` moves rigidly
+  (the plane through ``point + velocity t``): the gap is taken to the plane at the end of the
+  step and the friction acts on the tangential velocity relative to the wall (a platen).
 * :class:`Prescribed`: components of the velocity prescribed on a set of particles (symmetry
   planes: the normal component zero; fixed: all components zero).
 
@@ -94,17 +96,34 @@ class Condition:
 
 @CONDITIONS.register("rigid_wall")
 class RigidWall(Condition):
-    """Rigid plane through ``point`` with unit ``normal`` pointing into the body.
+    """Rigid plane through ``point`` with unit ``normal`` pointing into the body; with a
+    ``velocity`` (m/s, length dim) the plane moves rigidly: at time t it passes through
+    ``point + velocity t`` (a platen; only the normal component moves the plane, the
+    tangential one is the wall's sliding velocity that friction acts against).
+
+    The correction at stage "half" of the step ``t -> t + dt``: a coefficient whose predicted
+    position ``x = X + d^{n+1}`` lies behind the plane at ``t + dt`` (gap ``g < 0``) is put back
+    on it (normal velocity change ``-g / dt``); with friction the tangential velocity relative
+    to the wall, ``(u - w) - ((u - w) . n) n``, is reduced by at most ``friction`` times the normal
+    change (stick when it can be removed, slip otherwise). Without ``velocity`` this is the fixed
+    wall, computed exactly as before the key existed.
 
     Attributes after each step: ``active`` (number of coefficients in contact in the last
-    step), ``impulse`` (normal impulse of the last step, N s), ``force`` (impulse / dt).
+    step), ``impulse`` (normal impulse of the last step on the body, N s), ``force``
+    (impulse / dt), ``impulse_vector`` (the whole impulse of the last step on the body, normal
+    and friction, (dim,) N s), ``total_impulse`` (its sum over the run, (dim,) N s), ``time``
+    (the end of the last step, s). The press force of a study is ``force`` (per step) or the
+    change of ``total_impulse`` over a window divided by its length.
     """
 
     kind = "contact"
     SCENE_KEYS = (
-        Key("point", "vector", required=True, length="dim", doc="a point of the wall plane (m)"),
+        Key("point", "vector", required=True, length="dim", doc="a point of the wall plane at t = 0 (m)"),
         Key("normal", "vector", required=True, length="dim", doc="wall normal into the body (non-zero)"),
         Key("friction", "real", default=0.0, lo=0.0, doc="Coulomb friction coefficient (needs 'friction' if > 0)"),
+        Key("velocity", "vector", length="dim",
+            doc="constant wall velocity (m/s; default zero): the plane through point + velocity t, friction on "
+                "the velocity relative to the wall"),
     )
 
     @classmethod
@@ -116,6 +135,8 @@ class RigidWall(Condition):
             fail(f"{key}.normal", table["normal"], "the wall normal must have non-zero length")
         spec["normal"] = nrm
         spec["friction"] = real(f"{key}.friction", table.get("friction", 0.0), 0.0)
+        if "velocity" in table:
+            spec["velocity"] = vector(f"{key}.velocity", table["velocity"], dim)
         return spec
 
     @classmethod
@@ -129,7 +150,8 @@ class RigidWall(Condition):
     @classmethod
     def check_geometry(cls, spec, key, body):
         """The wall may touch the body, but no part of the body lies behind it (by more than
-        ``body.tol``): the body is on the side the normal points to."""
+        ``body.tol``): the body is on the side the normal points to. A moving wall is checked
+        at its position at t = 0 (``point``)."""
         n = spec["normal"] / np.linalg.norm(spec["normal"])
         lo, hi = body.support(n)
         off = float(n @ spec["point"])
@@ -146,20 +168,49 @@ class RigidWall(Condition):
 
     @classmethod
     def from_scene(cls, spec, X, dim, tol):
-        return cls(spec["point"], spec["normal"], spec["friction"])
+        return cls(spec["point"], spec["normal"], spec["friction"], velocity=spec.get("velocity"))
 
-    def __init__(self, point, normal, friction: float = 0.0, particles=None):
+    def __init__(self, point, normal, friction: float = 0.0, particles=None, velocity=None):
         n = np.asarray(normal, dtype=float)
         ln = float(np.linalg.norm(n))
         if not ln > 0.0 or not np.isfinite(ln):
             raise InputError(f"rigid wall normal must have non-zero finite length, got {list(normal)}")
         self.normal = n / ln
         self.point = np.asarray(point, dtype=float)
+        if self.point.shape != n.shape or not np.all(np.isfinite(self.point)):
+            raise InputError(f"rigid wall point must be {n.size} finite numbers, got {list(np.ravel(point))}")
         self.friction = float(friction)
+        if not (np.isfinite(self.friction) and self.friction >= 0.0):
+            raise InputError(f"rigid wall friction must be a finite number >= 0, got {friction!r}")
+        if velocity is None:
+            self.velocity = None
+        else:
+            w = np.asarray(velocity, dtype=float)
+            if w.shape != n.shape or not np.all(np.isfinite(w)):
+                raise InputError(f"rigid wall velocity must be {n.size} finite numbers (m/s), got "
+                                 f"{list(np.ravel(velocity))}")
+            self.velocity = w
         self.particles = None if particles is None else np.asarray(particles, dtype=np.int64)
         self.active = 0
         self.impulse = 0.0
         self.force = 0.0
+        self.impulse_vector = np.zeros(n.size)
+        self.total_impulse = np.zeros(n.size)
+        self.time = 0.0
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle (checkpoint), also one written before the moving wall existed."""
+        dim = np.asarray(state["normal"]).size
+        state = dict(state)
+        state.setdefault("velocity", None)
+        state.setdefault("impulse_vector", np.zeros(dim))
+        state.setdefault("total_impulse", np.zeros(dim))
+        state.setdefault("time", 0.0)
+        self.__dict__.update(state)
+
+    def position(self, t: float) -> np.ndarray:
+        """A point of the plane at time ``t`` (s)."""
+        return self.point if self.velocity is None else self.point + self.velocity * t
 
     def apply(self, integ, dt, stage):
         if self.particles is None:
@@ -169,13 +220,16 @@ class RigidWall(Condition):
         body = integ.body
         idx = self.particles
         n = self.normal
+        moving = self.velocity is not None
+        self.time = integ.time + dt
         x = body.cloud.X[idx] + integ.d[idx]
-        g = (x - self.point) @ n
+        g = (x - (self.position(self.time) if moving else self.point)) @ n
         hit = g < 0.0
         self.active = int(hit.sum())
         if not self.active:
             self.impulse = 0.0
             self.force = 0.0
+            self.impulse_vector = np.zeros(n.size)
             return
         j = idx[hit]
         m = body.mass[j]
@@ -183,8 +237,9 @@ class RigidWall(Condition):
         dvn = -g[hit] / dt  # normal velocity change that closes the gap
         v_new = v_old + dvn[:, None] * n
         if self.friction > 0.0:
-            vn = v_new @ n
-            vt = v_new - vn[:, None] * n
+            rel = v_new - self.velocity if moving else v_new
+            vn = rel @ n
+            vt = rel - vn[:, None] * n
             st = np.linalg.norm(vt, axis=1)
             red = np.minimum(st, self.friction * dvn)
             scale = np.where(st > 0.0, red / np.where(st > 0.0, st, 1.0), 0.0)
@@ -193,6 +248,8 @@ class RigidWall(Condition):
         integ.d[j] += dt * (v_new - v_old)
         self.impulse = float(np.sum(m * dvn))
         self.force = self.impulse / dt
+        self.impulse_vector = m @ (v_new - v_old)
+        self.total_impulse = self.total_impulse + self.impulse_vector
 
 
 class Prescribed(Condition):

@@ -14,7 +14,8 @@
 * :class:`EnergyMonitor`: energy balance of the same book (sec. 6.2.3): internal and
   stabilization work by the trapezoidal rule on the point stresses, external work by the
   trapezoidal rule on the coefficient displacements, and the balance error
-  ``|K + W_int + W_stab + W_p - W_ext - W_contact - E_0| / max(E_0, |W_ext|, max K)``.
+  ``|K + W_int + W_stab + W_p - W_ext - W_contact - E_0| / max(E_0, |W_ext|, max K, W_contact)``
+  (the contact work in the scale only where it is positive: a moving wall that presses the body).
 * :class:`ResetTrigger`: incremental principal stretch outside ``[1/s, s]``, incremental J
   outside ``[J_min, J_max]`` or a step interval.
 """
@@ -293,7 +294,10 @@ class EnergyMonitor:
     def error(self) -> float:
         bal = (self.kinetic + self.internal + self.stabilization + self.plastic_work - self.external_work
                - self.contact_work - self.initial_total)
-        scale = max(self.initial_total, abs(self.external_work), self.peak_kinetic)
+        # a moving wall (a platen) feeds energy in as contact work: the positive contact work is
+        # part of the scale like the external work (a fixed wall only takes energy out, its
+        # contact work is negative and the scale is what it was before moving walls existed)
+        scale = max(self.initial_total, abs(self.external_work), self.peak_kinetic, self.contact_work)
         return abs(bal) / scale if scale > 0 else 0.0
 
     def row(self):
