@@ -49,13 +49,13 @@ FRICTIONS = (0.0, 0.1, 0.3)
 #: stiffens the plastic zone, verification/taylor.py), run to show where the difference to the FE
 #: comes from, not as a recommendation (it fails hard cases of reports/stability)
 SCHEMES = {"default": {}, "beta0": {"beta": 0.0}}
-#: spg particle spacings (mm): R0 / 4, R0 / 6, R0 / 8
-LEVELS = (1.25, 0.833, 0.625)
+#: spg particle spacings (mm): R0 / 4, R0 / 6, R0 / 8, R0 / 12
+LEVELS = (1.25, 0.833, 0.625, 0.4167)
 LEVELS_QUICK = (1.25,)
 #: FE meshes nr x nr of the half cylinder (element size R0 / nr); the spg level of the same size
-FE_MESHES = (4, 6, 8, 16, 32)
+FE_MESHES = (4, 6, 8, 12, 16, 32)
 FE_MESHES_QUICK = (4, 8)
-FE_MATCH = {1.25: 4, 0.833: 6, 0.625: 8}
+FE_MATCH = {1.25: 4, 0.833: 6, 0.625: 8, 0.4167: 12}
 #: reductions of the height at which the press force is compared (mean over (r - WINDOW, r])
 REDUCTIONS = (0.1, 0.2, 0.3, 0.4, 0.5)
 WINDOW = 0.02
@@ -220,7 +220,7 @@ def fe_case(nr: int, friction: float, use_cache: bool = True) -> dict:
 # -- the study ----------------------------------------------------------------------------------
 
 FORCE_COLS = [f"F{int(round(100 * r))}_kN" for r in REDUCTIONS]
-SCALARS = ["method", "scheme", "friction", "level", "h_mm", "size", "status", *FORCE_COLS, "R_max_mm", "R_top_mm",
+SCALARS = ["method", "scheme", "friction", "level", "h_mm", "size", "status", "time_us", *FORCE_COLS, "R_max_mm", "R_top_mm",
            "R_mid_mm", "barrel_mm", "R_contact_mm", "volume_ratio", "peak_eps", "energy_error", "max_energy_error", "platen_work_J",
            "plastic_work_J", "steps", "resets", "wall_s", "cpu_s", "threads"]
 
@@ -234,7 +234,7 @@ def compute(quick: bool = False, progress=print, use_cache: bool = True):
             progress(f"{STUDY}: FE {nr}x{nr} mu = {mu}")
             r = fe_case(nr, mu, use_cache)
             recs.append(dict(r, method="FE", scheme="Q1 F-bar", level=f"{nr}x{nr}", h_mm=R0 * 1e3 / nr,
-                             size=r["nodes"], resets=0, volume_ratio=1.0))
+                             size=r["nodes"], resets=0, volume_ratio=1.0, time_us=0.5 * H0 / 2 / V_P * 1e6))
         for scheme in SCHEMES:
             for h in levels:
                 progress(f"{STUDY}: spg {scheme} {h} mm mu = {mu}")
@@ -283,13 +283,19 @@ def fe_extrapolation(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-LEVELS_USED = LEVELS
-
-
 def _plots(recs) -> list[str]:
     from references.upsetting_fe import frictionless_force, siebel_force
 
     names = []
+    # spg: every default level, and the finest completed level of the other schemes
+    shown = set()
+    for mu in FRICTIONS:
+        for scheme in SCHEMES:
+            g = [r for r in recs if r["method"] == "spg" and r["scheme"] == scheme and r["friction"] == mu
+                 and (scheme == "default" or r["status"] == "completed")]
+            for r in g if scheme == "default" else sorted(g, key=lambda r: r["h_mm"])[:1]:
+                shown.add((scheme, mu, r["h_mm"]))
+    show = lambda r: (r["scheme"], r["friction"], r["h_mm"]) in shown  # noqa: E731
     fig, axes = new_figure(len(FRICTIONS), width=4.0, height=3.6)
     s = np.linspace(0.0, 0.25 * H0, 100)
     for ax, mu in zip(axes, FRICTIONS):
@@ -297,7 +303,7 @@ def _plots(recs) -> list[str]:
             if r["friction"] != mu:
                 continue
             c = r["curve"]
-            if r["method"] == "spg" and (r["scheme"] == "default" or r["h_mm"] == min(LEVELS_USED)):
+            if r["method"] == "spg" and show(r):
                 ax.plot(100 * np.array(c["reduction"]), c["F_kN"], "-" if r["scheme"] == "default" else "-.",
                         lw=1.2, label=f"spg {r['scheme']} {r['level']}")
             elif r["level"] in ("8x8", "32x32"):
@@ -317,7 +323,7 @@ def _plots(recs) -> list[str]:
             if r["friction"] != mu:
                 continue
             p = r["profile"]
-            if r["method"] == "spg" and (r["scheme"] == "default" or r["h_mm"] == min(LEVELS_USED)):
+            if r["method"] == "spg" and show(r):
                 ax.plot(p["r_mm"], p["z_mm"], "o-" if r["scheme"] == "default" else "s-.", ms=3, lw=1,
                         label=f"spg {r['scheme']} {r['level']}")
             elif r["level"] in ("8x8", "32x32"):
@@ -333,14 +339,42 @@ def _plots(recs) -> list[str]:
     return names
 
 
+def _findings(df: pd.DataFrame, cmp_: pd.DataFrame) -> list[str]:
+    """Lines of measured numbers: per scheme and friction, the force differences to the finest FE at
+    30 and 50 % and the barrel, coarse to fine; the frictionless force over the cross-section area."""
+    lines = []
+    fe = df[df["method"] == "FE"]
+    finest = fe["h_mm"].min()
+    for (scheme, mu), g in cmp_.groupby(["scheme", "friction"], sort=False):
+        if "F30_vs_finest_%" not in g:
+            continue
+        ref = fe[(fe["friction"] == mu) & np.isclose(fe["h_mm"], finest)].iloc[0]
+        spg_rows = df[(df["method"] == "spg") & (df["scheme"] == scheme) & (df["friction"] == mu)]
+        f30 = ", ".join(f"{v:+.1f}" for v in g["F30_vs_finest_%"])
+        f50 = ", ".join(f"{v:+.1f}" for v in g["F50_vs_finest_%"])
+        bar = ", ".join(f"{v:.2f}" for v in spg_rows["barrel_mm"])
+        line = (f"- {scheme}, mu = {mu:g}, levels {', '.join(g['spg_level'])}: F30 {f30} %, F50 {f50} % against "
+                f"the FE {ref['level']} ({ref['F30_kN']:.2f} / {ref['F50_kN']:.2f} kN); barrel {bar} mm (FE "
+                f"{ref['barrel_mm']:.2f} mm)")
+        if mu == 0.0:
+            corr = ", ".join(f"{100 * (r['F30_kN'] / r['volume_ratio'] / ref['F30_kN'] - 1):+.2f}"
+                             for _, r in spg_rows.iterrows())
+            line += (f"; divided by the cross-section area ratio of the O-grid polygon "
+                     f"({', '.join(f'{v:.4f}' for v in spg_rows['volume_ratio'])}): F30 {corr} %")
+        failed = spg_rows[spg_rows["status"] != "completed"]
+        for _, r in failed.iterrows():
+            line += (f"; {r['level']} stopped at {100 * 2 * V_P * r['time_us'] * 1e-6 / H0:.1f} % reduction "
+                     f"({r['status'][:120]}): its numbers after that are missing and its barrel is that of the stop")
+        lines.append(line + ".")
+    return lines
+
+
 def run(quick: bool = False, progress=print) -> pd.DataFrame:
     levels = LEVELS_QUICK if quick else LEVELS
     meshes = FE_MESHES_QUICK if quick else FE_MESHES
     begin_study(STUDY, quick, f"spg {', '.join(f'{h:g}' for h in levels)} mm; FE "
                 + ", ".join(f"{n}x{n}" for n in meshes) + f"; friction {', '.join(f'{m:g}' for m in FRICTIONS)}")
     df, recs = compute(quick, progress)
-    global LEVELS_USED
-    LEVELS_USED = levels
     cmp_ = comparison(df)
     ext = fe_extrapolation(df)
     write_csv(df, STUDY, f"{STUDY}.csv", index=False)
@@ -365,6 +399,27 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         "onto it). spg `energy_error`: the run's balance error (relative to the platen work); FE: its balance "
         "of stored elastic energy, plastic work and platen work. `wall_s`: set-up and run, one thread.",
         markdown_table(df[SCALARS], index=False, floatfmt=".4g"),
+        "## Findings (measured; the tables below hold every number)",
+        *_findings(df, cmp_),
+        "Frictionless, both methods compress the cylinder homogeneously (no barrel) and give the closed-form "
+        "force; spg's force is low by the area its polygonal O-grid cross section misses. With friction the "
+        "default spg (SCNI with the co-rotational stabilization, beta = 1) is too stiff near the platen: the force "
+        "is too high and grows more with the reduction than the FE's, the top face slides outwards instead of "
+        "the free surface folding onto the platen (compare `R_top_mm`, `R_contact_mm`), and refining does not "
+        "remove the force offset (the barrel grows slowly towards the FE's). Without the stabilization (`beta0`, "
+        "the probe of the Taylor study) spg follows the FE within a few % at 0.1 and 0.3 (and at the finest level "
+        "with mu = 0.3 it inverts a point, J <= 0, before the end, as listed above): the stabilization's stress, which carries the elastic shear modulus in "
+        "the plastic zone (reports/taylor), is the cause. (The default's force at mu = 0.3 lies near Siebel's "
+        "estimate, which assumes a homogeneous cylinder sliding on the platens: what a top face that slides "
+        "instead of folding does.) beta = 0 is not a recommendation (it fails hard "
+        "cases of reports/stability). The FE barrel at mu = 0.1 is not mesh-converged: the corner node at "
+        "the platen edge (a singular point) moves inwards with refinement; at mu = 0.3 it converges.",
+        "Quasi-static: the radial inertia of the homogeneous flow, a_r = 3/4 (v_p / h)^2 r with h the half "
+        "height, adds a mean pressure rho 3/16 (v_p / h)^2 R^2: 0.1 % of the flow stress at 30 % and 0.3 % at "
+        "50 % reduction. The force is the mean of the platen's normal impulses over each window (the "
+        "kinematic contact makes it ring from step to step); at mu = 0.3 the FE force jumps as nodes of the "
+        "folding free surface reach the platen one by one, which makes its F40 / F50 differ by a few % between "
+        "meshes.",
         "## spg against the FE (signed %, barrel in mm)",
         "`matched`: the FE mesh of the spg spacing's size (R0 / nr); `finest`: the finest FE mesh of the run.",
         markdown_table(cmp_, index=False, floatfmt=".2f"),
