@@ -393,6 +393,11 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         "homogeneous compression velocity (as the FE). FE: the axisymmetric Q1 F-bar explicit reference "
         "`references/upsetting_fe.py` (half height, kinematic platen with Coulomb stick / slip, independent of "
         "spg) on nr x nr meshes (element size R0 / nr). See `verification/upsetting.py` for the definitions.",
+        "The cases are cached as they finish (`reports/.cache/upsetting`), so this page may be assembled from "
+        "cases computed by an earlier run of the same sources; each case's `wall_s` (set-up and run) and "
+        f"`threads` are in the table: all spg cases {df.loc[df['method'] == 'spg', 'wall_s'].sum() / 60:.1f} min, "
+        f"all FE runs {df.loc[df['method'] == 'FE', 'wall_s'].sum() / 60:.1f} min, one thread each, one case at "
+        "a time on a 2-core machine with the other core busy.",
         "Press force on the full cylinder, kN, the mean over the reduction window (r - 2 %, r] (`F30_kN`: 28-30 %). "
         "`barrel_mm` = `R_max_mm` - `R_top_mm` (the largest radius of the reference lateral surface minus its "
         "radius at the platen corner); `R_contact_mm`: the largest radius on the platen (the free surface folds "
