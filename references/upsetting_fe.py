@@ -38,7 +38,7 @@ H0 / H`` (:func:`frictionless_force`). With friction, Siebel's estimate of the m
 ``p = sigma (1 + 2 mu R / (3 H))`` (R, H the current radius and full height of the homogeneous
 cylinder), is a sanity band (:func:`siebel_force`), not a reference.
 
-Run one case from the command line (about a minute for 16 x 16)::
+Run one case from the command line (one thread: 4 s for 16 x 16, 30 s for 32 x 32)::
 
     PYTHONPATH=. NUMBA_NUM_THREADS=1 python -m references.upsetting_fe --mesh 16 --friction 0.3
 """

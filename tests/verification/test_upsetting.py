@@ -94,9 +94,10 @@ def test_press_force_friction_03_agrees_with_fe(spg_runs):
 @pytest.mark.long
 def test_without_stabilization_friction_03_agrees_with_fe():
     # the probe behind the xfail above: beta = 0 (not the default). At friction 0.3 the FE itself
-    # moves by 1.5 / 2.0 % (F20 / F30) from 4x4 to 32x32 (the free surface folds onto the platen
-    # node by node), so the band is the friction-0.1 band plus that: 4 %. The barrel: the FE moves by
-    # 5 % from 4x4 to 32x32, spg beta0 by 16 % from 1.25 to 0.625 mm (1.64 -> 1.95 mm): bound 25 %
+    # moves by 1.6 / 1.9 % (F20 / F30) from 4x4 to 32x32 (the free surface folds onto the platen
+    # node by node), so the band is the friction-0.1 band plus 1.5 %: 4 %. The barrel: the FE moves by
+    # 5 % from 4x4 to 32x32, spg beta0 by 0.31 mm (16 % of its 0.625 mm value) from 1.25 to 0.625 mm
+    # (1.64 -> 1.95 mm): bound 25 %
     from verification.upsetting import simulate
 
     r, fe = simulate(LEVEL, 0.3, "beta0"), _fe(0.3)
