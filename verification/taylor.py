@@ -29,7 +29,8 @@ with the same stabilization; ``spg-elastic`` the point rule with the elastic sta
 throughout; ``dni`` direct nodal integration for contrast (expected to fail: a failed case is a row
 with its error message); ``beta0.5`` / ``beta0.25`` / ``beta0`` the default with the stabilization
 weight at 1/2, 1/4, off (the probe of what the stabilization does to the footprint and the outer
-profile).
+profile); ``adaptive`` the default with the adaptive anisotropic kernel (``kernel = "adaptive"``,
+supports turned with the material at every reset: spg.approximation.frames).
 
 References: the explicit FE of ``references/explicit_fe.py`` (axisymmetric Q1 F-bar, meshes
 4x40 .. 16x160, and F-bar quarter-bar hexahedra; ``references/data/taylor_fe_caseA*.csv`` and
@@ -86,6 +87,7 @@ SCHEMES = {
     "beta0.5": {"beta": 0.5},
     "beta0.25": {"beta": 0.25},
     "beta0": {"beta": 0.0},
+    "adaptive": {"kernel": "adaptive"},
 }
 #: the five levels of the default (mm): R0 / 4, R0 / 6, R0 / 8, R0 / 12, R0 / 16
 LEVELS_DEFAULT = (0.8, 0.53, 0.4, 0.27, 0.2)
@@ -93,7 +95,7 @@ LEVELS_DEFAULT = (0.8, 0.53, 0.4, 0.27, 0.2)
 LEVELS = {("A", "default"): LEVELS_DEFAULT, ("steel", "default"): LEVELS_DEFAULT,
           ("A", "spg"): (0.8, 0.53, 0.4), ("steel", "spg"): (0.8, 0.53),
           ("A", "spg-elastic"): (0.8,), ("A", "dni"): (0.8,), ("A", "beta0.5"): (0.8, 0.53), ("A", "beta0.25"): (0.8,),
-          ("A", "beta0"): (0.8, 0.53, 0.4), ("steel", "beta0"): (0.8, 0.53, 0.4)}
+          ("A", "beta0"): (0.8, 0.53, 0.4), ("steel", "beta0"): (0.8, 0.53, 0.4), ("A", "adaptive"): (0.8, 0.53)}
 LEVELS_QUICK = {("A", "default"): (0.8,), ("steel", "default"): (0.8,), ("A", "dni"): (0.8,)}
 #: published converged values of case A (mm), see the module docstring
 PUBLISHED = {"L_f": 21.42, "R_f": 7.22}
