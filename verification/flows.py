@@ -105,7 +105,12 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
     body = [
         __doc__.split("Run:")[0].strip(),
         "`reached`: the nominal height reduction (compression, target 0.8) or shear (target 5) at the end or "
-        "at the stop. One thread per run.",
+        "at the stop. `resets`: reference resets done; `reset_failures`: resets the trigger asked for that could "
+        "not be built, because a cell of the source mesh inverts on the moved particles (a reset rebuilds the "
+        "nodal domains on the mesh connectivity); the run then goes on in the old reference and retries "
+        "later. In the shear runs most resets fail this way, for both kernels: the kernel changes the supports, "
+        "not the nodal domains, so the reset's dependence on a valid deformed mesh limits both. One thread "
+        "per run.",
         "## Results", markdown_table(df[cols], index=False, floatfmt=".3g"),
         "## Completed runs per case and kernel", markdown_table(done.rename(columns={"sum": "completed",
                                                                                      "count": "runs"}),
