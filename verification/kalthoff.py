@@ -285,6 +285,23 @@ def _plot(rows, quick):
     return figs
 
 
+def _summary(r: dict) -> str:
+    """One line per case, from its measured numbers."""
+    head = f"* h = {r['h_mm']:.3g} mm, {r['calibration']} (sigma_c {r['sigma_c_MPa']:.0f} MPa): "
+    if r["initiation_us"] is None:
+        return head + "no bond broke near the notch tip."
+    s = head + f"the crack initiates at {r['initiation_us']:.1f} us; "
+    if r["fit_points"] >= 3:
+        s += (f"it runs {r['length_mm']:.0f} mm, its running tip 30 mm from the notch tip at "
+              f"{r['reach_30mm_us']:.1f} us; angle {r['angle_deg']:.1f} deg (fit at 10-30 mm), chord "
+              f"{r['chord_deg']:.1f} deg, against about 70 in the experiments")
+    else:
+        s += f"it arrests after {r['length_mm']:.1f} mm (no angle)"
+    if r["first_failed_reset_us"] is not None:
+        s += f"; first failed reset at {r['first_failed_reset_us']:.1f} us"
+    return s + ("." if r["completed"] else f"; the run stopped at {r['time_us']:.1f} us (energy balance).")
+
+
 def run(quick: bool = False, progress=print) -> pd.DataFrame:
     levels = LEVELS["quick" if quick else "full"]
     begin_study(STUDY, quick, "h = " + ", ".join(f"{h:.3g}" for h in levels) + " mm; calibrations "
@@ -305,6 +322,19 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         "than 3 bonds in the 10-30 mm annulus (it did not run that far). `first_failed_reset_us`: the first "
         "reference reset after bond failure that could not be made (the job rebuilds in the old reference).",
         "## Results", markdown_table(show, index=False, floatfmt=".4g"),
+        "## Per level",
+        "\n".join(_summary(r) for r in rows),
+        "## Limitation: failed resets after the crack has opened",
+        "Once the crack has opened and particles near it are free mass points, the reference reset that "
+        "every bond failure asks for can fail: the reset builds the new reference from the current positions "
+        "of the mesh nodes, and the quad cells across the opened crack or around a free particle are then "
+        "inverted or degenerate (the job's message: `inverted or degenerate quad cell ... the Jacobian "
+        "determinant vanishes or changes sign inside the cell`). The failure effect then rebuilds the shape "
+        "functions in the old reference, which moves positions by the change of the approximation; the energy "
+        "balance error grows from there and the run stops when it passes 5 % (`status`, `time_us`). The "
+        "angle and initiation are measured on bonds that broke before the first failed reset wherever "
+        "`reach_30mm_us` < `first_failed_reset_us`; the damage after it (in the pictures) is not to be read "
+        "as physics. Reproduce: `python -m verification.kalthoff --h 2.5 --calibration tip_stress`.",
         "## Crack bonds and damage at the end",
         "Damage: the fraction of a particle's first bonds that are broken. Red: every crack bond (midpoint, "
         "initial configuration); black: the crack from the notch; grey arcs: the fit annulus; the white bar: "
