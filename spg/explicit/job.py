@@ -369,7 +369,7 @@ class Job:
             dt = min(self.dt, self.end_time - integ.time)
             try:
                 rec_old, rec_new, d_old, work = integ.advance(dt)
-            except InputError as exc:
+            except (InputError, SolverError) as exc:  # J <= 0, a material that cannot return, ...
                 raise RunError(f"{self.name}: step {integ.step + 1} from t = {integ.time:.6g} s failed: {exc}") from None
             self.monitor.update(body, rec_old, rec_new, integ.kinetic(), work)
             steps_here += 1

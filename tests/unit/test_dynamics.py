@@ -847,3 +847,28 @@ def test_energy_balance_is_exact_with_variable_steps():
     assert job.monitor.error() < 1e-12
     # without the term the error would be |step_change| / peak kinetic: a thousand times the bound
     assert abs(integ.step_change) > 1e3 * 1e-12 * job.monitor.peak_kinetic
+
+
+def test_a_material_that_cannot_return_stops_the_run_with_the_step_and_time(monkeypatch):
+    # a material update that raises SolverError (as a Johnson-Cook return map that does not
+    # converge) stops the run with a RunError naming the step and the time, as J <= 0 does,
+    # instead of escaping as a bare SolverError (a study then records the case as failed)
+    from spg.core.errors import SolverError
+    from spg.explicit.job import RunError
+
+    cloud = spg.ParticleCloud.grid([0.0, 0.0], [0.1, 0.02], (10, 2), cell="quad")
+    mat = spg.LinearElastic(2e11, 0.3, plane="strain")
+    body = spg.Body(cloud, mat, 7800.0)
+    calls = {"n": 0}
+    update = type(mat).update
+
+    def failing(self, F, state, dt, effects):
+        calls["n"] += dt > 0  # the steps' updates (the stable-step estimate calls it with dt = 0)
+        if calls["n"] > 4:
+            raise SolverError("return map did not converge at point 3")
+        return update(self, F, state, dt, effects)
+
+    monkeypatch.setattr(type(mat), "update", failing)
+    job = spg.Job(body, np.ones((cloud.n, 2)), end_time=1e-4)
+    with pytest.raises(RunError, match=r"step \d+ from t = .* failed: return map did not converge"):
+        job.run(progress=False)
