@@ -1,7 +1,7 @@
 """Generate the verification reports: ``python -m verification [--quick] [--study NAME ...] [--fresh]``.
 
 Studies: patch, geometry, cantilever, irregular, modes, ablation, cost, stability, benchmark, taylor,
-upsetting (taylor and upsetting only when named). A full run (all studies at the
+upsetting, tension (taylor, upsetting and tension only when named). A full run (all studies at the
 full levels; about 80 minutes on 2 cores, measured 2026-12-16) writes ``reports/<study>/`` and ``reports/index.md``,
 the committed reports. ``--quick`` runs small levels in a few minutes and writes the same files
 under ``reports/quick/`` (git-ignored), never over the committed reports. The first line of
@@ -24,12 +24,12 @@ from .common import CACHE, Progress, command_line, report_root, set_command, wri
 
 # Order matters: "cost" reads the cantilever cases; it reuses the cache when run after it.
 STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", "cost", "stability", "flows",
-           "benchmark", "taylor", "upsetting"]
+           "benchmark", "taylor", "upsetting", "tension"]
 #: studies run without --study. The Taylor bar runs only when named: its full levels take hours
 #: (cached per case, so it can be built up over several runs); --quick --study taylor takes minutes.
-#: The upsetting study (issue 19) runs only when named too, so that the measured time of the default
-#: run stays what the README states (it takes about 10 minutes of one core).
-DEFAULT_STUDIES = [s for s in STUDIES if s not in ("taylor", "upsetting")]
+#: The upsetting and tension studies (issue 19) run only when named too, so that the measured time of
+#: the default run stays what the README states (they take about 10 and 20 minutes of one core).
+DEFAULT_STUDIES = [s for s in STUDIES if s not in ("taylor", "upsetting", "tension")]
 
 
 def main(argv=None) -> int:
@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true",
                    help="small levels only (minutes instead of about 80); writes reports/quick/")
     p.add_argument("--study", action="append", choices=STUDIES,
-                   help="run only this study (repeatable); 'taylor' and 'upsetting' run only when named")
+                   help="run only this study (repeatable); 'taylor', 'upsetting' and 'tension' run only when named")
     p.add_argument("--fresh", action="store_true", help="discard cached cases first")
     p.add_argument("--workers", type=int, metavar="N",
                    help="compute the cases of patch, geometry, irregular and stability in N local Dask processes")
