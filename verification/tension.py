@@ -342,11 +342,11 @@ SCALARS = ["method", "scheme", "critical", "level", "h_mm", "size", "status", "e
            "energy_error", "max_energy_error", "steps", "resets", "wall_s", "cpu_s", "threads"]
 
 
-def neck_at(rec: dict, e: float) -> float:
+def neck_at(rec: dict, e: float, key: str = "r_neck_mm") -> float:
     el = np.asarray(rec["elongation"], float)
-    if not el.size or e > el.max() + 1e-9:
+    if not el.size or e > el.max() + 1e-9 or key not in rec:
         return float("nan")
-    return float(np.interp(e, el, np.asarray(rec["r_neck_mm"], float)))
+    return float(np.interp(e, el, np.asarray(rec[key], float)))
 
 
 def compute(quick: bool = False, progress=print, use_cache: bool = True):
@@ -391,6 +391,7 @@ def comparison(df: pd.DataFrame, recs) -> pd.DataFrame:
                                                  if r[c] is not None else float("nan"))
         for e in (0.3, 0.4, 0.45, 0.5):
             row[f"r_neck{int(round(100 * e))}_mm"] = neck_at(r["records"], e)
+            row[f"r_min{int(round(100 * e))}_mm"] = neck_at(r["records"], e, "r_min_mm")
             row[f"r_neck{int(round(100 * e))}_fe_mm"] = neck_at(fe[finest]["records"], e)
         rows.append(row)
     return pd.DataFrame(rows)
@@ -542,6 +543,44 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         markdown_table(df[SCALARS], index=False, floatfmt=".4g"),
         "## Findings (measured; the tables below hold every number)",
         *_findings(df, cmp_, uni),
+        "## What the numbers say",
+        "Up to the force maximum (the FE's at 39.5 % elongation) spg's force is below the FE's by the area that the "
+        "polygonal O-grid cross section misses (1.14 / 0.41 / 0.29 % at 0.625 / 0.4167 / 0.3125 mm, the `volume_ratio` "
+        "of the mass); divided by that area ratio it is within 0.1 % of the finest FE at every level: the issue's 3 % "
+        "holds there with a wide margin. After the maximum spg necks later than the FE: its force maximum lies at 41.5-"
+        "43.5 % elongation, its mid-length radius lags (already 1.3-2.2 % above the FE's at 30 %), and its force is "
+        "2-2.5 % above the finest FE at 45 % and 9-10 % at 50 %, above every FE mesh (the FE itself is not converged "
+        "there: its meshes spread by 4.8 % at 50 %, the finer the lower). Refinement moves spg towards the FE slowly "
+        "(the neck radius at 50 %: 1.81 / 1.75 / 1.69 mm against the finest FE's 1.40 mm). Failure onset at the "
+        "critical plastic strain 0.8 lies at 50.8-55.9 % elongation, so from the force maximum to failure onset spg "
+        "is not within 3 %. The probe without the stabilization (`beta0`, 0.625 mm) is no explanation: its force falls "
+        "by a third at 39 % elongation within 3 % of elongation with no matching neck (a mechanism of the unstabilized "
+        "point rule), it does not fail and the run goes on to the end at a plateau of about 6.4 kN.",
+        "Failure: with 0.8 the first bond breaks at 55.9 / 52.8 / 50.8 % elongation and the bar separates at 56.6 / "
+        "53.5 / 51.2 % (0.625 / 0.4167 / 0.3125 mm): earlier with each refinement (the neck's peak strain grows as it "
+        "is resolved), not converged. At 0.625 mm the critical value moves the separation from 45.5 % (0.5) to 56.6 % "
+        "(0.8); with 1.0 the bar does not separate: bonds break from 61.7 % and at 63.4 % a point inverts (J <= 0) "
+        "and the run stops. Where it separates, the two pieces hold one end each, every other particle is a free "
+        "mass point of the crack (one layer of particles), no pair of the approximation joins them, and the values "
+        "stay finite (J_min >= 0.98).",
+        "Limitations found (the failure effect and the reference reset): (1) at 0.625 mm with 0.8 the reset that the "
+        "failure effect requests after the bonds broke at t = 566.36 us fails: the source-mesh hex cell 309 next to "
+        "the crack (its nodes in the reference layers 0.625 and 1.25 mm below mid-length) is inverted at a corner "
+        "in the current configuration (Jacobian between -6.9e-12 and 2.5e-10 m3; two of its nodes have "
+        "become free mass points), and `Body.reset` builds the nodal domains of the new reference from the source "
+        "mesh; the effect then rebuilds the shape functions without the broken pairs in the old reference, which moves "
+        "the particles, and the energy balance error jumps from 4e-9 to 2.2 % in one step and to 16.4 % four steps "
+        "later, where the run stops (the bar had separated 0.12 us before; the stop is after separation). At 0.3125 mm "
+        "57 failure resets fail the same way but the run completes (energy error 4e-4). Reproduce: `python -m "
+        "verification.tension --case 0.625` (about 80 s, one thread). (2) At 0.625 mm with 1.0 a stress point inverts "
+        "(J = -0.83 at integration point 5008 of particle 502, t = 633.6 us) after the bonds of the neck began to "
+        "break: `python -m verification.tension --case 0.625:1.0`.",
+        "Uniformity (no tensile instability): before the force maximum the strain outside the imperfection has the "
+        "mean of the FE's within 0.002 at 10, 20 and 30 % elongation and a spread (max - min over the layers) of "
+        "0.013-0.016 / 0.026 / 0.034-0.046 against the FE's 0.018-0.020 / 0.025-0.033 / 0.064-0.072: spg's bar is as "
+        "uniform as the FE's or more (its neck develops more slowly, so less of its strain gradient reaches past the "
+        "imperfection); no clustering or localisation away from the imperfection appears before the maximum. "
+        "(`r_min<e>_mm`, the smallest layer radius, equals the mid-length radius before necking.)",
         "## spg against the FE (signed %, neck radius in mm)",
         "`matched`: the FE mesh of the spg spacing's size (R0 / nr); `finest`: the finest FE mesh of the run. "
         "`r_neck<e>_mm`: the mean radius of the mid-length layer's lateral particles at elongation e (spg) and the "
