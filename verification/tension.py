@@ -319,8 +319,12 @@ def fe_simulate(nr: int) -> dict:
     curve = force_curve(h["t"], h["F"], upto=FE_ELONGATION)
     Fmax, e_Fmax = peak(curve)
     rec = {"elongation": h["rec_elongation"].tolist(), "r_neck_mm": (h["rec_r_neck"] * 1e3).tolist()}
-    profiles = {f"{e:g}": {"Z_mm": (p[:, 0] * 1e3).tolist(), "r_mm": (p[:, 1] * 1e3).tolist(),
-                           **strain_band(p[:, 0], p[:, 1])} for e, p in res.profiles.items()}
+    # the run stores the current (z, r) of the lateral nodes, sorted by their reference Z: the profile
+    # is taken against the reference Z (as spg's), where the imperfect radius R(Z) is defined
+    model, _, outer = fe.tension_model(nr, res.nz)
+    Zref = model.X[outer, 1]
+    profiles = {f"{e:g}": {"Z_mm": (Zref * 1e3).tolist(), "r_mm": (p[:, 1] * 1e3).tolist(),
+                           **strain_band(Zref, p[:, 1])} for e, p in res.profiles.items()}
     return dict(status=res.status, nodes=res.nodes, elongation=res.elongation, peak_eps=res.peak_eps,
                 energy_error=res.energy_error, max_energy_error=res.max_energy_error, steps=res.steps,
                 wall_s=wall_s, cpu_s=cpu_s, threads=1, F_max_kN=Fmax, e_F_max=e_Fmax, **forces_at(h["t"], h["F"]),
@@ -329,7 +333,7 @@ def fe_simulate(nr: int) -> dict:
 
 def fe_case(nr: int, use_cache: bool = True) -> dict:
     params = {"method": "fe", "mesh": int(nr), "v_end": V_END, "elongation": FE_ELONGATION,
-              "profiles": list(PROFILES)}
+              "profiles": list(PROFILES), "profile_z": "reference"}
     return cached(STUDY, params, lambda: fe_simulate(nr), use_cache, sources=("references",))
 
 
@@ -575,12 +579,16 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
         "verification.tension --case 0.625` (about 80 s, one thread). (2) At 0.625 mm with 1.0 a stress point inverts "
         "(J = -0.83 at integration point 5008 of particle 502, t = 633.6 us) after the bonds of the neck began to "
         "break: `python -m verification.tension --case 0.625:1.0`.",
-        "Uniformity (no tensile instability): before the force maximum the strain outside the imperfection has the "
-        "mean of the FE's within 0.002 at 10, 20 and 30 % elongation and a spread (max - min over the layers) of "
-        "0.013-0.016 / 0.026 / 0.034-0.046 against the FE's 0.018-0.020 / 0.025-0.033 / 0.064-0.072: spg's bar is as "
-        "uniform as the FE's or more (its neck develops more slowly, so less of its strain gradient reaches past the "
-        "imperfection); no clustering or localisation away from the imperfection appears before the maximum. "
-        "(`r_min<e>_mm`, the smallest layer radius, equals the mid-length radius before necking.)",
+        "Uniformity (no tensile instability): before the force maximum the strain outside the imperfection (|Z| > "
+        "2.5 mm) has the mean of the FE's within 0.002 at 10 and 20 % elongation and within 0.005-0.009 at 30 % "
+        "(spg higher: less of the elongation has gone into its slower neck), and a spread (max - min over the layers) "
+        "of 0.013-0.016 / 0.026 / 0.034-0.046 at 10 / 20 / 30 % (three levels) against the FE's 0.014-0.017 / "
+        "0.018-0.023 / 0.038-0.049 (four meshes): the same band, with no clustering or localisation away from the "
+        "imperfection (the profiles in strain.png are smooth and symmetric). At the imperfection spg's strain peak "
+        "is lower than the FE's (0.108 / 0.111 / 0.113 against 0.118 at 10 %) and rises towards it with "
+        "refinement: the approximation smooths the 1 % notch over its support, which is also why its neck starts "
+        "later. (`r_min<e>_mm`, the smallest layer radius, equals the mid-length radius of the default runs: "
+        "their neck is at mid-length.)",
         "## spg against the FE (signed %, neck radius in mm)",
         "`matched`: the FE mesh of the spg spacing's size (R0 / nr); `finest`: the finest FE mesh of the run. "
         "`r_neck<e>_mm`: the mean radius of the mid-length layer's lateral particles at elongation e (spg) and the "
