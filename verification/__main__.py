@@ -28,7 +28,7 @@ STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", 
 #: studies run without --study. The Taylor bar runs only when named: its full levels take hours
 #: (cached per case, so it can be built up over several runs); --quick --study taylor takes minutes.
 #: The upsetting and tension studies (issue 19) run only when named too, so that the measured time of
-#: the default run stays what the README states (they take about 10 and 20 minutes of one core).
+#: the default run stays what the README states (they take about 12 and 35 minutes of one core).
 DEFAULT_STUDIES = [s for s in STUDIES if s not in ("taylor", "upsetting", "tension")]
 
 
