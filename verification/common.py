@@ -525,3 +525,21 @@ def write_index(quick: bool = False) -> Path:
     path = root / "index.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def run_job(job) -> tuple:
+    """Run an explicit job to its end: ``(status, history, steps, resets)``. A run that stops with
+    a :class:`spg.RunError` (J <= 0, an energy balance above the limit, a material that cannot
+    return) is a result, not an error: status ``"failed: <message>"`` and the history up to the
+    stop."""
+    import pandas as pd
+    import spg
+    from spg.explicit.job import HISTORY_COLUMNS
+
+    try:
+        res = job.run(progress=False)
+        return "completed", res.history, res.steps, res.resets
+    except spg.RunError as exc:
+        return (f"failed: {str(exc)[:300]}", pd.DataFrame(job.rows, columns=list(HISTORY_COLUMNS)),
+                job.integ.step, job.resets)
+

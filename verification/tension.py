@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 
 from .common import (ROOT, begin_study, cached, command_line, markdown_table, new_figure, save_figure, set_command,
-                     write_csv, write_markdown)
+                     run_job, write_csv, write_markdown)
 
 STUDY = "tension"
 SCENE = ROOT / "verification" / "scenes" / "tension.toml"
@@ -250,16 +250,7 @@ def simulate(spacing_mm: float, critical: float = CRITICAL, max_elongation: floa
 
     job.callback = record
     setup = time.perf_counter() - t0
-    status = "completed"
-    try:
-        res = job.run(progress=False)
-        hist, steps, resets = res.history, res.steps, res.resets
-    except spg.RunError as exc:
-        status = f"failed: {str(exc)[:300]}"
-        from spg.explicit.job import HISTORY_COLUMNS
-
-        hist = pd.DataFrame(job.rows, columns=list(HISTORY_COLUMNS))
-        steps, resets = job.integ.step, job.resets
+    status, hist, steps, resets = run_job(job)
     wall_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
     x = body.positions(job.integ.d)
     fields = job.fields()

@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from .common import (ROOT, begin_study, cached, command_line, markdown_table, new_figure, richardson,
-                     save_figure, set_command, write_csv, write_markdown)
+                     run_job, save_figure, set_command, write_csv, write_markdown)
 
 STUDY = "upsetting"
 SCENE = ROOT / "verification" / "scenes" / "upsetting.toml"
@@ -150,16 +150,7 @@ def simulate(spacing_mm: float, friction: float, scheme: str = "default") -> dic
 
     job.callback = record
     setup = time.perf_counter() - t0
-    status = "completed"
-    try:
-        res = job.run(progress=False)
-        hist, steps, resets = res.history, res.steps, res.resets
-    except spg.RunError as exc:
-        status = f"failed: {str(exc)[:300]}"
-        from spg.explicit.job import HISTORY_COLUMNS
-
-        hist = pd.DataFrame(job.rows, columns=list(HISTORY_COLUMNS))
-        steps, resets = job.integ.step, job.resets
+    status, hist, steps, resets = run_job(job)
     wall_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
     x = job.body.positions(job.integ.d)
     Z0, z, r = _layers(X, x, H0 / 2)
