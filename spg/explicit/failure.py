@@ -176,7 +176,7 @@ def _ill_conditioned(nb: Neighbors, rows: np.ndarray, drop: np.ndarray, owner: n
     return out
 
 
-def particle_criteria(body, d: np.ndarray, names) -> dict:
+def particle_criteria(body, names) -> dict:
     """Particle values of the particle-based criteria ``names`` (out of "plastic_strain",
     "principal_stress", "shear_strain") from the body's committed state: dict name -> (N,)."""
     out = {}
@@ -401,7 +401,7 @@ class Failure(Effect):
         if not i.size:
             return 0
         hit = np.zeros(i.size, dtype=bool)
-        pc = particle_criteria(body, d, [c for c in self.criteria if c != "bond_stretch"])
+        pc = particle_criteria(body, [c for c in self.criteria if c != "bond_stretch"])
         for c, q in pc.items():
             hit |= 0.5 * (q[i] + q[j]) >= self.params[c]
         if "bond_stretch" in self.criteria:

@@ -222,7 +222,7 @@ class Discretization:
 
     def _point_rule(self) -> IntegrationPoints:
         rule = self.rule
-        N, d = self.cloud.n, self.cloud.dim
+        N = self.cloud.n
         s = rule.stress_per_particle
         x = rule.all_points()
         parent = np.concatenate([np.arange(N), np.repeat(np.arange(N), s)])
