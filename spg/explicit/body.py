@@ -38,6 +38,7 @@ from ..integration.mass import lumped_mass
 from ..integration.discretization import Discretization
 from ..core.errors import InputError, InputTypeError
 from ..core.options import Options
+from ..geometry.cut import cut_reference
 from ..geometry.particles import ParticleCloud
 from ..integration.points import IntegrationPoints
 
@@ -103,6 +104,8 @@ class Body:
         positions ``x_I = X_I + particle_values @ d`` (see :meth:`positions`).
     hooks : tuple of the hook objects.
     last_point_map : (P,) point map new -> old of the last reference reset (None before one).
+    carried : :class:`spg.geometry.cut.Carried` sub-cells of the source-mesh cells left out
+        across a crack, carried by their particles (absent until a reset leaves a cell out).
     timings : accumulated wall times ("kinematics", "material", "force").
     """
 
@@ -540,6 +543,22 @@ class Body:
         return out / self._cons_count.reshape((-1,) + (1,) * (v.ndim - 1))
 
     # -- reference reset -----------------------------------------------------------------------
+    def _reference_cells(self):
+        """(E,) bool over ``cloud.cells``: the cells every hook's ``reference_cells`` keeps, or
+        None when they keep all of them."""
+        keep = None
+        for h in self.hooks:
+            fn = hook(h, "reference_cells")
+            k = None if fn is None else fn(self)
+            if k is None:
+                continue
+            k = np.asarray(k, dtype=bool)
+            if k.shape != (self.cloud.cells.shape[0],):
+                raise InputError(f"{type(h).__name__}.reference_cells returned shape {k.shape}, expected "
+                                 f"({self.cloud.cells.shape[0]},): one entry per source-mesh cell")
+            keep = k.copy() if keep is None else keep & k
+        return None if keep is None or keep.all() else keep
+
     def reset(self, d: np.ndarray) -> None:
         """Make the current configuration the reference (updated Lagrangian kernel).
 
@@ -556,6 +575,14 @@ class Body:
         signs change under rotation and stretch), so each new stabilization point takes the
         history of the old point of its group nearest to it in the current configuration
         (:func:`match_points`).
+
+        Cells across a crack: the hooks' ``reference_cells`` (:mod:`spg.explicit.effects`) may
+        leave source-mesh cells out of the new reference (the failure effect leaves out the
+        cells across its broken bonds and those of its free mass points); the new reference is
+        then built on the kept cells and the left-out cells' material is carried by their
+        vertices (:func:`spg.geometry.cut.cut_reference`; ``carried`` holds it from then on),
+        so every particle keeps a nodal domain and the integration points keep their number
+        and grouping. While no cell is left out this is the plain rebuild on the whole mesh.
 
         If the new reference cannot be built (an inverted or degenerate deformed mesh, or
         shape functions that fail where the deformed boundary is no longer convex) the body
@@ -577,8 +604,16 @@ class Body:
         rel_old = np.einsum("pij,pj->pi", F[:, : self.dim, : self.dim], old.x - self.cloud.X[old.parent])
         saved = dict(self.__dict__)
         old_cloud = self.cloud
+        keep = self._reference_cells()  # outside the try: a bad hook is an error, not a failed reset
         try:
-            cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
+            carried = getattr(self, "carried", None)
+            if keep is None and carried is None:
+                cloud = ParticleCloud.from_arrays(x, self.cloud.cells, self.cloud.cell_type)
+            else:  # cells left out across a crack: their material is carried by their vertices
+                if keep is None:
+                    keep = np.ones(self.cloud.cells.shape[0], dtype=bool)
+                Fp = self.particle_average(np.ascontiguousarray(F[: self.n_cons]))[:, : self.dim, : self.dim]
+                cloud, self.carried = cut_reference(self.cloud, x, keep, Fp, carried)
             if self.frames is not None:  # the adaptive kernel: frames turn with the material
                 from ..approximation.frames import corotated_frames
                 from ..approximation.neighbors import dilation_vector

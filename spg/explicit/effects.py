@@ -36,13 +36,15 @@ Hooks (all optional; the base class's are no-ops) and where they are called:
 * :meth:`Effect.fields` — :meth:`spg.explicit.job.Job.fields` (output frames) and
   :meth:`spg.explicit.job.Job.final`;
 * :meth:`Effect.reset` — end of :meth:`spg.explicit.body.Body.reset`;
+* :meth:`Effect.reference_cells` — start of :meth:`spg.explicit.body.Body.reset`, before the new
+  reference is built (which source-mesh cells it keeps);
 * :meth:`Effect.approximation` — :meth:`spg.integration.discretization.Discretization.neighbors`
   after the visibility filter (as one of its ``pair_filters``);
 * :meth:`Effect.state` / :meth:`Effect.load_state` — :meth:`spg.explicit.job.Job.save_checkpoint`
   / :meth:`spg.explicit.job.Job.load_checkpoint`.
 
-Which object gets which hooks: :class:`spg.explicit.body.Body` ``hooks=`` (approximation and
-reset; needed when the body is built) and :class:`spg.explicit.job.Job` ``effects=`` (build,
+Which object gets which hooks: :class:`spg.explicit.body.Body` ``hooks=`` (approximation,
+reference_cells and reset; needed when the body is built) and :class:`spg.explicit.job.Job` ``effects=`` (build,
 force, step, fields, state); a job adds its effects to its body's hooks and takes the body's
 hooks as effects too, so an effect passed to either gets all its hooks called.
 
@@ -64,7 +66,7 @@ from ..core.schema import Key
 EFFECTS = Registry("effect", "scene.effects")
 
 KINDS = ("material", "condition", "hook")
-HOOKS = ("build", "force", "step", "fields", "reset", "approximation", "state", "load_state")
+HOOKS = ("build", "force", "step", "fields", "reset", "reference_cells", "approximation", "state", "load_state")
 
 
 class Effect:
@@ -154,6 +156,16 @@ class Effect:
         identity where the points kept their order), ``old_points`` / ``new_points``
         (:class:`spg.IntegrationPoints`), ``old_cloud`` / ``new_cloud`` (the particles before and
         after; the particle order is kept)."""
+
+    def reference_cells(self, body):
+        """Which source-mesh cells the next reference keeps: an (E,) bool array over
+        ``body.cloud.cells`` (True: kept), or None (all of them). Called at the start of
+        :meth:`spg.explicit.body.Body.reset`, before the new reference is built at the moved
+        particles; the body keeps the cells that every hook keeps. A cell left out stays out
+        at every later reset (it is no longer in ``body.cloud.cells``); its material is carried
+        by its vertices (:mod:`spg.geometry.cut`). While no hook leaves a cell out, the reset
+        is the plain rebuild on the whole mesh (bit for bit)."""
+        return None
 
     def approximation(self, disc, points, neighbors, owners=None):
         """Pair filter of the approximation: return ``neighbors``

@@ -248,7 +248,8 @@ class Failure(Effect):
         self.known = np.empty(0, np.int64)  # every pair admitted so far
         self.free = None
         self.n0 = None  # first bonds per particle
-        self.counts = {"broken": 0, "refused": 0, "free": 0, "failure_resets": 0, "failed_resets": 0}
+        self.counts = {"broken": 0, "refused": 0, "free": 0, "failure_resets": 0, "failed_resets": 0,
+                       "cells_out": 0}
         self._requested = None  # job.resets when a reset was requested
         self._tree = (None, None)
         self._bonds = None  # (i, j) of the intact bonds, cached until the sets change
@@ -345,6 +346,26 @@ class Failure(Effect):
         if neighbors.cut is not None:
             cut |= neighbors.cut
         return Neighbors(indptr, neighbors.indices[keep], neighbors.dx[keep], cut)
+
+    # -- the cells of a reset ---------------------------------------------------------------
+    def reference_cells(self, body):
+        """The source-mesh cells the next reference keeps (the ``reference_cells`` hook,
+        :mod:`spg.explicit.effects`): all but the cells *across the crack*, those with a pair of
+        vertices that is broken (by a criterion, or refused because it crosses the crack) and
+        those with a vertex that is a free mass point (module docstring, "Resets across a
+        crack"). None while no bond is broken and no particle is free (the plain reset)."""
+        if self.n is None or (not self.broken.size and not self.free.any()):
+            return None
+        cells = body.cloud.cells
+        a, b = np.triu_indices(cells.shape[1], 1)
+        across = _member(_keys(cells[:, a], cells[:, b], self.n), self.broken).any(axis=1)
+        across |= self.free[cells].any(axis=1)
+        return ~across
+
+    def reset(self, body, remap) -> None:
+        """After a successful reset: ``counts["cells_out"]``, the source-mesh cells left out so far."""
+        carried = getattr(body, "carried", None)
+        self.counts["cells_out"] = 0 if carried is None else int(carried.cells)
 
     # -- bonds ---------------------------------------------------------------------------------
     def bonds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -257,7 +257,8 @@ class ParticleCloud:
         return cls.from_arrays(points, cells, cell_type, orientation=default if orientation is None else orientation)
 
     @classmethod
-    def from_arrays(cls, points, cells, cell_type: str, orientation: str = "consistent") -> "ParticleCloud":
+    def from_arrays(cls, points, cells, cell_type: str, orientation: str = "consistent",
+                    orphans: str = "refuse") -> "ParticleCloud":
         """Particles at the nodes of a mesh given as arrays.
 
         Parameters
@@ -276,6 +277,13 @@ class ParticleCloud:
             simplices): every cell is re-ordered to positive on its own; cells whose
             Jacobian vanishes or changes sign inside are rejected, and an inverted cell is
             detected geometrically, as two neighbours on the same side of their shared face.
+        orphans : {"refuse", "keep"}
+            ``"refuse"`` (the default, for user input): a point that no cell references is an
+            error (an orphaned node). ``"keep"``: such points stay particles with an empty nodal
+            domain (volume 0, centroid at the particle, second moment 0, spacing 0), for a
+            caller that supplies their domains itself (the reference reset across a crack,
+            :func:`spg.geometry.cut.cut_reference`); such a cloud is not ready for integration
+            until it has.
 
         Returns
         -------
@@ -303,8 +311,10 @@ class ParticleCloud:
             raise InputError(f"cell type {cell_type!r} needs {d}D points, got points of shape {points.shape}")
         if orientation not in ("consistent", "any"):
             raise InputError(f"orientation must be 'consistent' or 'any', got {orientation!r}")
+        if orphans not in ("refuse", "keep"):
+            raise InputError(f"orphans must be 'refuse' or 'keep', got {orphans!r}")
         cells = _check_cells(cells, cell_type, points.shape[0])
-        return _build(points, cells, cell_type, orient_each=orientation == "any")
+        return _build(points, cells, cell_type, orient_each=orientation == "any", orphans=orphans == "keep")
 
     @classmethod
     def grid(cls, lower, upper, shape, jitter: float = 0.0, seed: int = 0, periodic: bool = False,
@@ -620,7 +630,7 @@ def _orient(cells: np.ndarray, cell_type: str, jac_min: np.ndarray, jac_max: np.
 def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray | None = None,
            n_out: int | None = None, period: np.ndarray | None = None,
            origin: np.ndarray | None = None, X_out: np.ndarray | None = None,
-           orient_each: bool = False, prevalidated: bool = False) -> ParticleCloud:
+           orient_each: bool = False, prevalidated: bool = False, orphans: bool = False) -> ParticleCloud:
     """Shared constructor.
 
     Parameters
@@ -645,6 +655,9 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
         The caller guarantees distinct particles and positively oriented, valid cells
         (tensor grids: by construction and by the jitter quality check), which skips the
         coincidence search and the Jacobian checks.
+    orphans : bool
+        Keep nodes that no cell references, with an empty nodal domain (see
+        :meth:`ParticleCloud.from_arrays`), instead of refusing them.
     """
     d = Xu.shape[1]
     if fold is None:
@@ -653,7 +666,7 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
         _check_points(X, None, None, prevalidated)
         used = np.bincount(cells_u.ravel(), minlength=n_out)
         unused = np.flatnonzero(used == 0)
-        if unused.size:
+        if unused.size and not orphans:
             raise MeshError(f"particle {unused[0]} (at {X[unused[0]]}) is not referenced by any cell "
                              f"({unused.size} such nodes); remove orphaned nodes (meshio: "
                              "mesh.remove_orphaned_nodes())")
@@ -678,7 +691,10 @@ def _build(Xu: np.ndarray, cells_u: np.ndarray, cell_type: str, fold: np.ndarray
     index = cells_u if fold is None else fold[cells_u]
     V, S1, S2, _, _ = _dc.dual_moments(Xu, cells_u, cell_type, index=index, n_out=n_out)
 
-    off = S1 / V[:, None]
+    if orphans:  # an empty nodal domain: centroid at the particle, no moments
+        off = np.divide(S1, V[:, None], out=np.zeros_like(S1), where=V[:, None] != 0.0)
+    else:
+        off = S1 / V[:, None]
     centroid = X + off
     M = S2 - V[:, None, None] * off[:, :, None] * off[:, None, :]
     M = 0.5 * (M + M.transpose(0, 2, 1))

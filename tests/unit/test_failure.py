@@ -150,17 +150,21 @@ def test_a_bar_pulled_apart_separates_and_conserves_mass_and_momentum(approximat
 @pytest.mark.parametrize("approximation", ["rk", "gmf"])
 def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets(approximation):
     # The bar of the test above is cut in two; at t1 every velocity is reversed (an impulse
-    # that sends the motion back the way it came), so the halves return to about their first
-    # spacing at 2 t1 (the crack is closed: the particles of the two faces are back within each
-    # other's supports), and at 2 t1 reversed again, with a reference reset every 20 steps. The
-    # pairs the resets propose across the closed crack are refused, no broken pair re-forms, and
-    # no integration point of one half sees a particle of the other once the bar has separated.
+    # that sends the motion back the way it came) and the halves are set sliding along the crack
+    # (+-SLIDE in y), so at 2 t1 they are back at about their first spacing across it but shifted
+    # along it by one spacing h (the crack is closed: the particles of the two faces are back
+    # within each other's supports, and pairs that were never bonds come within them), and at
+    # 2 t1 reversed again, with a reference reset every 20 steps. The pairs the resets propose
+    # across the closed crack are refused, no broken pair re-forms, and no integration point of
+    # one half sees a particle of the other once the bar has separated.
     cloud, body, eff = _bar(approximation=approximation)
     right = _half(cloud)
     h = L / GRID[0]
     v = np.zeros((cloud.n, 2))
     v[:, 0] = np.where(right, V, -V)
     t1 = 1.0e-5
+    slide = np.zeros((cloud.n, 2))
+    slide[:, 1] = np.where(right, 1.0, -1.0) * h / (4.0 * t1)  # relative slide h over t1
     broken_seen, cross, gaps, flips = [], [], [], []
 
     def reverse(job):
@@ -169,6 +173,9 @@ def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets(approxim
             k0 = job.integ.kinetic()
             job.integ.u = -job.integ.u
             job.integ.v = -job.integ.v
+            if not flips:
+                job.integ.u = job.integ.u + slide
+                job.integ.v = job.integ.v + slide
             job.monitor.external_work += job.integ.kinetic() - k0  # the impulse's work, booked
             flips.append(t)
         broken_seen.append(eff.broken.copy())
@@ -241,3 +248,140 @@ def test_failure_state_survives_a_checkpoint(tmp_path):
     assert eff2.counts["broken"] > 0
     np.testing.assert_array_equal(eff2.broken, eff3.broken)
     np.testing.assert_array_equal(r2.final.u, r3.final.u)
+
+
+# -- resets across an open crack ----------------------------------------------------------------
+
+def test_a_cut_reference_of_an_affine_motion_is_the_moved_mesh():
+    # Under x = A X + c every sub-cell maps exactly with A, so the nodal domains of the cut
+    # reference (cells left out, their sub-cells carried with F = A) are those of the whole mesh
+    # at x: volume, centroid and second moment to round-off, also for the particles that keep
+    # no cell (the corner particle 0 and the particles of a whole column)
+    from spg.geometry.cut import cut_reference
+
+    cloud = spg.ParticleCloud.grid([0.0, 0.0], [1.0, 0.5], (6, 3), cell="quad")
+    A = np.array([[1.3, 0.4], [-0.2, 0.9]])
+    x = cloud.X @ A.T + np.array([0.3, -0.1])
+    whole = spg.ParticleCloud.from_arrays(x, cloud.cells, "quad")
+    keep = np.ones(cloud.cells.shape[0], dtype=bool)
+    keep[[0, 7, 8]] = False
+    keep[np.any(cloud.cells == 6, axis=1)] = False  # the cells of the particle on (1, 0): it keeps none
+    F = np.tile(A, (cloud.n, 1, 1))
+    cut, carried = cut_reference(cloud, x, keep, F)
+    assert np.array_equal(cut.cells, cloud.cells[keep]) and carried.cells == int((~keep).sum())
+    scale = whole.volume.max()
+    np.testing.assert_allclose(cut.volume, whole.volume, rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(cut.centroid, whole.centroid, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(cut.second_moment, whole.second_moment, rtol=0, atol=1e-13 * scale)
+    # and a second cut reference from this one (carried sub-cells mapped again) stays exact
+    B = np.array([[0.8, -0.3], [0.1, 1.1]])
+    y = x @ B.T
+    keep2 = np.ones(cut.cells.shape[0], dtype=bool)
+    keep2[-1] = False
+    cut2, carried2 = cut_reference(cut, y, keep2, np.tile(B, (cloud.n, 1, 1)), carried)
+    whole2 = spg.ParticleCloud.from_arrays(y, cloud.cells, "quad")
+    np.testing.assert_allclose(cut2.volume, whole2.volume, rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(cut2.second_moment, whole2.second_moment, rtol=0, atol=1e-13 * scale)
+    assert carried2.cells == carried.cells + 1
+
+
+def test_orphaned_nodes_stay_refused_for_user_input():
+    cloud = spg.ParticleCloud.grid([0.0, 0.0], [1.0, 1.0], (2, 2), cell="quad")
+    cells = cloud.cells[1:]  # particle 0 is in the first cell only
+    with pytest.raises(spg.MeshError, match="particle 0 .* is not referenced by any cell"):
+        spg.ParticleCloud.from_arrays(cloud.X, cells, "quad")
+    kept = spg.ParticleCloud.from_arrays(cloud.X, cells, "quad", orphans="keep")
+    assert kept.volume[0] == 0.0 and np.array_equal(kept.centroid[0], cloud.X[0])
+    with pytest.raises(spg.InputError, match="orphans must be"):
+        spg.ParticleCloud.from_arrays(cloud.X, cells, "quad", orphans="yes")
+
+
+@pytest.mark.parametrize("approximation", ["rk", "gmf"])
+def test_resets_go_on_after_the_bar_has_separated(approximation):
+    # The pulled bar of the tests above, run until its halves are several spacings apart, with a
+    # reference reset every 20 steps (and one after every failure check that broke bonds). Each
+    # reset after the separation leaves out the source-mesh cells across the crack (a broken or
+    # refused vertex pair, or a free mass point among its vertices) and carries their material
+    # with their vertices; without that, the cells across the gap are stretched over it and
+    # those of the free mass points invert (on 360d2ef the RK run stops with J < 0 at 89 us, the
+    # GMF run has 3 failed resets and an energy error of 1.3e-5).
+    cloud, body, eff = _bar(approximation=approximation)
+    right = _half(cloud)
+    h = L / GRID[0]
+    v = np.zeros((cloud.n, 2))
+    v[:, 0] = np.where(right, V, -V)
+    mass0 = body.mass.copy()
+    p0 = mass0 @ v
+    end = 1.5e-4  # the halves 2 V end = 6 mm = 2.4 h apart, less the elastic rebound
+    seen = []
+
+    def record(j):
+        seen.append((j.resets, _cross_pairs(j.body, right), j.monitor.error(), j.body.mass @ j.integ.v,
+                     float(np.min(j.body.last["J"]))))
+
+    job = Job(body, v, end_time=end, effects=[eff], reset=ResetTrigger(interval=20), callback=record)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no failed reset, no energy warning
+        job.run(progress=False)
+    resets = np.array([s[0] for s in seen])
+    cross = np.array([s[1] for s in seen])
+    sep = int(np.argmax(cross == 0))
+    assert cross[sep] == 0 and cross[sep:].max() == 0  # separated, and it stays so
+    # every reset after the separation succeeded: none failed, and there were many
+    assert job.reset_failures == 0 and eff.counts["failed_resets"] == 0
+    assert resets[-1] - resets[sep] >= 10
+    # the balance is an identity of the scheme (the work of the same stresses by the trapezoidal
+    # rule, a reset's change of the scheme's kinetic energy booked as reset_work): its error is the
+    # round-off of a sum of one term per step, each at most eps / MOMENT_RATIO of the scale (the
+    # conditioning of a cut point, as for the momentum below)
+    steps = len(seen)
+    bound = steps * np.finfo(float).eps / MOMENT_RATIO
+    assert max(s[2] for s in seen) < bound
+    # mass bit for bit; momentum to round-off (the bound of the first pulled-bar test)
+    assert np.array_equal(body.mass, mass0)
+    P = np.array([s[3] for s in seen])
+    assert np.max(np.abs(P - p0)) <= bound * float(mass0 @ np.abs(v[:, 0]))
+    # J > 0 at every point of every step (a free mass point's points have J of its last reference)
+    assert min(s[4] for s in seen) > 0.0
+    x = body.positions(job.integ.d)
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(job.fields()["stress"]))
+    assert x[right, 0].min() - x[~right, 0].max() > 2 * h
+    # the cells left out are those across the crack and no other: read off the shape functions
+    # (not the effect's sets), a cell is left out exactly when the approximation no longer couples
+    # all its vertices (a vertex pair of which neither particle's points see the other)
+    kept = body.cloud.cells
+    out = cloud.cells[~np.isin(_cell_keys(cloud.cells), _cell_keys(kept))]
+    assert out.shape[0] == eff.counts["cells_out"] > 0
+    coupled = _coupled_pairs(body)
+    assert _decoupled(out, coupled, cloud.n).all() and not _decoupled(kept, coupled, cloud.n).any()
+    # the carried material: the nodal volumes sum to the volume of the material (the mass over
+    # the density) within its elastic volume change, below 2 v / c = 6e-3 in this bar (without
+    # the carried sub-cells a cell stretched over the gap would add the gap: 2.4 h H, 6 %)
+    assert np.all(body.cloud.volume > 0.0)
+    vol = float(body.mass.sum()) / RHO
+    assert abs(body.cloud.volume.sum() - vol) < 6e-3 * vol
+
+
+def _cell_keys(cells):
+    """One int64 key per cell (its sorted vertex ids), to compare cell lists."""
+    s = np.sort(cells, axis=1).astype(np.int64)
+    n = int(s.max()) + 1
+    k = np.zeros(s.shape[0], dtype=np.int64)
+    for c in range(s.shape[1]):
+        k = k * n + s[:, c]
+    return k
+
+
+def _coupled_pairs(body):
+    """Sorted int64 keys ``min * N + max`` of the (owner, neighbour) pairs of the body's points."""
+    p = body.points
+    own = p.parent[p.rows()].astype(np.int64)
+    nb = p.indices.astype(np.int64)
+    return np.unique(np.minimum(own, nb) * p.n_particles + np.maximum(own, nb))
+
+
+def _decoupled(cells, coupled, n):
+    """(E,) bool: cells with a pair of vertices that is not among the ``coupled`` keys."""
+    a, b = np.triu_indices(cells.shape[1], 1)
+    i, j = cells[:, a].astype(np.int64), cells[:, b].astype(np.int64)
+    return (~np.isin(np.minimum(i, j) * n + np.maximum(i, j), coupled)).any(axis=1)
