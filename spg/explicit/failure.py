@@ -49,6 +49,20 @@ gradient), so it carries no stress and flies on with its velocity. A point that 
 leave with too few or degenerate neighbours takes the constant approximation of its nearest
 particle (:attr:`degenerate_points`): no strain, no force, no NaN.
 
+**Resets across a crack** (:meth:`Failure.reference_cells`, the ``reference_cells`` hook of
+:mod:`spg.explicit.effects`; docs/method.md section 12). A reset rebuilds the nodal domains on the
+source mesh at the moved particles; the cells *across the crack* are left out of it: those with
+a pair of vertices that is broken (or refused) and those with a free mass point among their
+vertices. Any two vertices of a cell lie within each other's supports, so a cell whose vertices
+are all still bonded is deformed by one continuous approximation, and a cell that is not has
+lost what keeps it from being stretched over the gap or folded (the moved mesh was refused
+there before, and the run went on in the old reference with a jump in its energy). A particle
+left without an intact cell shares no material with a neighbour and becomes a free mass point
+(then the ``min_bonds`` cascade); that leaves out no further cell. The material of the left-out
+cells is carried by their vertices (:mod:`spg.geometry.cut`), so every particle keeps its
+integration points and a nodal domain of the material it holds. While no bond is broken and no
+particle is free, every cell is kept: the plain reset, bit for bit.
+
 **Where it applies.** A point rule (``integration = "spg"`` or ``"dni"``), with either
 approximation. With GMF the points that a broken bond cuts (and any GMF point without a
 solution) are evaluated with the linear RK approximation on their remaining neighbours
@@ -353,13 +367,23 @@ class Failure(Effect):
         :mod:`spg.explicit.effects`): all but the cells *across the crack*, those with a pair of
         vertices that is broken (by a criterion, or refused because it crosses the crack) and
         those with a vertex that is a free mass point (module docstring, "Resets across a
-        crack"). None while no bond is broken and no particle is free (the plain reset)."""
+        crack"). A particle left without a kept cell is freed here (with the ``min_bonds``
+        cascade, which may free more and so leave out more cells, until none is left without
+        one); like a broken bond, that takes effect in the rebuild of this reset. None while no
+        bond is broken and no particle is free (the plain reset)."""
         if self.n is None or (not self.broken.size and not self.free.any()):
             return None
         cells = body.cloud.cells
         a, b = np.triu_indices(cells.shape[1], 1)
-        across = _member(_keys(cells[:, a], cells[:, b], self.n), self.broken).any(axis=1)
-        across |= self.free[cells].any(axis=1)
+        cut = _member(_keys(cells[:, a], cells[:, b], self.n), self.broken).any(axis=1)
+        for _ in range(100):  # a particle left without an intact cell is freed (with the min_bonds cascade)
+            across = cut | self.free[cells].any(axis=1)
+            kept = np.zeros(self.n, dtype=bool)
+            kept[cells[~across].ravel()] = True
+            stranded = ~kept & ~self.free
+            if not stranded.any():
+                break
+            self._free_few(stranded)
         return ~across
 
     def reset(self, body, remap) -> None:
@@ -437,14 +461,23 @@ class Failure(Effect):
         self.crack = np.union1d(self.crack, k)
         self.counts["broken"] += int(k.size)
         self._bonds = None
-        for _ in range(100):  # free the particles left with too few bonds, until none is
-            few = (self._bond_counts() < self.min_bonds) & ~self.free
+        self._free_few()
+        return int(k.size)
+
+    def _free_few(self, also=None) -> None:
+        """Free the particles ``also`` ((N,) bool, optional) and then those left with fewer than
+        ``min_bonds`` intact bonds, until none is."""
+        if also is not None and (also & ~self.free).any():
+            self.free |= also
+            self._bonds = None
+        min_bonds = getattr(self, "min_bonds", None) or int(self.params.get("min_bonds") or self.dim)
+        for _ in range(100):
+            few = (self._bond_counts() < min_bonds) & ~self.free
             if not few.any():
                 break
             self.free |= few
-            self.counts["free"] = int(self.free.sum())
             self._bonds = None
-        return int(k.size)
+        self.counts["free"] = int(self.free.sum())
 
     def fields(self, job) -> dict:
         if self.n0 is None:

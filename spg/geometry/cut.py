@@ -130,8 +130,27 @@ def cut_reference(old: ParticleCloud, x: np.ndarray, keep: np.ndarray, F: np.nda
     spacing = mesh.spacing.copy()
     orphan = np.bincount(mesh.cells.ravel(), minlength=N) == 0
     spacing[orphan] = old.spacing[orphan]
-    cloud = dataclasses.replace(mesh, volume=V, centroid=mesh.X + c, second_moment=M, spacing=spacing)
+    cloud = dataclasses.replace(mesh, volume=V, centroid=mesh.X + c, second_moment=M, spacing=spacing,
+                                facets=_surface_facets(mesh.facets, old.facets))
     return cloud, gone
+
+
+def _surface_facets(new: BoundaryFacets, old: BoundaryFacets) -> BoundaryFacets:
+    """The facets of ``new`` that are facets of ``old`` too (the same vertex set): the body's
+    surface without the faces that leaving cells out exposed. Those faces are not the surface of
+    the material: the carried sub-cells reach beyond them to about the middle of the left-out
+    cells, and the crack itself is the failure effect's (its broken pairs, which no
+    approximation crosses); as facets they would put the carried material outside the body
+    (nodal points and stress points outside it, supports cut off by the visibility criterion)."""
+    if new.count == 0 or old.count == 0:
+        return BoundaryFacets.empty(new.normal.shape[1], new.nodes.shape[1], new.points.shape[1])
+    kb, ka = np.sort(old.nodes, axis=1), np.sort(new.nodes, axis=1)
+    inv = np.asarray(_dc.unique_rows(np.concatenate([kb, ka]), return_inverse=True)[1]).reshape(-1)
+    b, a = inv[: kb.shape[0]], inv[kb.shape[0]:]
+    on = np.isin(a, b)
+    return BoundaryFacets(nodes=new.nodes[on], area=new.area[on], normal=new.normal[on], centroid=new.centroid[on],
+                          points=new.points[on], weights=new.weights[on],
+                          point_normals=None if new.point_normals is None else new.point_normals[on])
 
 
 __all__ = ["Carried", "cut_reference", "subcell_moments"]

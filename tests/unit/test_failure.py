@@ -1,6 +1,8 @@
 """Bond-based failure (the effect ``failure``, spg.explicit.failure): bad input refused before any
 work, a bar pulled apart separates with mass, momentum and the energy book conserved to
-round-off, and a crack closed again by a reversed load does not heal through resets.
+round-off, a crack closed again by a reversed load does not heal through resets, and the resets
+after the separation succeed: they leave out the source-mesh cells across the crack and carry
+their material with the particles (spg.geometry.cut).
 
 The pulled bar: a 2D plane-strain elastic steel bar (100 x 20 mm, 41 x 9 particles) whose halves
 start at -20 / +20 m/s. The step in the initial velocity loads the middle section at once with
@@ -154,10 +156,14 @@ def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets(approxim
     # (+-SLIDE in y), so at 2 t1 they are back at about their first spacing across it but shifted
     # along it by one spacing h (the crack is closed: the particles of the two faces are back
     # within each other's supports, and pairs that were never bonds come within them), and at
-    # 2 t1 reversed again, with a reference reset every 20 steps. The pairs the resets propose
+    # 2 t1 reversed again, with a reference reset every 10 steps. The pairs the resets propose
     # across the closed crack are refused, no broken pair re-forms, and no integration point of
-    # one half sees a particle of the other once the bar has separated.
-    cloud, body, eff = _bar(approximation=approximation)
+    # one half sees a particle of the other once the bar has separated. The critical stretch is
+    # 2.5e-3, below the strain 3e-3 of the initial step, so the middle section breaks, but above
+    # the 1e-3 of the other tests: there a band of several columns breaks and its particles, left
+    # without an intact cell, become free mass points, which leaves the faces further apart than
+    # a support (1.5 h) when the crack closes, and no pair across it is ever proposed.
+    cloud, body, eff = _bar({"criterion": ["bond_stretch"], "bond_stretch": 2.5e-3}, approximation=approximation)
     right = _half(cloud)
     h = L / GRID[0]
     v = np.zeros((cloud.n, 2))
@@ -181,9 +187,11 @@ def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets(approxim
         broken_seen.append(eff.broken.copy())
         cross.append(_cross_pairs(job.body, right))
         x = job.body.positions(job.integ.d)
-        gaps.append((t, x[right, 0].min() - x[~right, 0].max()))
+        # the opening: the distance of the halves' mean positions (their centres of mass, up to the
+        # half column of lighter boundary particles), which no free mass point's flight disturbs
+        gaps.append((t, x[right, 0].mean() - x[~right, 0].mean()))
 
-    job = Job(body, v, end_time=3e-5, effects=[eff], reset=ResetTrigger(interval=20), callback=reverse)
+    job = Job(body, v, end_time=3e-5, effects=[eff], reset=ResetTrigger(interval=10), callback=reverse)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no energy warning, no failed reset
         job.run(progress=False)
@@ -191,9 +199,10 @@ def test_a_crack_closed_by_a_reversed_load_does_not_heal_through_resets(approxim
     assert job.resets >= 10 and len(flips) == 2
     t, g = np.array(gaps).T
     # the crack opened and was closed again: near 2 t1 the halves are back at their first spacing
-    opened = g[t <= t1].max() - h
+    g0 = cloud.X[right, 0].mean() - cloud.X[~right, 0].mean()
+    opened = g[t <= t1].max() - g0
     assert opened > 0.5 * 2 * V * t1
-    assert g[np.argmin(np.abs(t - flips[1]))] - h < 0.2 * opened
+    assert g[np.argmin(np.abs(t - flips[1]))] - g0 < 0.2 * opened
     # pairs across the crack were proposed by the resets and refused
     assert eff.counts["refused"] > 0
     # broken pairs are kept and never re-form (each set contains the one before)
@@ -303,8 +312,10 @@ def test_resets_go_on_after_the_bar_has_separated(approximation):
     # reset after the separation leaves out the source-mesh cells across the crack (a broken or
     # refused vertex pair, or a free mass point among its vertices) and carries their material
     # with their vertices; without that, the cells across the gap are stretched over it and
-    # those of the free mass points invert (on 360d2ef the RK run stops with J < 0 at 89 us, the
-    # GMF run has 3 failed resets and an energy error of 1.3e-5).
+    # those of the free mass points invert (measured on 360d2ef, the same bar run to 200 us: the
+    # RK run stops with J < 0 at 89 us, the GMF run has 3 failed resets and an energy error of
+    # 1.3e-5). A particle left without an intact cell is a free mass point too: without that,
+    # the GMF momentum drifted by 1.3e-6 of sum m |v| here, far above the bound below.
     cloud, body, eff = _bar(approximation=approximation)
     right = _half(cloud)
     h = L / GRID[0]
