@@ -88,8 +88,9 @@ def test_the_crack_starts_at_the_notch_tip_after_the_wave_arrives(coarse):
 
 
 @pytest.mark.long
-@pytest.mark.xfail(strict=True, reason="at h = 2.5 mm the crack from the notch runs at 43 degrees to the notch "
-                                       "(measured, verification/kalthoff.py) against the experiments' 70 +- 15")
+@pytest.mark.xfail(strict=True, reason="at h = 2.5 mm the crack from the notch runs at 45 degrees to the notch "
+                                       "(measured, verification/kalthoff.py; 43 before the resets across the crack, "
+                                       "when the run stopped at 79 us) against the experiments' 70 +- 15")
 def test_the_crack_angle_is_near_the_experiments(coarse):
     assert coarse["fit_points"] >= 3
     assert abs(coarse["angle_deg"] - 70.0) <= BAND
