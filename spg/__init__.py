@@ -26,7 +26,10 @@ entries without edits of spg: ``spg.materials.MATERIALS``, ``spg.EFFECTS``. The 
 references and its verification are documented in the source repository (docs/method.md and the
 reports/ of the verification suite).
 """
-from .statics.boundary import Dirichlet, Traction
+from .core.jitcache import ensure_consistent as _ensure_consistent
+
+_ensure_consistent()  # before any kernel runs: cached kernels of changed sources are dropped
+from .statics.boundary import Dirichlet, Traction  # noqa: E402
 from .core.errors import (InputError, InputTypeError, InvertedCellError, MeshError, ShapeFunctionError, SingularSystemError,
                      SolverError, SPGError)
 from .integration.rules import IntegrationRule, build_rule
