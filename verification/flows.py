@@ -15,8 +15,9 @@ the platens' sticking and the clamped faces make the flows inhomogeneous (barrel
 shear band at the clamped faces). Each case is run with ``kernel = "axes"`` (supports aligned
 with the coordinate axes, sized from the nodal spacing of each reference) and ``kernel =
 "adaptive"`` (supports turned with the material's rotation and sized along the rotated axes:
-spg.approximation.frames). The table says whether each run reached the end, where it stopped
-and why, its resets and its energy balance.
+spg.approximation.frames), and once more with ``kernel = "axes"`` and ``beta = 0`` (``axes-beta0``:
+no stabilization, a probe of where a difference to the FE comes from). The table says whether
+each run reached the end, where it stopped and why, its resets and its energy balance.
 
 Beside each spg run, the same block in the explicit FE of ``references/block_fe.py`` (plane strain
 as one layer of F-bar hexahedra, n x n elements: the same nodes as the spg particles; its own stops
@@ -42,7 +43,12 @@ SIZE = 0.01  # block edge (m)
 #: (cells per edge, platen speed m/s) of the full and the quick run
 LEVELS = {"full": ((8, 50.0), (12, 50.0), (16, 50.0), (10, 20.0)), "quick": ((8, 50.0),)}
 CASES = ("compression", "shear")
-KERNELS = ("axes", "adaptive")
+#: the spg variants: the two kernels with the library's stabilization, and the axis-aligned kernel
+#: without it (beta = 0): the probe of the Taylor and upsetting studies for the stiffening of plastic
+#: zones by the stabilization stress, run to show where a difference to the FE comes from, not as a
+#: recommendation (beta = 0 fails hard cases of reports/stability)
+VARIANTS = {"axes": {"kernel": "axes"}, "adaptive": {"kernel": "adaptive"}, "axes-beta0": {"kernel": "axes", "beta": 0.0}}
+KERNELS = tuple(VARIANTS)
 #: nominal height reductions (compression) and shears gamma (shear) at which the platen forces are compared
 FORCE_AT = {"compression": (0.2, 0.4, 0.6, 0.7, 0.8), "shear": (1.0, 2.0, 3.0, 4.0, 5.0)}
 #: half width of the window of each comparison (in the nominal reduction or gamma)
@@ -62,7 +68,7 @@ def run_case(case: str, kernel: str, n: int, speed: float) -> dict:
     cloud = spg.ParticleCloud.grid([0.0, 0.0], [SIZE, SIZE], (n, n), cell="quad")
     X = cloud.X
     mat = spg.J2Plasticity(200e9, 0.3, 400e6, 1e9)
-    body = Body(cloud, mat, 7800.0, spg.Options(kernel=kernel), effects=frozenset({"plasticity"}))
+    body = Body(cloud, mat, 7800.0, spg.Options(**VARIANTS[kernel]), effects=frozenset({"plasticity"}))
     bottom = np.flatnonzero(X[:, 1] < 1e-9 * SIZE)
     top = np.flatnonzero(X[:, 1] > SIZE * (1 - 1e-9))
     v0 = np.zeros_like(X)
