@@ -338,6 +338,17 @@ class ResetTrigger:
     ``J_min``, ``J_max``: bounds of the incremental J; ``interval``: reset every that many
     steps (0: never by count); ``check_every``: steps between checks of the stretch
     criteria; ``enabled``: False turns resets off (pure Total Lagrangian).
+
+    ``conditioning`` (None: off, the default; else a number in (0, 1)): a trigger on the
+    conditioning of the shape-function systems in the current configuration. Per particle
+    ``I`` the unweighted moment matrix of its reference neighbours ``J`` (the pattern of
+    ``Psi_J(X_I)``) at the current positions, ``sum_J H_J H_J^T`` with ``H_J = [1, (x_J - x_I) /
+    a_I]`` (``a_I`` the mean reference distance to the neighbours), has the eigenvalue ratio
+    ``r_I = lambda_min / lambda_max``; the reference is reset when ``min_I r_I / r_I^0 <
+    conditioning`` (``r_I^0`` at the reference). Under a locally affine motion this measures the
+    incremental stretch (a rotation leaves it at 1); where the neighbours move non-affinely
+    (folding, a shear band across a support) it sees the distortion of the sets themselves,
+    which the stretch of the points' ``F`` does not. See :func:`moment_ratios`.
     """
 
     enabled: bool = True
@@ -346,8 +357,9 @@ class ResetTrigger:
     J_max: float = 1.4
     interval: int = 0
     check_every: int = 10
+    conditioning: float | None = None
 
-    KEYS = ("enabled", "stretch", "J_min", "J_max", "interval", "check_every")
+    KEYS = ("enabled", "stretch", "J_min", "J_max", "interval", "check_every", "conditioning")
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "ResetTrigger":
@@ -363,6 +375,10 @@ class ResetTrigger:
         if not (isinstance(t.J_min, (int, float)) and isinstance(t.J_max, (int, float)) and 0 < t.J_min < 1 < t.J_max):
             raise InputError(f"discretization.reset needs 0 < J_min < 1 < J_max, got J_min={t.J_min!r}, "
                              f"J_max={t.J_max!r}")
+        c = t.conditioning
+        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, float)) or not 0.0 < c < 1.0):
+            raise InputError(f"discretization.reset.conditioning must be a number in (0, 1) (the smallest allowed "
+                             f"ratio of a moment matrix's eigenvalue ratio to its reference value), got {c!r}")
         for k in ("interval", "check_every"):
             v = getattr(t, k)
             if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "interval" else 1):
@@ -370,8 +386,9 @@ class ResetTrigger:
                                  f"got {v!r}")
         return t
 
-    def due(self, step: int, steps_since: int, F: np.ndarray, dim: int) -> str | None:
-        """Reason for a reset now (a string) or None."""
+    def due(self, step: int, steps_since: int, F: np.ndarray, dim: int, body=None, d=None) -> str | None:
+        """Reason for a reset now (a string) or None. ``body`` and the coefficient displacements
+        ``d`` are read by the ``conditioning`` criterion only."""
         if not self.enabled:
             return None
         if self.interval and steps_since >= self.interval:
@@ -387,7 +404,56 @@ class ResetTrigger:
         jl, jh = float(J.min()), float(J.max())
         if jl < self.J_min or jh > self.J_max:
             return f"incremental J {jl:.3f}..{jh:.3f} outside [{self.J_min}, {self.J_max}]"
+        cond = getattr(self, "conditioning", None)  # a trigger unpickled from before the key existed
+        if cond is not None and body is not None and d is not None:
+            worst, i = conditioning_loss(body, d)
+            if worst < cond:
+                return (f"conditioning of particle {i}'s neighbour set fell to {worst:.3g} of its reference value "
+                        f"(below {cond})")
         return None
 
 
-__all__ = ["CentralDifference", "EnergyMonitor", "ResetTrigger", "SAFETY", "StableStep", "stable_step"]
+def moment_ratios(P, X, indptr, indices) -> np.ndarray:
+    """Eigenvalue ratio ``lambda_min / lambda_max`` of the unweighted moment matrix of every row
+    (see :class:`ResetTrigger`): row ``I`` has the neighbours ``indices[indptr[I]:indptr[I+1]]``,
+    ``P`` (N, d) the positions they are taken at, ``X`` (N, d) the reference positions that set
+    the scale ``a_I`` (the mean reference distance). (N,) float; 0 for rows of fewer than d + 1
+    neighbours."""
+    N, dim = P.shape
+    counts = np.diff(indptr)
+    rows = np.repeat(np.arange(N), counts)
+    dref = np.linalg.norm(X[indices] - X[rows], axis=1)
+    a = np.bincount(rows, weights=dref, minlength=N) / np.maximum(counts, 1)
+    a = np.where(a > 0.0, a, 1.0)
+    H = np.ones((indices.size, dim + 1))
+    H[:, 1:] = (P[indices] - P[rows]) / a[rows, None]
+    M = np.zeros((N, dim + 1, dim + 1))
+    np.add.at(M, rows, H[:, :, None] * H[:, None, :])
+    w = np.linalg.eigvalsh(M)
+    ratio = np.where(w[:, -1] > 0.0, w[:, 0] / np.where(w[:, -1] > 0.0, w[:, -1], 1.0), 0.0)
+    return np.where(counts > dim, np.maximum(ratio, 0.0), 0.0)
+
+
+def conditioning_loss(body, d) -> tuple[float, int]:
+    """``(min_I r_I / r_I^0, I)`` of :class:`ResetTrigger`'s ``conditioning`` criterion: the
+    moment ratios of the particles' reference neighbour sets at the current positions over those
+    at the reference (kept on the body per reference; rows without a reference ratio are skipped)."""
+    pv = body.particle_values
+    X = body.cloud.X
+    ref = getattr(body, "_moment_ratios_ref", None)
+    if ref is None or ref[0] is not pv:
+        ref = (pv, moment_ratios(X, X, pv.indptr, pv.indices))
+        body._moment_ratios_ref = ref
+    r0 = ref[1]
+    r = moment_ratios(body.positions(d), X, pv.indptr, pv.indices)
+    ok = r0 > 0.0
+    if not ok.any():
+        return 1.0, -1
+    q = np.full(r.shape, np.inf)
+    q[ok] = r[ok] / r0[ok]
+    i = int(np.argmin(q))
+    return float(q[i]), i
+
+
+__all__ = ["CentralDifference", "EnergyMonitor", "ResetTrigger", "SAFETY", "StableStep", "conditioning_loss",
+           "moment_ratios", "stable_step"]

@@ -379,7 +379,7 @@ class Job:
                 step(self)
             if self.callback is not None:
                 self.callback(self)
-            reason = self.reset_trigger.due(integ.step, self.steps_since_reset, rec_new["F"], body.dim)
+            reason = self.reset_trigger.due(integ.step, self.steps_since_reset, rec_new["F"], body.dim, body, integ.d)
             if reason is not None and integ.step < self.reset_blocked_until:
                 reason = None
             requested, self._reset_request = self._reset_request, None
