@@ -292,8 +292,10 @@ def _summary(r: dict) -> str:
         return head + "no bond broke near the notch tip."
     s = head + f"the crack initiates at {r['initiation_us']:.1f} us; "
     if r["fit_points"] >= 3:
-        s += (f"it runs {r['length_mm']:.0f} mm, its running tip 30 mm from the notch tip at "
-              f"{r['reach_30mm_us']:.1f} us; angle {r['angle_deg']:.1f} deg (fit at 10-30 mm), chord "
+        reach = ("never 30 mm from the notch tip" if r["reach_30mm_us"] is None
+                 else f"30 mm from the notch tip at {r['reach_30mm_us']:.1f} us")
+        s += (f"it runs {r['length_mm']:.0f} mm, its running tip {reach}; angle {r['angle_deg']:.1f} deg "
+              f"(fit at 10-30 mm), chord "
               f"{r['chord_deg']:.1f} deg, against about 70 in the experiments")
     else:
         s += f"it arrests after {r['length_mm']:.1f} mm (no angle)"
