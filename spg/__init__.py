@@ -42,6 +42,7 @@ from .explicit.integrator import CentralDifference, EnergyMonitor, ResetTrigger,
 from .explicit.conditions import Prescribed, RigidWall
 from .explicit.effects import EFFECTS
 from .explicit.failure import Failure
+from .explicit.tool import RigidTool  # registers the condition 'rigid_tool'
 from .explicit.job import Job, RunError, RunResult
 from .scene.scene import Scene
 
@@ -52,6 +53,6 @@ __all__ = [
     "ShapeFunctionError", "ShapeFunctions", "Solution", "Traction", "build_rule", "evaluate",
     "find_neighbors", "support_sizes", "SPGError", "InputError", "InvertedCellError", "InputTypeError", "MeshError",
     "SingularSystemError", "SolverError",
-    "Body", "CentralDifference", "EnergyMonitor", "ResetTrigger", "stable_step", "Prescribed", "RigidWall",
+    "Body", "CentralDifference", "EnergyMonitor", "ResetTrigger", "stable_step", "Prescribed", "RigidTool", "RigidWall",
     "Failure", "Job", "RunError", "RunResult", "Scene",
 ]

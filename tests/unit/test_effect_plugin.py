@@ -285,7 +285,9 @@ def test_conditions_registry_builds_the_scene_conditions():
     from spg.explicit.conditions import (CONDITIONS, Fixed, Prescribed, PrescribedVelocity, RigidWall, SymmetryPlane,
                                          build_conditions, read_boundary)
 
-    assert CONDITIONS.names() == ("rigid_wall", "symmetry", "velocity", "fixed")
+    # the built-ins first, then those registered by their own modules (spg.explicit.tool: "rigid_tool")
+    assert CONDITIONS.names()[:4] == ("rigid_wall", "symmetry", "velocity", "fixed")
+    assert "rigid_tool" in CONDITIONS.names()
     X = spg.ParticleCloud.grid([0.0, 0.0], [1.0, 0.5], (4, 2)).X
     specs = read_boundary([{"type": "rigid_wall", "point": [0.0, 0.0], "normal": [0.0, 2.0], "friction": 0.2},
                            {"type": "symmetry", "plane": "x"},
