@@ -1,7 +1,7 @@
 """Generate the verification reports: ``python -m verification [--quick] [--study NAME ...] [--fresh]``.
 
 Studies: patch, geometry, cantilever, irregular, modes, ablation, cost, stability, benchmark, taylor,
-upsetting, kalthoff, tension (taylor, upsetting, kalthoff and tension only when named). A full run (all studies at the
+upsetting, kalthoff, tension, cutting (taylor, upsetting, kalthoff, tension and cutting only when named). A full run (all studies at the
 full levels; about 80 minutes on 2 cores, measured 2026-12-16) writes ``reports/<study>/`` and ``reports/index.md``,
 the committed reports. ``--quick`` runs small levels in a few minutes and writes the same files
 under ``reports/quick/`` (git-ignored), never over the committed reports. The first line of
@@ -24,13 +24,13 @@ from .common import CACHE, Progress, command_line, report_root, set_command, wri
 
 # Order matters: "cost" reads the cantilever cases; it reuses the cache when run after it.
 STUDIES = ["patch", "geometry", "cantilever", "irregular", "modes", "ablation", "cost", "stability", "flows",
-           "benchmark", "taylor", "upsetting", "kalthoff", "tension"]
+           "benchmark", "taylor", "upsetting", "kalthoff", "tension", "cutting"]
 #: studies run without --study. The Taylor bar runs only when named: its full levels take hours
 #: (cached per case, so it can be built up over several runs); --quick --study taylor takes minutes.
 #: The upsetting, edge-on impact (Kalthoff-Winkler) and tension studies (issue 19) run only when named
 #: too, so that the measured time of the default run stays what the README states (they take about 12,
-#: 9 and 35 minutes of one core).
-DEFAULT_STUDIES = [s for s in STUDIES if s not in ("taylor", "upsetting", "kalthoff", "tension")]
+#: 9 and 35 minutes of one core). The orthogonal-cutting study (issue 19) likewise.
+DEFAULT_STUDIES = [s for s in STUDIES if s not in ("taylor", "upsetting", "kalthoff", "tension", "cutting")]
 
 
 def main(argv=None) -> int:
