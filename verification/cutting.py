@@ -44,6 +44,7 @@ import argparse
 import copy
 import time
 import tomllib
+from unittest import mock
 
 import numpy as np
 import pandas as pd
@@ -62,7 +63,7 @@ RAKE, CLEARANCE, EDGE_RADIUS, MU = 0.0, 11.0, 5e-6, 0.35
 #: the early window (m), after the entry transient, that the runs which stop early still reach
 CUT = 0.5e-3
 STEADY = (0.25e-3, 0.5e-3)
-EARLY = (0.04e-3, 0.08e-3)
+EARLY = (0.03e-3, 0.06e-3)
 #: window of tool travel for the force history (m)
 BIN = 10e-6
 #: heights above the original surface (m) of the band where the chip thickness is measured (low: the
@@ -81,8 +82,11 @@ CRITICALS = (1.0, 1.5, 2.0, 3.0, None)
 #: ``beta01``: the stabilization weight 0.1 instead of 1 (the default's stabilization stress carries the
 #: elastic shear modulus in the plastic zone, reports/taylor and reports/upsetting; here it spreads the
 #: flow over the whole workpiece); ``beta0``: none (at the coarsest level only)
-SCHEMES = {"default": {}, "beta01": {"beta": 0.1}, "beta0": {"beta": 0.0}}
+SCHEMES = {"default": {}, "beta01": {"beta": 0.1}, "beta0": {"beta": 0.0}, "beta01_slot": {"beta": 0.1}}
 MAIN_SCHEMES = ("default", "beta01")
+#: schemes that start the cut in a slot (m) of the uncut layer (see slotted_cloud): a probe of whether
+#: the runs stop because of the workpiece's convex end corner (where most of them stop)
+SLOT = {"beta01_slot": 0.05e-3}
 #: flow-stress states (equivalent plastic strain, strain rate 1/s, temperature K) of the low and high
 #: ends of Merchant's band (see merchant())
 BAND_STATES = {"low": (0.5, 1e3, 643.0), "high": (2.0, 1e5, 393.0)}
@@ -111,6 +115,29 @@ def size(h: float) -> tuple[float, float]:
     """The workpiece's length and height (m) at the spacing ``h`` (m): :data:`LW` and :data:`HW`
     rounded to whole spacings (square cells)."""
     return float(np.round(LW / h) * h), float(np.round(HW / h) * h)
+
+
+def slotted_cloud(slot: float):
+    """A ``build_cloud`` for the scene's box with the uncut layer removed over ``slot`` (m) at the
+    tool's end: the box's quad cells whose centre lies above the feed line and beyond ``LW - slot``
+    are dropped, with the particles no cell uses. The tool then starts over the base (its flank
+    clears it) and meets the layer's end face after ``slot`` of travel, at a re-entrant corner of
+    the workpiece instead of its convex end corner."""
+    from spg.geometry.particles import ParticleCloud
+    from spg.geometry.shapes import SHAPES
+
+    def build(geo: dict, dim: int):
+        cloud = SHAPES.get(geo["shape"]).build(geo, dim)
+        lw, hw = geo["upper"]
+        X, cells = cloud.X, np.asarray(cloud.cells)
+        c = X[cells].mean(axis=1)
+        keep = cells[~((c[:, 1] > hw - T1) & (c[:, 0] > lw - slot))]
+        used = np.unique(keep)
+        new = np.full(X.shape[0], -1, dtype=np.int64)
+        new[used] = np.arange(used.size)
+        return ParticleCloud.from_arrays(X[used], new[keep], cloud.cell_type)
+
+    return build
 
 
 # -- Merchant --------------------------------------------------------------------------------------
@@ -249,7 +276,12 @@ def simulate(spacing_um: float, critical: float | None = CRITICAL, cut: float = 
     t0, c0 = time.perf_counter(), time.process_time()
     h = float(spacing_um) * 1e-6
     sc = spg.Scene.from_dict(scene_dict(spacing_um, critical, cut, scheme))
-    job = sc.build()
+    slot = SLOT.get(scheme)
+    if slot:
+        with mock.patch("spg.scene.scene.build_cloud", slotted_cloud(slot)):
+            job = sc.build()
+    else:
+        job = sc.build()
     body = job.body
     X0 = body.X0.copy()
     tool = [c for c in job.conditions if isinstance(c, RigidTool)][0]
@@ -326,6 +358,8 @@ def simulate(spacing_um: float, critical: float | None = CRITICAL, cut: float = 
 def case(spacing_um: float, critical: float | None = CRITICAL, scheme: str = "default", use_cache: bool = True) -> dict:
     params = {"method": "spg", "spacing_um": float(spacing_um), "critical": critical, "cut": CUT, "scheme": scheme,
               "scheme_keys": SCHEMES[scheme], "scene": SCENE.read_text()}
+    if scheme in SLOT:
+        params["slot"] = SLOT[scheme]
     return cached(STUDY, params, lambda: simulate(spacing_um, critical, scheme=scheme), use_cache)
 
 
@@ -334,21 +368,33 @@ def case(spacing_um: float, critical: float | None = CRITICAL, scheme: str = "de
 SCALARS = ["scheme", "h_um", "critical", "particles", "status", "time_us", "travel_mm", "Fc_early", "Ft_early",
            "Fc_last", "Ft_last", "Fc_mean", "Ft_mean", "Fc_drift_pct", "t2_mm", "ratio", "phi_deg", "chip_top_mm",
            "chip_band_n", "peak_eps", "peak_T", "J_min", "broken", "free", "failure_resets", "failed_resets",
-           "first_broken_us", "energy_error", "tool_work_mJ", "tool_force_work_mJ", "plastic_work_mJ", "steps",
+           "first_broken_us", "first_broken_mm", "energy_error", "tool_work_mJ", "tool_force_work_mJ", "plastic_work_mJ", "steps",
            "resets", "dt_ns", "wall_s", "threads", "stop_particle_X0_mm", "stop_point_from_parent_um",
            "stop_point_nearest_neighbour_um", "stop_point_max_gradient_per_um"]
 
 
 def cases(quick: bool) -> list:
     """(scheme, spacing um, critical) of the study: every level of the main schemes at CRITICAL, the
-    critical sweep at the coarsest level, and beta0 at the coarsest (quick: the coarsest level at
-    CRITICAL, both main schemes)."""
+    critical sweep at the coarsest level, and beta0 and beta01_slot at the coarsest (quick: the
+    coarsest level at CRITICAL, both main schemes)."""
     levels = LEVELS_QUICK if quick else LEVELS
     out = [(sch, h, CRITICAL) for sch in MAIN_SCHEMES for h in levels]
     if not quick:
         out += [(sch, levels[0], c) for sch in MAIN_SCHEMES for c in CRITICALS if c != CRITICAL]
-        out += [("beta0", levels[0], CRITICAL)]
+        out += [("beta0", levels[0], CRITICAL), ("beta01_slot", levels[0], CRITICAL)]
     return out
+
+
+def curve_mean(r: dict, key: str, a: float, b: float) -> float:
+    """Mean of the force history ``r["curve"][key]`` over the tool travel ``(a, b]`` (m): the mean of
+    its :data:`BIN` windows there (equal in travel, so equal in time); NaN if the run ended before
+    ``b``."""
+    if r["travel_mm"] * 1e-3 < b * (1 - 1e-9):
+        return float("nan")
+    s = np.array(r["curve"]["travel_mm"]) * 1e-3
+    v = np.array(r["curve"][key], float)
+    k = (s > a) & (s < b)
+    return float(np.mean(v[k])) if k.any() else float("nan")
 
 
 def compute(quick: bool = False, progress=print, use_cache: bool = True):
@@ -356,6 +402,11 @@ def compute(quick: bool = False, progress=print, use_cache: bool = True):
     for sch, h, c in cases(quick):
         progress(f"{STUDY}: {sch} h = {h:.4g} um, critical {c}")
         r = case(h, c, sch, use_cache)
+        # the early window from the stored history (the window is the study's choice, not the case's)
+        r = dict(r, Fc_early=curve_mean(r, "Fc", *EARLY), Ft_early=curve_mean(r, "Ft", *EARLY))
+        if not r["chip_top_mm"] > BAND[1] * 1e3:  # the chip has not filled the band yet: no thickness
+            r.update(t2_mm=float("nan"), ratio=float("nan"), phi_deg=float("nan"))
+        r["first_broken_mm"] = V * r["first_broken_us"] * 1e3 * 1e-6 if r["first_broken_us"] else float("nan")
         recs.append(dict(r, scheme=sch, h_um=round(h, 3), critical=c))
     df = pd.DataFrame([{k: r.get(k) for k in SCALARS} for r in recs])
     return df, recs
@@ -392,8 +443,14 @@ def _plots(recs, quick: bool) -> list[str]:
             ax.set_xlim(0, max(0.1, max(r["travel_mm"] for r in sweep) * 1.05))
             ax.legend(fontsize=7)
         names.append(save_figure(fig, STUDY, "critical.png"))
-    fig, axes = new_figure(len(main), width=3.6, height=3.2)
-    for ax, r in zip(axes, main):
+    import matplotlib.pyplot as plt
+
+    ncol = min(3, len(main))
+    nrow = int(np.ceil(len(main) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.8 * ncol, 3.0 * nrow), squeeze=False)
+    for ax in axes.ravel()[len(main):]:
+        ax.set_visible(False)
+    for ax, r in zip(axes.ravel(), main):
         f = r["final"]
         scat = ax.scatter(f["x_mm"], f["y_mm"], c=np.minimum(f["eps"], 3.0), s=2, cmap="viridis", vmin=0, vmax=3)
         lw, hw = size(r["h_um"] * 1e-6)
@@ -401,10 +458,11 @@ def _plots(recs, quick: bool) -> list[str]:
         P[:, 0] += f["x_tool_mm"] - P[:, 0].min()
         ax.fill(P[:, 0], P[:, 1], color="0.6", alpha=0.6)
         ax.set_aspect("equal")
-        ax.set_xlim(f["x_tool_mm"] - 0.35, f["x_tool_mm"] + 0.15)
+        ax.set_xlim(f["x_tool_mm"] - 0.4, f["x_tool_mm"] + 0.15)
         ax.set_ylim(0.1, 0.5)
-        ax.set_title(f"{r['scheme']} {r['h_um']:.3g} um, {r['time_us']:.1f} us", fontsize=8)
-    fig.colorbar(scat, ax=list(axes), shrink=0.8, label="effective plastic strain (clipped at 3)")
+        ax.set_title(f"{r['scheme']} {r['h_um']:.3g} um, stop at {r['time_us']:.1f} us", fontsize=8)
+        ax.set_xlabel("x (mm)", fontsize=7)
+    fig.colorbar(scat, ax=list(axes.ravel()), shrink=0.8, label="effective plastic strain (clipped at 3)")
     names.append(save_figure(fig, STUDY, "chip.png", tight_layout=False))
     return names
 
@@ -451,9 +509,17 @@ def _findings(df, recs) -> list[str]:
         g = sorted([r for r in recs if r["scheme"] == sch and r["h_um"] == round(LEVELS[0], 3)],
                    key=lambda r: (r["critical"] is None, r["critical"] or 0))
         if len(g) > 1:
-            lines.append(f"- critical sweep, {sch}, {LEVELS[0]:.3g} um: " + "; ".join(
-                f"{'no failure' if r['critical'] is None else r['critical']}: Fc early {r['Fc_early']:.0f}, last "
-                f"{r['Fc_last']:.0f} N/mm, {r['broken']} bonds broken, {_stop(r)}" for r in g) + ".")
+            end = np.floor(min(r["travel_mm"] for r in g) * 1e-3 / BIN) * BIN
+            lines.append(f"- critical sweep, {sch}, {LEVELS[0]:.3g} um; Fc over the travel {EARLY[0] * 1e3:g}-"
+                         f"{end * 1e3:.2f} mm that every run of the sweep reached: " + "; ".join(
+                             f"{'no failure' if r['critical'] is None else r['critical']}: "
+                             f"{curve_mean(r, 'Fc', EARLY[0], end):.0f} N/mm, first bond broken at "
+                             f"{r['first_broken_mm']:.3f} mm, {r['broken']} broken, {_stop(r)}" for r in g) + ".")
+    for sch in ("beta0", "beta01_slot"):
+        for r in (q for q in recs if q["scheme"] == sch):
+            extra = f" (the first {SLOT[sch] * 1e3:g} mm of travel over the slot)" if sch in SLOT else ""
+            lines.append(f"- {sch}, {r['h_um']:.3g} um{extra}: Fc over the last 0.02 mm {r['Fc_last']:.0f} N/mm; "
+                         f"{_stop(r)}.")
     lines.append(f"- Merchant's band (phi_M = {mer['phi_deg']:.1f} deg, beta = {mer['beta_deg']:.1f} deg): Fc "
                  f"{mer['Fc_low_N_per_mm']:.0f}-{mer['Fc_high_N_per_mm']:.0f} N/mm, Ft {mer['Ft_low_N_per_mm']:.0f}-"
                  f"{mer['Ft_high_N_per_mm']:.0f} N/mm, chip ratio tan(phi_M) = {np.tan(np.deg2rad(mer['phi_deg'])):.2f}.")
@@ -473,7 +539,12 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
                          for e in BAND_STATES])
     write_csv(band, STUDY, "merchant.csv", index=False)
     plots = _plots(recs, quick)
-    body = [BODY_TEXT, "## Results",
+    body = [BODY_TEXT,
+            f"The cases are cached as they finish; their set-up and run took {df['wall_s'].sum() / 60:.1f} min in all "
+            f"({len(df)} cases, one thread each, one case at a time on a 2-core machine with the other core busy; "
+            "each case's `wall_s`, `steps` and `particles` are in the table). All runs stop early (below), which "
+            "is why the cost is far below the 150 us the cut was sized for.",
+            "## Results",
             "Forces in N per mm of width. `Fc_early` / `Ft_early`: the means over the tool travel "
             f"{EARLY[0] * 1e3:g}-{EARLY[1] * 1e3:g} mm (after the entry; NaN if not reached); `Fc_last`: over the "
             "last 0.02 mm before the run ended; `Fc_mean`: over the steady window "
@@ -482,7 +553,7 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
             "of width); `tool_force_work_mJ`: the sum over the steps of the tool's impulse times its velocity (the "
             "two differ only at the steps a particle enters or leaves contact). `stop_*`: where a run that "
             "stopped with J <= 0 stopped. `wall_s`: set-up and run, one thread.",
-            markdown_table(df, index=False, floatfmt=".4g"),
+            markdown_table(df.assign(status=df["status"].str.slice(0, 70)), index=False, floatfmt=".4g"),
             "## Findings (measured)", *_findings(df, recs), FINDINGS_TEXT,
             "## Merchant's shear-plane estimate (a sanity band, not a reference)",
             MERCHANT_TEXT, markdown_table(band, index=False, floatfmt=".4g"),
@@ -517,7 +588,57 @@ MERCHANT_TEXT = (
     "350 K. Low end: strain 0.5, 1e3 1/s, the full adiabatic rise (643 K); high end: strain 2, 1e5 1/s, a rise "
     "of 100 K. The spread stands for the unknown zone thickness and heat partition; it is not a calibration.")
 
-FINDINGS_TEXT = ""
+FINDINGS_TEXT = """## What the numbers say
+
+**No run reaches the steady state.** Every run stops after 0.06 to 0.24 mm of tool travel (0.6 to 2.4
+uncut chip thicknesses), while the chip is still forming (its top 0.02 to 0.12 mm above the surface):
+the steady-window means `Fc_mean` / `Ft_mean` are not measured at any level, and the chip thickness
+ratio and shear angle are given only where the chip filled the measuring band by the stop (the default
+scheme at 22.2 and 15.4 um: ratio 0.62, shear angle 31.9 deg, against tan(phi_M) = 0.71 and 35.4 deg;
+an entry value, not a steady one). The forces are the entry transient: over 0.03-0.06 mm of travel the
+default scheme's cutting force is 314 / 303 / 295 N/mm at the three levels (above Merchant's band,
+159-249 N/mm, and growing with travel to 400-510 N/mm at the stop), beta = 0.1 gives 252 / 230 /
+215 N/mm (at the band's high end and falling with refinement); the thrust force 109-115 N/mm
+(default) and 65-83 N/mm (beta = 0.1) against the band's 56-87 N/mm.
+
+**Why the runs stop.** The failure effect cuts bonds, but the nodal domains of the point rule are
+built on the source mesh, whose connectivity a reference reset keeps. The first bond breaks only
+shortly before each stop, within 0.02 mm of travel (less than one spacing) in every run with the
+effect (`first_broken_mm`; the sweep with beta = 0.1: at 0.072 / 0.083 / 0.099 / 0.119 mm for the
+critical value 1 / 1.5 / 2 / 3); until then the
+layer parts from the workpiece by flowing around the tool edge, and the domains of the particles on
+the parting line (most of the stops are at the particles of the workpiece's end face just below the
+feed line, which the edge drags) are stretched across it. When the bonds break, the functions are
+rebuilt on those domains: in all but one of the runs that stop with J <= 0 the failing stress point
+lies 12 to 37 um (one to two spacings) from its particle and 11 to 30 um from its nearest neighbour,
+outside the material its neighbours span, with shape-function gradients of 0.05 to 25 per um (the
+`stop_*` columns; the exception, the default at 11.8 um, failed at a point 0.4 um from its
+particle). Where the run does not stop that way, a reset after bond failure meets an
+inverted source-mesh cell, the shape functions are rebuilt in the old reference, the positions jump
+and the energy balance error passes its 5 % limit. Without the failure effect the runs get furthest
+(0.24 / 0.16 mm) and stop at J <= 0 the same way: the limitation is the domains, not the criterion.
+Starting the cut in a slot of the uncut layer (`beta01_slot`: the end corner replaced by a
+re-entrant one after 0.05 mm of travel over the base) stops after 0.034 mm of cutting, at the base's
+corner particle: the stop is not an artefact of the entry corner alone.
+
+**The critical value** does not move the cutting force before the stop: no bond breaks before the
+runs are within 0.02 mm of their end, so the force histories of the sweep are identical to the last
+digit over the travel every run of the sweep reached (403 N/mm default, 256 N/mm beta = 0.1, over
+their common windows); it moves where the first bond breaks and so where the run stops (with beta
+= 0.1 from 0.072 mm at 1.0 to 0.120 mm at 3.0).
+
+**The stabilization.** The default stabilization (beta = 1) carries the elastic shear modulus in the
+plastic zone (reports/taylor, reports/upsetting); here it spreads the flow over the whole workpiece
+ahead of the tool (the uncut layer bulges over more than 0.3 mm ahead of it, `chip.png`) and the force rises
+with travel to twice Merchant's high end. With beta = 0.1 the flow localises in a shear zone from the
+edge to the free surface and the force lies at Merchant's high end; without stabilization (beta = 0)
+the run stops earliest. beta = 0.1 is a probe of the cause, not a recommendation.
+
+**Not done.** Chip self-contact (the chip folding onto itself or the workpiece) is not implemented:
+the runs stop before the chip curls. A cut to the steady state needs integration domains that the
+separation cuts as well as the bonds (domains rebuilt without the source mesh at a reset, or stress
+points kept inside the hull of their neighbours), which is beyond this scene.
+"""
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m verification.cutting", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
