@@ -435,7 +435,8 @@ def _plots(recs, quick: bool) -> list[str]:
         for ax, sch in zip(axes, MAIN_SCHEMES):
             for r in (q for q in sweep if q["scheme"] == sch):
                 c = r["curve"]
-                ax.plot(c["travel_mm"], c["Fc"], lw=1.1, label=f"critical {r['critical']}")
+                ax.plot(c["travel_mm"], c["Fc"], lw=1.1,
+                        label="no failure effect" if r["critical"] is None else f"critical {r['critical']:g}")
             ax.axhspan(mer["Fc_low_N_per_mm"], mer["Fc_high_N_per_mm"], color="0.85", label="Merchant band")
             ax.set_title(f"{sch}, h = {LEVELS[0]:.3g} um", fontsize=9)
             ax.set_xlabel("tool travel (mm)")
@@ -550,8 +551,9 @@ def run(quick: bool = False, progress=print) -> pd.DataFrame:
             "last 0.02 mm before the run ended; `Fc_mean`: over the steady window "
             f"{STEADY[0] * 1e3:g}-{STEADY[1] * 1e3:g} mm (NaN if not reached). Chip `t2_mm`, `ratio` = t1 / t2, "
             "`phi_deg`: at the end of the run. `tool_work_mJ`: the contact work booked by the integrator (per mm "
-            "of width); `tool_force_work_mJ`: the sum over the steps of the tool's impulse times its velocity (the "
-            "two differ only at the steps a particle enters or leaves contact). `stop_*`: where a run that "
+            "of width); `tool_force_work_mJ`: the sum over the steps of the tool's impulse times its velocity, the work "
+            "the tool does (larger by the friction dissipated on its faces, which the body does not receive). "
+            "`first_broken_mm`: the travel at the first broken bond. `stop_*`: where a run that "
             "stopped with J <= 0 stopped. `wall_s`: set-up and run, one thread.",
             markdown_table(df.assign(status=df["status"].str.slice(0, 70)), index=False, floatfmt=".4g"),
             "## Findings (measured)", *_findings(df, recs), FINDINGS_TEXT,
