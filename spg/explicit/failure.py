@@ -155,6 +155,34 @@ def crosses_crack(Xi: np.ndarray, Xj: np.ndarray, Xa: np.ndarray, Xb: np.ndarray
     return out
 
 
+def _with_owners(nb: Neighbors, owner: np.ndarray, points: np.ndarray, X: np.ndarray) -> Neighbors:
+    """``nb`` with the owner added to every point that no support covers (a row without any
+    neighbour), so that such a point takes its owner's constant approximation (value 1, zero
+    gradient: it carries no force) instead of failing the evaluation. After bond failure a
+    stress point of a particle whose nodal domain a cut reference stretched can lie outside
+    every support, its owner's too (measured in the cutting study: 12-37 um from its particle
+    at spacings of 12-22 um). ``nb`` itself when every row has a neighbour."""
+    counts = np.diff(nb.indptr)
+    empty = np.flatnonzero(counts == 0)
+    if empty.size == 0:
+        return nb
+    P = counts.size
+    add = np.zeros(P, dtype=np.int64)
+    add[empty] = 1
+    indptr = np.concatenate([[0], np.cumsum(counts + add)]).astype(np.int64)
+    indices = np.empty(indptr[-1], dtype=nb.indices.dtype)
+    dx = np.empty((indptr[-1], nb.dx.shape[1]))
+    old_pos = np.repeat(indptr[:-1], counts) + (np.arange(nb.indices.size) - np.repeat(nb.indptr[:-1], counts))
+    indices[old_pos] = nb.indices
+    dx[old_pos] = nb.dx
+    pos = indptr[empty]
+    indices[pos] = owner[empty]
+    dx[pos] = points[empty] - X[owner[empty]]
+    cut = np.zeros(P, dtype=bool) if nb.cut is None else nb.cut.copy()
+    cut[empty] = True
+    return Neighbors(indptr, indices, dx, cut)
+
+
 def _ill_conditioned(nb: Neighbors, rows: np.ndarray, drop: np.ndarray, owner: np.ndarray,
                      support: np.ndarray) -> np.ndarray:
     """Entries to drop (bool, like ``drop``) so that a point whose remaining neighbours are badly
@@ -351,7 +379,7 @@ class Failure(Effect):
             self.known = np.union1d(self.known, uk)
             self._bonds = None
         if not drop.any():
-            return neighbors
+            return _with_owners(neighbors, owner, points, cloud.X)
         drop |= _ill_conditioned(neighbors, rows, drop, owner, disc.support)
         keep = ~drop
         indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=P))]).astype(np.int64)
@@ -359,7 +387,7 @@ class Failure(Effect):
         cut[rows[drop]] = True
         if neighbors.cut is not None:
             cut |= neighbors.cut
-        return Neighbors(indptr, neighbors.indices[keep], neighbors.dx[keep], cut)
+        return _with_owners(Neighbors(indptr, neighbors.indices[keep], neighbors.dx[keep], cut), owner, points, cloud.X)
 
     # -- the cells of a reset ---------------------------------------------------------------
     def reference_cells(self, body):

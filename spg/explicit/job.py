@@ -375,8 +375,12 @@ class Job:
             steps_here += 1
             self.steps_since_reset += 1
             self._check()
-            for step in self._hooks("step"):
-                step(self)
+            try:
+                for step in self._hooks("step"):
+                    step(self)
+            except (InputError, SolverError) as exc:  # an effect's rebuild that cannot be made
+                raise RunError(f"{self.name}: after step {integ.step} at t = {integ.time:.6g} s an effect "
+                               f"failed: {exc}") from None
             if self.callback is not None:
                 self.callback(self)
             reason = self.reset_trigger.due(integ.step, self.steps_since_reset, rec_new["F"], body.dim, body, integ.d)
