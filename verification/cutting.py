@@ -592,42 +592,44 @@ MERCHANT_TEXT = (
 
 FINDINGS_TEXT = """## What the numbers say
 
-**No run reaches the steady state.** Every run stops after 0.06 to 0.24 mm of tool travel (0.6 to 2.4
-uncut chip thicknesses), while the chip is still forming (its top 0.02 to 0.12 mm above the surface):
+**No run reaches the steady state.** Every run stops after 0.07 to 0.24 mm of tool travel (0.7 to 2.4
+uncut chip thicknesses), while the chip is still forming:
 the steady-window means `Fc_mean` / `Ft_mean` are not measured at any level, and the chip thickness
 ratio and shear angle are given only where the chip filled the measuring band by the stop (the default
-scheme at 22.2 and 15.4 um: ratio 0.62, shear angle 31.9 deg, against tan(phi_M) = 0.71 and 35.4 deg;
-an entry value, not a steady one). The forces are the entry transient: over 0.03-0.06 mm of travel the
+scheme at 22.2 and 15.4 um: ratio 0.63 / 0.62, shear angle 32.1 / 31.8 deg, against tan(phi_M) = 0.71
+and 35.4 deg; an entry value, not a steady one; with beta = 0.1 the measuring band is disturbed by
+particles freed by the failure effect that fly off, `chip_top_mm` up to 3.6 mm, so its ratios are not
+chip ratios). The forces are the entry transient: over 0.03-0.06 mm of travel the
 default scheme's cutting force is 314 / 303 / 295 N/mm at the three levels (above Merchant's band,
 159-249 N/mm, and growing with travel to 400-510 N/mm at the stop), beta = 0.1 gives 252 / 230 /
-215 N/mm (at the band's high end and falling with refinement); the thrust force 109-115 N/mm
-(default) and 65-83 N/mm (beta = 0.1) against the band's 56-87 N/mm.
+212 N/mm (at the band's high end and falling with refinement); the thrust force 109-115 N/mm
+(default) and 63-83 N/mm (beta = 0.1) against the band's 56-87 N/mm.
 
 **Why the runs stop.** The failure effect cuts bonds, but the nodal domains of the point rule are
-built on the source mesh, whose connectivity a reference reset keeps. The first bond breaks only
-shortly before each stop, within 0.02 mm of travel (less than one spacing) in every run with the
-effect (`first_broken_mm`; the sweep with beta = 0.1: at 0.072 / 0.083 / 0.099 / 0.119 mm for the
-critical value 1 / 1.5 / 2 / 3); until then the
+built on the source mesh, whose connectivity a reference reset keeps (it leaves out the cells across
+broken bonds, `spg.geometry.cut`, but not cells stretched around the tool edge before any bond breaks).
+The first bond breaks only shortly before each stop: within 0.002 mm of travel in the default runs and
+within 0.04 mm with beta = 0.1 (`first_broken_mm`; the sweep with beta = 0.1: at 0.072 / 0.083 / 0.099 /
+0.119 mm for the critical value 1 / 1.5 / 2 / 3); until then the
 layer parts from the workpiece by flowing around the tool edge, and the domains of the particles on
 the parting line (most of the stops are at the particles of the workpiece's end face just below the
 feed line, which the edge drags) are stretched across it. When the bonds break, the functions are
-rebuilt on those domains: in all but one of the runs that stop with J <= 0 the failing stress point
-lies 12 to 37 um (one to two spacings) from its particle and 11 to 30 um from its nearest neighbour,
-outside the material its neighbours span, with shape-function gradients of 0.05 to 25 per um (the
-`stop_*` columns; the exception, the default at 11.8 um, failed at a point 0.4 um from its
-particle). Where the run does not stop that way, a reset after bond failure meets an
-inverted source-mesh cell, the shape functions are rebuilt in the old reference, the positions jump
-and the energy balance error passes its 5 % limit. Without the failure effect the runs get furthest
+rebuilt on those domains: in every run that stops with J <= 0 the failing stress point lies 9 to 24 um
+(about one spacing) from its particle and 5 to 19 um from its nearest neighbour, outside the material
+its neighbours span, with shape-function gradients of 0.05 to 25 per um (the `stop_*` columns). Only
+the run without stabilization (beta = 0) still has a reset after bond failure fail on an inverted
+source-mesh cell; it then rebuilds the shape functions in the old reference, the positions jump and
+the energy balance error passes its 5 % limit. Without the failure effect the runs get furthest
 (0.24 / 0.16 mm) and stop at J <= 0 the same way: the limitation is the domains, not the criterion.
 Starting the cut in a slot of the uncut layer (`beta01_slot`: the end corner replaced by a
-re-entrant one after 0.05 mm of travel over the base) stops after 0.034 mm of cutting, at the base's
-corner particle: the stop is not an artefact of the entry corner alone.
+re-entrant one after 0.05 mm of travel over the base) stops after 0.039 mm of cutting: the stop is
+not an artefact of the entry corner alone.
 
 **The critical value** does not move the cutting force before the stop: no bond breaks before the
-runs are within 0.02 mm of their end, so the force histories of the sweep are identical to the last
-digit over the travel every run of the sweep reached (403 N/mm default, 256 N/mm beta = 0.1, over
-their common windows); it moves where the first bond breaks and so where the run stops (with beta
-= 0.1 from 0.072 mm at 1.0 to 0.120 mm at 3.0).
+runs are close to their end, so the force histories of the sweep are identical to the last digit over
+the travel every run of the sweep reached (403 N/mm default, 256 N/mm beta = 0.1, over their common
+windows); it moves where the first bond breaks and so where the run stops (with beta = 0.1 the first
+bond from 0.072 mm at 1.0 to 0.119 mm at 3.0, the stop from 0.072 to 0.157 mm).
 
 **The stabilization.** The default stabilization (beta = 1) carries the elastic shear modulus in the
 plastic zone (reports/taylor, reports/upsetting); here it spreads the flow over the whole workpiece
