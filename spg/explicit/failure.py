@@ -155,7 +155,7 @@ def crosses_crack(Xi: np.ndarray, Xj: np.ndarray, Xa: np.ndarray, Xb: np.ndarray
     return out
 
 
-def _with_owners(nb: Neighbors, owner: np.ndarray, points: np.ndarray, X: np.ndarray) -> Neighbors:
+def with_owners(nb: Neighbors, owner: np.ndarray, points: np.ndarray, X: np.ndarray) -> Neighbors:
     """``nb`` with the owner added to every point that no support covers (a row without any
     neighbour), so that such a point takes its owner's constant approximation (value 1, zero
     gradient: it carries no force) instead of failing the evaluation. After bond failure a
@@ -379,7 +379,7 @@ class Failure(Effect):
             self.known = np.union1d(self.known, uk)
             self._bonds = None
         if not drop.any():
-            return _with_owners(neighbors, owner, points, cloud.X)
+            return with_owners(neighbors, owner, points, cloud.X)
         drop |= _ill_conditioned(neighbors, rows, drop, owner, disc.support)
         keep = ~drop
         indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=P))]).astype(np.int64)
@@ -387,7 +387,7 @@ class Failure(Effect):
         cut[rows[drop]] = True
         if neighbors.cut is not None:
             cut |= neighbors.cut
-        return _with_owners(Neighbors(indptr, neighbors.indices[keep], neighbors.dx[keep], cut), owner, points, cloud.X)
+        return with_owners(Neighbors(indptr, neighbors.indices[keep], neighbors.dx[keep], cut), owner, points, cloud.X)
 
     # -- the cells of a reset ---------------------------------------------------------------
     def reference_cells(self, body):
@@ -525,4 +525,4 @@ class Failure(Effect):
         self._bonds = None
 
 
-__all__ = ["CRACK_RADIUS", "CRITERIA", "Failure", "crosses_crack", "particle_criteria"]
+__all__ = ["CRACK_RADIUS", "CRITERIA", "Failure", "crosses_crack", "particle_criteria", "with_owners"]

@@ -399,18 +399,18 @@ def _decoupled(cells, coupled, n):
 
 
 def test_a_point_no_support_covers_takes_its_owner():
-    """failure._with_owners: a row without neighbours gets its owner (dx = x_p - X_owner) and is
+    """failure.with_owners: a row without neighbours gets its owner (dx = x_p - X_owner) and is
     marked cut; rows with neighbours keep theirs, in order; no empty row: the same object."""
     from spg.approximation.neighbors import Neighbors
-    from spg.explicit.failure import _with_owners
+    from spg.explicit.failure import with_owners
 
     X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     pts = np.array([[0.1, 0.0], [5.0, 5.0], [0.0, 0.9]])
     nb = Neighbors(np.array([0, 2, 2, 3]), np.array([0, 1, 2]), pts[[0, 0, 2]] - X[[0, 1, 2]])
-    out = _with_owners(nb, np.array([0, 1, 2]), pts, X)
+    out = with_owners(nb, np.array([0, 1, 2]), pts, X)
     assert out.indptr.tolist() == [0, 2, 3, 4]
     assert out.indices.tolist() == [0, 1, 1, 2]
     assert np.allclose(out.dx[2], pts[1] - X[1])
     assert out.cut.tolist() == [False, True, False]
     full = Neighbors(np.array([0, 1, 2, 3]), np.array([0, 1, 2]), pts - X)
-    assert _with_owners(full, np.array([0, 1, 2]), pts, X) is full
+    assert with_owners(full, np.array([0, 1, 2]), pts, X) is full
