@@ -141,11 +141,7 @@ class RigidWall(Condition):
 
     @classmethod
     def scene_requirements(cls, spec, key):
-        out = [("contact", f"[{key}] type = 'rigid_wall' needs 'contact' in scene.effects")]
-        fr = spec["friction"]
-        if fr > 0:
-            out.append(("friction", f"{key}.friction = {fr!r} > 0 needs 'friction' in scene.effects"))
-        return out
+        return contact_requirements(cls.name, spec, key)
 
     @classmethod
     def check_geometry(cls, spec, key, body):
@@ -397,6 +393,16 @@ class Fixed(Prescribed):
                                  label="fixed"), spec)
 
 
+def contact_requirements(name: str, spec: dict, key: str) -> list:
+    """The effects a contact condition of scene type ``name`` needs: ``contact``, and ``friction``
+    when its ``friction`` is positive (``(effect, reason)`` pairs, as ``scene_requirements``)."""
+    out = [("contact", f"[{key}] type = '{name}' needs 'contact' in scene.effects")]
+    fr = spec["friction"]
+    if fr > 0:
+        out.append(("friction", f"{key}.friction = {fr!r} > 0 needs 'friction' in scene.effects"))
+    return out
+
+
 def select(X: np.ndarray, axis: int, value: float, tol: float) -> np.ndarray:
     """Particles with ``|X[:, axis] - value| <= tol``."""
     return np.flatnonzero(np.abs(X[:, axis] - value) <= tol)
@@ -437,5 +443,5 @@ def build_conditions(specs, X: np.ndarray, dim: int, tol: float) -> list:
     return [CONDITIONS.get(s["type"]).from_scene(s, X, dim, tol) for s in specs]
 
 
-__all__ = ["AXES", "CONDITIONS", "Condition", "Fixed", "Prescribed", "PrescribedVelocity", "RigidWall",
+__all__ = ["AXES", "CONDITIONS", "Condition", "contact_requirements", "Fixed", "Prescribed", "PrescribedVelocity", "RigidWall",
            "SymmetryPlane", "build_conditions", "read_boundary", "select"]

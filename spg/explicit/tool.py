@@ -52,7 +52,7 @@ import numpy as np
 
 from ..core.errors import InputError, InputTypeError
 from ..core.schema import Key, fail, real, vector
-from .conditions import CONDITIONS, Condition
+from .conditions import CONDITIONS, Condition, contact_requirements
 
 #: directions, besides the tool's edge normals and the axes, along which
 #: :meth:`RigidTool.check_geometry` measures the overlap of a tool with a curved body
@@ -140,11 +140,7 @@ class RigidTool(Condition):
 
     @classmethod
     def scene_requirements(cls, spec, key):
-        out = [("contact", f"[{key}] type = 'rigid_tool' needs 'contact' in scene.effects")]
-        fr = spec["friction"]
-        if fr > 0:
-            out.append(("friction", f"{key}.friction = {fr!r} > 0 needs 'friction' in scene.effects"))
-        return out
+        return contact_requirements(cls.name, spec, key)
 
     @classmethod
     def overlap(cls, P: np.ndarray, normals: np.ndarray, support) -> float:
