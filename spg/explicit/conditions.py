@@ -228,24 +228,8 @@ class RigidWall(Condition):
             self.impulse_vector = np.zeros(n.size)
             return
         j = idx[hit]
-        m = body.mass[j]
-        v_old = integ.u[j].copy()
         dvn = -g[hit] / dt  # normal velocity change that closes the gap
-        v_new = v_old + dvn[:, None] * n
-        if self.friction > 0.0:
-            rel = v_new - self.velocity if moving else v_new
-            vn = rel @ n
-            vt = rel - vn[:, None] * n
-            st = np.linalg.norm(vt, axis=1)
-            red = np.minimum(st, self.friction * dvn)
-            scale = np.where(st > 0.0, red / np.where(st > 0.0, st, 1.0), 0.0)
-            v_new = v_new - scale[:, None] * vt
-        integ.u[j] = v_new
-        integ.d[j] += dt * (v_new - v_old)
-        self.impulse = float(np.sum(m * dvn))
-        self.force = self.impulse / dt
-        self.impulse_vector = m @ (v_new - v_old)
-        self.total_impulse = self.total_impulse + self.impulse_vector
+        book_contact(self, integ, j, dvn, n, self.velocity if moving else None, dt)
 
 
 class Prescribed(Condition):
@@ -393,6 +377,38 @@ class Fixed(Prescribed):
                                  label="fixed"), spec)
 
 
+def contact_velocity(v_old: np.ndarray, dvn: np.ndarray, n: np.ndarray, w, friction: float) -> np.ndarray:
+    """The velocities (A, dim) of the coefficients in contact after the correction: the normal
+    change ``dvn`` (A,) along ``n`` (one normal (dim,), or one per coefficient (A, dim)), and with
+    ``friction`` > 0 the tangential velocity relative to the obstacle's velocity ``w`` ((dim,) or
+    None: at rest) reduced by at most ``friction * dvn`` (Coulomb: stick or slip)."""
+    v_new = v_old + dvn[:, None] * n
+    if friction > 0.0:
+        rel = v_new - w if w is not None else v_new
+        vn = rel @ n if n.ndim == 1 else np.sum(rel * n, axis=1)
+        vt = rel - vn[:, None] * n
+        st = np.linalg.norm(vt, axis=1)
+        red = np.minimum(st, friction * dvn)
+        scale = np.where(st > 0.0, red / np.where(st > 0.0, st, 1.0), 0.0)
+        v_new = v_new - scale[:, None] * vt
+    return v_new
+
+
+def book_contact(cond, integ, j: np.ndarray, dvn: np.ndarray, n: np.ndarray, w, dt: float) -> None:
+    """Apply :func:`contact_velocity` to the coefficients ``j`` of ``integ`` (the mid-step
+    velocity and the displacement) and record on the contact condition ``cond`` its ``impulse``,
+    ``force``, ``impulse_vector`` and ``total_impulse`` of the step."""
+    m = integ.body.mass[j]
+    v_old = integ.u[j].copy()
+    v_new = contact_velocity(v_old, dvn, n, w, cond.friction)
+    integ.u[j] = v_new
+    integ.d[j] += dt * (v_new - v_old)
+    cond.impulse = float(np.sum(m * dvn))
+    cond.force = cond.impulse / dt
+    cond.impulse_vector = m @ (v_new - v_old)
+    cond.total_impulse = cond.total_impulse + cond.impulse_vector
+
+
 def contact_requirements(name: str, spec: dict, key: str) -> list:
     """The effects a contact condition of scene type ``name`` needs: ``contact``, and ``friction``
     when its ``friction`` is positive (``(effect, reason)`` pairs, as ``scene_requirements``)."""
@@ -443,5 +459,5 @@ def build_conditions(specs, X: np.ndarray, dim: int, tol: float) -> list:
     return [CONDITIONS.get(s["type"]).from_scene(s, X, dim, tol) for s in specs]
 
 
-__all__ = ["AXES", "CONDITIONS", "Condition", "contact_requirements", "Fixed", "Prescribed", "PrescribedVelocity", "RigidWall",
+__all__ = ["AXES", "CONDITIONS", "Condition", "book_contact", "contact_requirements", "contact_velocity", "Fixed", "Prescribed", "PrescribedVelocity", "RigidWall",
            "SymmetryPlane", "build_conditions", "read_boundary", "select"]

@@ -52,7 +52,7 @@ import numpy as np
 
 from ..core.errors import InputError, InputTypeError
 from ..core.schema import Key, fail, real, vector
-from .conditions import CONDITIONS, Condition, contact_requirements
+from .conditions import CONDITIONS, Condition, book_contact, contact_requirements
 
 #: directions, besides the tool's edge normals and the axes, along which
 #: :meth:`RigidTool.check_geometry` measures the overlap of a tool with a curved body
@@ -227,25 +227,9 @@ class RigidTool(Condition):
             return
         j = idx[near[hit]]
         n = self.normals[k[hit]]  # (A, 2): each coefficient's contact normal
-        m = body.mass[j]
-        v_old = integ.u[j].copy()
         dvn = -g[hit] / dt  # normal velocity change that closes the gap
-        v_new = v_old + dvn[:, None] * n
-        if self.friction > 0.0:
-            rel = v_new - self.velocity if self.velocity is not None else v_new
-            vn = np.sum(rel * n, axis=1)
-            vt = rel - vn[:, None] * n
-            st = np.linalg.norm(vt, axis=1)
-            red = np.minimum(st, self.friction * dvn)
-            scale = np.where(st > 0.0, red / np.where(st > 0.0, st, 1.0), 0.0)
-            v_new = v_new - scale[:, None] * vt
-        integ.u[j] = v_new
-        integ.d[j] += dt * (v_new - v_old)
-        self.impulse = float(np.sum(m * dvn))
-        self.force = self.impulse / dt
-        self.impulse_vector = m @ (v_new - v_old)
+        book_contact(self, integ, j, dvn, n, self.velocity, dt)
         self.tool_force = -self.impulse_vector / dt
-        self.total_impulse = self.total_impulse + self.impulse_vector
 
 
 __all__ = ["CHECK_DIRECTIONS", "RigidTool", "polygon"]
